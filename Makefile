@@ -1,0 +1,31 @@
+# Quick start: `make demo` (set up, run the main demo) and `make test` (set up, run the tests).
+# Both create .venv/ on first use and install requirements.txt plus this package into it.
+
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+# The ROS 2 Jazzy wheels exist for CPython 3.11 and 3.12.
+PYTHON ?= $(shell for p in python3.12 python3.11 python3; do \
+	command -v $$p >/dev/null && $$p -c 'import sys; sys.exit(not (3, 11) <= sys.version_info[:2] <= (3, 12))' \
+	&& echo $$p && break; done)
+
+.PHONY: demo test setup clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt setup.py
+	@test -n "$(PYTHON)" || { echo 'error: need Python 3.11 or 3.12 (the ROS 2 Jazzy wheels exist for those)'; exit 1; }
+	@$(PYTHON) -m venv $(VENV) || { echo 'error: python venv failed; on Debian/Ubuntu: sudo apt-get install python3-venv'; exit 1; }
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps -e .
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m adaptive_regulator.reference config/paper_two_link.yaml
+
+test: $(STAMP)
+	$(PY) -m pytest test
+
+clean:
+	rm -rf $(VENV) build install log *.egg-info

@@ -1,0 +1,84 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Summary figures of a run, the same for the reference simulation and a bag."""
+
+import csv
+import json
+
+import numpy as np
+
+from .bounds import torque_bound_eq29, torque_bound_per_joint
+
+
+def settle_time(t, err_norm, tol):
+    """Return the first time after which err_norm stays below tol, or None."""
+    above = np.flatnonzero(err_norm >= tol)
+    if above.size == 0:
+        return float(t[0])
+    if above[-1] + 1 >= len(t):
+        return None
+    return float(t[above[-1] + 1])
+
+
+def summarize(trace, config):
+    """Return the JSON-ready summary of a trace (keys listed in the README)."""
+    err = np.linalg.norm(trace['e'], axis=1)
+    bound = torque_bound_per_joint(config)
+    peak = np.abs(trace['tau']).max(axis=0)
+    summary = {
+        'duration_s': float(trace['t'][-1] - trace['t'][0]),
+        'samples': int(len(trace['t'])),
+        'initial_error_norm': float(err[0]),
+        'final_error_norm': float(err[-1]),
+        'settle_time_1mm': settle_time(trace['t'], err, 1e-3),
+        'max_abs_effort': peak.tolist(),
+        'torque_bound_eq29': torque_bound_eq29(config),
+        'torque_bound_per_joint': bound.tolist(),
+        'effort_within_bound': bool(np.all(np.abs(trace['tau']) <= bound)),
+        'phi_hat_final': trace['phi_hat'][-1].tolist(),
+        'phi_j_hat_final': trace['phi_j_hat'][-1].tolist(),
+        'estimates_in_bounds': bool(
+            all(config.phi_box.contains(v) for v in trace['phi_hat'])
+            and all(config.phi_j_box.contains(v) for v in trace['phi_j_hat'])),
+        'lyapunov_max_increase': None,
+    }
+    if 'V' in trace:
+        summary['lyapunov_max_increase'] = float(np.diff(trace['V']).max())
+        summary['lyapunov_initial'] = float(trace['V'][0])
+    return summary
+
+
+def write_summary(path, summary):
+    """Write the summary as indented JSON."""
+    with open(path, 'w', encoding='utf-8') as stream:
+        json.dump(summary, stream, indent=2)
+        stream.write('\n')
+
+
+def write_trace(path, trace):
+    """Write the per-sample arrays of a trace as CSV, one column per component."""
+    keys = [k for k in ('t', 'q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat', 'V')
+            if k in trace]
+    columns, header = [], []
+    for key in keys:
+        arr = np.asarray(trace[key])
+        arr = arr[:, None] if arr.ndim == 1 else arr
+        columns.append(arr)
+        header += [key] if arr.shape[1] == 1 and key in ('t', 'V') else \
+            [f'{key}_{i}' for i in range(arr.shape[1])]
+    with open(path, 'w', newline='', encoding='utf-8') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(header)
+        writer.writerows(np.hstack(columns).tolist())

@@ -1,0 +1,132 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Analytic planar-arm plant for the reference simulation, eq. (2).
+
+Links are uniform rods: centre of mass at mid-length, inertia m L^2 / 12
+about it.  Gravity g acts along -y in the arm's plane (0 for a horizontal
+arm).  The model is written from the links' centre-of-mass Jacobians, not
+from the controller's regressors, so tests can compare the two.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+FRICTION_MODELS = ('sign', 'tanh', 'stiction')
+
+
+@dataclass(frozen=True)
+class PlanarPlant:
+    """Physical parameters of a planar arm plus its friction model.
+
+    friction_model: 'sign' (F_s sgn(qdot), sgn(0) = 0), 'tanh'
+    (F_s tanh(qdot / friction_smoothing)) or 'stiction' (Coulomb friction as
+    a bounded impulse that can hold a joint at rest, as a physics engine's
+    friction constraint does).
+    """
+
+    link_lengths: np.ndarray
+    link_masses: np.ndarray
+    coulomb_friction: np.ndarray
+    viscous_friction: np.ndarray
+    gravity: float = 0.0
+    friction_model: str = 'sign'
+    friction_smoothing: float = 0.0
+
+    def __post_init__(self):
+        """Precompute the constant lever and chain matrices."""
+        n = len(self.link_lengths)
+        # lever[j, k]: lever arm of link k in the centre of mass of link j (k <= j).
+        lever = np.tril(np.ones((n, n)), -1) * self.link_lengths + np.diag(self.link_lengths / 2)
+        chain = np.tril(np.ones((n, n)))             # chain[j, i] = 1 for i <= j
+        inertia = self.link_masses * self.link_lengths ** 2 / 12.0
+        object.__setattr__(self, '_lever', lever)
+        object.__setattr__(self, '_moves', chain.T)  # moves[i, k] = 1 for k >= i
+        object.__setattr__(self, '_rot_inertia', (chain.T * inertia) @ chain)
+
+    @property
+    def n(self):
+        """Number of joints."""
+        return len(self.link_lengths)
+
+    def terms(self, q, qdot):
+        """Return (M(q), V_m(q, qdot) qdot + G(q)) from the links' centre-of-mass Jacobians.
+
+        J_v,j[:, i] = sum_{i <= k <= j} lever[j, k] du(s_k), with s the absolute
+        link angles and du(s) = [-sin s, cos s]; the rotational part of M is
+        constant for a planar chain.  V_m qdot = sum_j m_j J_v,j^T (J_v,j-dot qdot)
+        with J_v,j-dot qdot = -sum_k lever[j, k] u(s_k) sdot_k^2.
+        """
+        s = np.cumsum(q)
+        cos, sin = np.cos(s), np.sin(s)
+        du = np.stack([-sin, cos])
+        jv = np.einsum('jk,ak,ik->jai', self._lever, du, self._moves)
+        weighted = self.link_masses[:, None, None] * jv
+        mass = np.einsum('jai,jak->ik', weighted, jv) + self._rot_inertia
+        acc = -np.einsum('jk,ak,k->ja', self._lever, np.stack([cos, sin]), np.cumsum(qdot) ** 2)
+        bias = np.einsum('jai,ja->i', weighted, acc) + self.gravity * weighted[:, 1, :].sum(0)
+        return mass, bias
+
+    def mass_matrix(self, q):
+        """Return M(q)."""
+        return self.terms(q, np.zeros(self.n))[0]
+
+    def gravity_torque(self, q):
+        """Return G(q) = sum_j m_j g J_v,j^T e_y."""
+        return self.terms(q, np.zeros(self.n))[1]
+
+    def friction_torque(self, qdot):
+        """Return the smooth or exact-sign friction torque (not used by 'stiction')."""
+        if self.friction_model == 'tanh':
+            sgn = np.tanh(qdot / self.friction_smoothing)
+        else:
+            sgn = np.sign(qdot)
+        return self.coulomb_friction * sgn + self.viscous_friction * qdot
+
+    def true_phi(self, model):
+        """Return the true (phi, phi_J) in the layout of a PlanarArm ``model``."""
+        masses = self.link_masses
+        tail = np.concatenate([np.cumsum(masses[::-1])[::-1][1:], [0.0]])
+        theta = self.link_lengths * (masses / 2 + tail)
+        phi = np.concatenate([theta, self.coulomb_friction]) if model.gravity \
+            else np.array(self.coulomb_friction, dtype=float)
+        return phi, np.array(self.link_lengths, dtype=float)
+
+    def step(self, q, qdot, tau, dt, terms=None):
+        """Advance one semi-implicit Euler step; return the new (q, qdot).
+
+        ``terms`` may pass in (M, bias) already computed for this state.
+        """
+        mass, bias = terms if terms is not None else self.terms(q, qdot)
+        if self.friction_model == 'stiction':
+            free = qdot + dt * np.linalg.solve(mass, tau - bias - self.viscous_friction * qdot)
+            qdot = self._stick(free, np.linalg.inv(mass), dt)
+        else:
+            qdot = qdot + dt * np.linalg.solve(mass, tau - bias - self.friction_torque(qdot))
+        return q + dt * qdot, qdot
+
+    def _stick(self, free, m_inv, dt, sweeps=30):
+        """Apply the friction impulses |p_i| <= F_s,i dt that oppose motion (Gauss-Seidel).
+
+        Each joint's impulse is the one that would stop it, clipped to what
+        the friction can hold, so a joint sticks exactly when it can.
+        """
+        limit = self.coulomb_friction * dt
+        impulse = np.zeros(self.n)
+        for _ in range(sweeps):
+            for i in range(self.n):
+                vel = free[i] - m_inv[i] @ impulse
+                impulse[i] = np.clip(impulse[i] + vel / m_inv[i, i], -limit[i], limit[i])
+        return free - m_inv @ impulse

@@ -1,0 +1,142 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Reference simulation: the regulator on the analytic plant, no ROS involved.
+
+    python -m adaptive_regulator.reference PARAMS.yaml [--duration S]
+        [--summary OUT.json] [--trace OUT.csv] [--plot OUT.png]
+
+Without output options it writes all three into a new folder under runs/
+and prints that folder.  The loop per step: measure, adapt over dt and
+compute tau (controller), hold tau for one plant step (zero-order hold), as
+the lockstep DDS loop does.
+"""
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from .analysis import summarize, write_summary, write_trace
+from .bounds import check_effort_limits, gain_conditions
+from .params import (CONTROLLER_NODE, CONTROLLER_PARAMS, load_sections, plant_from_params,
+                     PLANT_NODE, PLANT_PARAMS, regulator_from_params, resolve)
+from .regulator import ConfigError, DixonRegulator, lyapunov
+from .runs import new_run_dir
+
+
+def load_scenario(*paths):
+    """Return (config, estimates, plant, q0, qdot0, dt, allow) from parameter YAML files."""
+    sections = load_sections(*paths)
+    for node in (CONTROLLER_NODE, PLANT_NODE):
+        if node not in sections:
+            raise ConfigError('params_file', f"no '{node}:' section in {', '.join(paths)}")
+    ctrl = resolve(CONTROLLER_PARAMS, sections[CONTROLLER_NODE], CONTROLLER_NODE)
+    plant_values = resolve(PLANT_PARAMS, sections[PLANT_NODE], PLANT_NODE)
+    config, estimates = regulator_from_params(ctrl)
+    plant, q0, qdot0, dt = plant_from_params(plant_values)
+    if plant.n != config.model.n:
+        raise ConfigError('joint_names', f'plant has {plant.n} joints, controller {config.model.n}')
+    return config, estimates, plant, q0, qdot0, dt, ctrl['allow_exceeding_limits']
+
+
+def simulate(config, estimates, plant, q0, qdot0, dt, duration, progress=None):
+    """Run the closed loop; return a dict of arrays (t, q, qdot, x, e, tau, phi_hat, ...)."""
+    steps = int(round(duration / dt)) + 1
+    model = config.model
+    phi, phi_j = plant.true_phi(model)
+    reg = DixonRegulator(config, estimates)
+    n, m = model.n, model.m
+    out = {'t': np.arange(steps) * dt, 'q': np.empty((steps, n)), 'qdot': np.empty((steps, n)),
+           'x': np.empty((steps, m)), 'e': np.empty((steps, m)), 'tau': np.empty((steps, n)),
+           'phi_hat': np.empty((steps, model.p)), 'phi_j_hat': np.empty((steps, model.p2)),
+           'V': np.empty(steps)}
+    q, qdot = np.array(q0, dtype=float), np.array(qdot0, dtype=float)
+    report_every = max(1, int(round(5.0 / dt)))
+    for k in range(steps):
+        x = model.forward_kinematics(q, phi_j)      # the camera measures the true arm
+        tau, e = reg.step(q, qdot, x, dt if k else 0.0)
+        est = reg.estimates
+        out['q'][k], out['qdot'][k], out['x'][k], out['e'][k], out['tau'][k] = q, qdot, x, e, tau
+        out['phi_hat'][k], out['phi_j_hat'][k] = est.phi_hat, est.phi_j_hat
+        terms = plant.terms(q, qdot)
+        out['V'][k] = lyapunov(config, est, q, qdot, x, terms[0], phi, phi_j)
+        if progress and k % report_every == 0:
+            progress(k * dt, float(np.linalg.norm(e)), float(np.abs(out['tau'][:k + 1]).max()))
+        q, qdot = plant.step(q, qdot, tau, dt, terms)
+    out['phi_true'], out['phi_j_true'] = phi, phi_j
+    return out
+
+
+def inertia_bounds(plant, samples=256, seed=0):
+    """Return sampled (m1, m2) of eq. (4): extreme eigenvalues of M(q) over q."""
+    rng = np.random.default_rng(seed)
+    eig = [np.linalg.eigvalsh(plant.mass_matrix(q))
+           for q in rng.uniform(-np.pi, np.pi, (samples, plant.n))]
+    return float(min(v[0] for v in eig)), float(max(v[-1] for v in eig))
+
+
+def main(argv=None):
+    """Command-line entry point; returns the process exit code."""
+    parser = argparse.ArgumentParser(prog='python -m adaptive_regulator.reference',
+                                     description=__doc__.split('\n\n')[0])
+    parser.add_argument('params', nargs='+',
+                        help='parameter YAML with regulator: and sim: sections; later files '
+                        'override earlier ones')
+    parser.add_argument('--duration', type=float, default=40.0, help='simulated time [s]')
+    parser.add_argument('--summary', help='JSON summary path')
+    parser.add_argument('--trace', help='CSV trace path')
+    parser.add_argument('--plot', help='PNG plot path')
+    parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    args = parser.parse_args(argv)
+    try:
+        config, estimates, plant, q0, qdot0, dt, allow = load_scenario(*args.params)
+        bound = check_effort_limits(config, allow)
+    except ValueError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    if not (args.summary or args.trace or args.plot):
+        run = new_run_dir('reference')
+        args.summary, args.trace, args.plot = (str(run / f) for f in
+                                               ('summary.json', 'trace.csv', 'plot.png'))
+    print(f'a-priori per-joint torque bound [N m]: {np.round(bound, 2).tolist()}', file=sys.stderr)
+
+    def progress(t, err, peak):
+        print(f't = {t:6.1f} s   |e| = {err * 1000:9.3f} mm   peak |tau| = {peak:7.2f} N m',
+              file=sys.stderr)
+
+    start = time.perf_counter()
+    trace = simulate(config, estimates, plant, q0, qdot0, dt, args.duration,
+                     None if args.quiet else progress)
+    wall = time.perf_counter() - start
+    summary = summarize(trace, config)
+    summary['wall_time_s'] = wall
+    summary['gain_conditions'] = gain_conditions(config, inertia_bounds(plant))
+    for path, writer in ((args.summary, write_summary), (args.trace, write_trace)):
+        if path:
+            writer(path, summary if writer is write_summary else trace)
+            print(f'wrote {path}', file=sys.stderr)
+    if args.plot:
+        from .plotting import plot_run
+        plot_run(trace, summary, args.plot, title='reference simulation: ' + ' + '.join(args.params))
+        print(f'wrote {args.plot}', file=sys.stderr)
+    print(f'final |e| = {summary["final_error_norm"] * 1000:.3f} mm, settle(1 mm) = '
+          f'{summary["settle_time_1mm"]} s, peak |tau| = {summary["max_abs_effort"]} N m, '
+          f'{wall:.1f} s wall', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

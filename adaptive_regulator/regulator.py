@@ -1,0 +1,234 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The adaptive regulator of Dixon (2007): control law (11), adaptation (14)-(16).
+
+Configuration (model, gains, boxes, setpoint) is the frozen
+``RegulatorConfig``; what evolves (phi_hat, phi_J_hat) is ``Estimates``.
+Signs and projection follow design notes section 1, which corrects the
+misprinted table (16); a diagonal Kp acts in task space (notes section 2).
+"""
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .models import RobotModel
+
+
+class ConfigError(ValueError):
+    """A parameter is invalid; the message starts with the parameter's name."""
+
+    def __init__(self, name, reason):
+        super().__init__(f'{name}: {reason}')
+        self.parameter = name
+
+
+@dataclass(frozen=True)
+class Box:
+    """Known bounds lower <= phi <= upper (eq. 7, Property 6).  Equal bounds mean known."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def clip(self, value):
+        """Return ``value`` clipped into the box."""
+        return np.clip(value, self.lower, self.upper)
+
+    def contains(self, value):
+        """Whether every component of ``value`` lies in the box."""
+        return bool(np.all((self.lower <= value) & (value <= self.upper)))
+
+    @property
+    def abs_max(self):
+        """Component-wise max |phi| over the box."""
+        return np.maximum(np.abs(self.lower), np.abs(self.upper))
+
+    def project(self, estimate, omega):
+        """Corrected proj{Omega} (notes section 1): stop only motion that leaves the box."""
+        blocked = ((estimate >= self.upper) & (omega > 0)) | ((estimate <= self.lower) & (omega < 0))
+        return np.where(blocked, 0.0, omega)
+
+
+def _vector(name, value, length=None, positive=False):
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 1:
+        raise ConfigError(name, f'expected a list of numbers, got {value!r}')
+    if length is not None and arr.size != length:
+        raise ConfigError(name, f'expected {length} values, got {arr.size}')
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(name, 'values must be finite')
+    if positive and not np.all(arr > 0):
+        raise ConfigError(name, f'values must be > 0, got {arr.tolist()}')
+    return arr
+
+
+def _box(prefix, lower, upper, initial, length):
+    lower = _vector(f'{prefix}_lower', lower, length)
+    upper = _vector(f'{prefix}_upper', upper, length)
+    initial = _vector(f'{prefix}_initial', initial, length)
+    if np.any(lower > upper):
+        raise ConfigError(f'{prefix}_lower', f'lower bound exceeds upper bound at index '
+                          f'{int(np.argmax(lower > upper))}')
+    if np.any((initial < lower) | (initial > upper)):
+        raise ConfigError(f'{prefix}_initial', 'initial estimate lies outside its box')
+    return Box(lower, upper), initial
+
+
+def _setpoint(model, phi_j_box, value):
+    setpoint = _vector('setpoint', value, model.m)
+    reach = model.max_reach(phi_j_box.upper)
+    if np.linalg.norm(setpoint) >= reach:
+        raise ConfigError('setpoint', f'|x_d| = {np.linalg.norm(setpoint):.4f} m is outside '
+                          f'the reach {reach:.4f} m of the upper-bound lengths')
+    return setpoint
+
+
+@dataclass(frozen=True)
+class RegulatorConfig:
+    """Everything the law needs that does not change while it runs.
+
+    kp (m,) and kv (n,) are the diagonals of Kp and Kv; gamma_dynamic (p,) and
+    gamma_kinematic (p2,) the diagonals of Gamma0 and Gamma1; sign_smoothing is
+    v_s in tanh(qdot / v_s), 0 for the exact sgn.
+    """
+
+    model: RobotModel
+    setpoint: np.ndarray
+    kp: np.ndarray
+    kv: np.ndarray
+    epsilon: float
+    gamma_dynamic: np.ndarray
+    gamma_kinematic: np.ndarray
+    phi_box: Box
+    phi_j_box: Box
+    sign_smoothing: float = 0.0
+    effort_limits: np.ndarray = field(default=None)
+
+    @classmethod
+    def create(cls, model, *, setpoint, kp, kv, epsilon, gamma_dynamic, gamma_kinematic,
+               phi_initial, phi_lower, phi_upper, phi_j_initial, phi_j_lower, phi_j_upper,
+               sign_smoothing=0.0, effort_limits=None):
+        """Validate every argument and return (config, initial Estimates).
+
+        Raises ConfigError (a ValueError) naming the first bad parameter.
+        """
+        n, m = model.n, model.m
+        phi_box, phi_hat = _box('phi', phi_lower, phi_upper, phi_initial, model.p)
+        phi_j_box, phi_j_hat = _box('phi_j', phi_j_lower, phi_j_upper, phi_j_initial, model.p2)
+        if not (np.isfinite(epsilon) and epsilon > 0):
+            raise ConfigError('epsilon', f'must be > 0, got {epsilon}')
+        if not (np.isfinite(sign_smoothing) and sign_smoothing >= 0):
+            raise ConfigError('sign_smoothing', f'must be >= 0, got {sign_smoothing}')
+        setpoint = _setpoint(model, phi_j_box, setpoint)
+        limits = None if effort_limits is None else _vector('effort_limits', effort_limits, n,
+                                                            positive=True)
+        config = cls(model=model, setpoint=setpoint,
+                     kp=_vector('kp', kp, m, positive=True),
+                     kv=_vector('kv', kv, n, positive=True),
+                     epsilon=float(epsilon),
+                     gamma_dynamic=_vector('gamma_dynamic', gamma_dynamic, model.p, positive=True),
+                     gamma_kinematic=_vector('gamma_kinematic', gamma_kinematic, model.p2,
+                                             positive=True),
+                     phi_box=phi_box, phi_j_box=phi_j_box,
+                     sign_smoothing=float(sign_smoothing), effort_limits=limits)
+        return config, Estimates(phi_hat, phi_j_hat)
+
+    def with_setpoint(self, setpoint):
+        """Return a copy with a new x_d, validated like the original."""
+        return replace(self, setpoint=_setpoint(self.model, self.phi_j_box, setpoint))
+
+
+@dataclass
+class Estimates:
+    """The evolving state of the law: phi_hat (p,) and phi_J_hat (p2,)."""
+
+    phi_hat: np.ndarray
+    phi_j_hat: np.ndarray
+
+    def copy(self):
+        """Return an independent copy."""
+        return Estimates(self.phi_hat.copy(), self.phi_j_hat.copy())
+
+
+def control(config, est, q, qdot, x):
+    """Return (tau, e) of eq. (11) with diagonal Kp in task space.
+
+    tau = Y(q, qdot) phi_hat - Y_J(q, Kp Tanh(e)) phi_J_hat - Kv Tanh(qdot)
+    where Y_J(q, Kp Tanh(e)) phi_J_hat = Jhat^T Kp Tanh(e), eq. (13).
+    """
+    model = config.model
+    e = x - config.setpoint
+    y = model.Y(q, qdot, config.sign_smoothing)
+    y_j = model.Y_J(q, config.kp * np.tanh(e))
+    tau = y @ est.phi_hat - y_j @ est.phi_j_hat - config.kv * np.tanh(qdot)
+    return tau, e
+
+
+def adaptation_rates(config, est, q, qdot, e):
+    """Return (Omega_o, Omega_1) of eq. (15) with the signs of notes section 1.
+
+    Omega_o = -Gamma0 Y^T (qdot + eps Jhat^T Tanh(e))
+    Omega_1 =  Gamma1 Y_J(q, Kp Tanh(e))^T qdot
+    """
+    model = config.model
+    tanh_e = np.tanh(e)
+    jhat_t_tanh = model.Y_J(q, tanh_e) @ est.phi_j_hat
+    y = model.Y(q, qdot, config.sign_smoothing)
+    omega_o = -config.gamma_dynamic * (y.T @ (qdot + config.epsilon * jhat_t_tanh))
+    omega_1 = config.gamma_kinematic * (model.Y_J(q, config.kp * tanh_e).T @ qdot)
+    return omega_o, omega_1
+
+
+def adapt(config, est, q, qdot, e, dt):
+    """Advance the estimates by dt with proj{Omega} (eq. 14, corrected 16), then clip."""
+    omega_o, omega_1 = adaptation_rates(config, est, q, qdot, e)
+    phi = config.phi_box.clip(est.phi_hat + dt * config.phi_box.project(est.phi_hat, omega_o))
+    phi_j = config.phi_j_box.clip(
+        est.phi_j_hat + dt * config.phi_j_box.project(est.phi_j_hat, omega_1))
+    return Estimates(phi, phi_j)
+
+
+class DixonRegulator:
+    """Stateful wrapper: one ``step`` per measurement, estimates carried across steps."""
+
+    def __init__(self, config, estimates):
+        self.config = config
+        self.estimates = estimates.copy()
+
+    def step(self, q, qdot, x, dt):
+        """Adapt over the elapsed dt at the current sample, then return (tau, e)."""
+        if dt > 0:
+            e = x - self.config.setpoint
+            self.estimates = adapt(self.config, self.estimates, q, qdot, e, dt)
+        return control(self.config, self.estimates, q, qdot, x)
+
+
+def lyapunov(config, est, q, qdot, x, mass, phi, phi_j):
+    """Return V of eq. (35) with diagonal Kp (notes section 2); needs the true plant.
+
+    V = 1/2 qdot^T M qdot + eps Tanh(e)^T Jhat M qdot + sum_i kp_i ln cosh(e_i)
+        + 1/2 phi_tilde^T Gamma0^-1 phi_tilde + 1/2 phi_tilde_J^T Gamma1^-1 phi_tilde_J
+    """
+    e = x - config.setpoint
+    jhat_t_tanh = config.model.Y_J(q, np.tanh(e)) @ est.phi_j_hat
+    mq = mass @ qdot
+    phi_t = phi - est.phi_hat
+    phi_jt = phi_j - est.phi_j_hat
+    # ln cosh(e) written to stay finite for large |e|.
+    log_cosh = np.abs(e) + np.log1p(np.exp(-2 * np.abs(e))) - np.log(2.0)
+    return (0.5 * qdot @ mq + config.epsilon * jhat_t_tanh @ mq
+            + config.kp @ log_cosh
+            + 0.5 * phi_t @ (phi_t / config.gamma_dynamic)
+            + 0.5 * phi_jt @ (phi_jt / config.gamma_kinematic))

@@ -1,0 +1,55 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Topic names, QoS profiles and the layout of ~/state, shared by every node.
+
+~/state (std_msgs/Float64MultiArray) is one flat record per control update:
+
+    data = [t, e_1..e_m, phi_hat_1..phi_hat_p, phi_j_hat_1..phi_j_hat_p2,
+            tau_bound_1..tau_bound_n, tau_1..tau_n]
+
+t is the stamp of the joint state answered [s].  layout.dim[0].label holds
+the comma-separated component names, so a reader needs no other schema.
+"""
+
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+JOINT_STATES = '/joint_states'
+POSE = '/end_effector/pose'
+COMMANDS = '/effort_controller/commands'
+CLOCK = '/clock'
+DIAGNOSTICS = '/diagnostics'
+
+# Publishers are reliable (ros2_control's forward_command_controller and rosbag2
+# subscribe reliably); subscribers are best-effort, which matches both kinds.
+PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST)
+SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                        history=HistoryPolicy.KEEP_LAST)
+
+
+def state_labels(m, p, p2, n):
+    """Return the component names of one ~/state record, in order."""
+    return (['t'] + [f'e_{i}' for i in range(m)] + [f'phi_hat_{i}' for i in range(p)]
+            + [f'phi_j_hat_{i}' for i in range(p2)] + [f'tau_bound_{i}' for i in range(n)]
+            + [f'tau_{i}' for i in range(n)])
+
+
+def split_state(labels, data):
+    """Split one ~/state record into {'t': float, 'e': array, 'phi_hat': array, ...}."""
+    out = {}
+    for name, value in zip(labels, data):
+        key = name if name == 't' else name.rsplit('_', 1)[0]
+        out.setdefault(key, []).append(value)
+    return {k: (v[0] if k == 't' else v) for k, v in out.items()}

@@ -1,0 +1,10 @@
+# Overrides for paper_two_link.yaml: the same scenario with static friction.
+# Use after the base file: reference paper_two_link.yaml paper_two_link_friction.yaml
+# (or a second --params-file for the nodes).
+regulator:
+  ros__parameters:
+    phi_initial: [0.1, 0.04]        # 0.2 x the true friction [0.5, 0.2] N m
+sim:
+  ros__parameters:
+    coulomb_friction: [0.5, 0.2]    # notes section 5: expect a dead band of a few mm
+    friction_model: stiction        # a joint sticks when |tau_i| <= Fs_i
