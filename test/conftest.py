@@ -1,0 +1,99 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Shared fixtures: a private DDS domain per test and processes that are always cleaned up."""
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+# Each test gets its own domain id, drawn from a block chosen by this pytest
+# process, so neither tests nor other ROS users on the machine cross-talk.
+_BLOCK = 10 * (os.getpid() % 9) + 1
+_DOMAINS = itertools.cycle(range(_BLOCK, _BLOCK + 10))
+
+
+@pytest.fixture
+def ros_env(monkeypatch):
+    """Set a private ROS_DOMAIN_ID and localhost-only discovery; return the environment."""
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(next(_DOMAINS)))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    monkeypatch.setenv('PYTHONUNBUFFERED', '1')
+    return dict(os.environ)
+
+
+class Processes:
+    """Start processes in their own sessions; kill every one of them at teardown."""
+
+    def __init__(self, env):
+        self.env = env
+        self.procs = []
+
+    def start(self, args, **kwargs):
+        """Start ``args`` (a list); '-m module' style runs with this interpreter."""
+        proc = subprocess.Popen(args, env=kwargs.pop('env', self.env), start_new_session=True,
+                                stdout=kwargs.pop('stdout', subprocess.PIPE),
+                                stderr=kwargs.pop('stderr', subprocess.STDOUT), text=True,
+                                **kwargs)
+        self.procs.append(proc)
+        return proc
+
+    def python(self, *args, **kwargs):
+        """Start ``python args...`` with the interpreter running the tests."""
+        return self.start([sys.executable, *args], **kwargs)
+
+    def stop(self, proc, sig=signal.SIGINT, timeout=10.0):
+        """Send ``sig`` to the process group, wait, escalate to SIGKILL; return the exit code."""
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                pass
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(5)
+        return proc.returncode
+
+    def cleanup(self):
+        """Kill whatever is still running."""
+        for proc in self.procs:
+            self.stop(proc, signal.SIGTERM, timeout=5.0)
+            if proc.stdout:
+                proc.stdout.close()
+
+
+@pytest.fixture
+def processes(ros_env):
+    """Yield a Processes starter bound to the private ROS environment."""
+    procs = Processes(ros_env)
+    yield procs
+    procs.cleanup()
+
+
+def wait_for(predicate, timeout, interval=0.05, what='condition'):
+    """Poll ``predicate`` until it is truthy; fail the test after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    pytest.fail(f'timed out after {timeout} s waiting for {what}')
