@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""A-priori torque bounds (Property 11, eq. 29) and the gain conditions (32)-(33).
+"""
+A-priori torque bounds (Property 11, eq. 29) and the gain conditions (32)-(33).
 
 Everything here is computed from the configuration alone, before the robot
 moves, using |tanh| <= 1, |sgn| <= 1 and the estimate boxes.
@@ -26,7 +27,8 @@ class EffortLimitError(ValueError):
 
 
 def torque_bound_eq29(config):
-    """Return the bound of eq. (29) on ||tau||, as printed (Euclidean norms).
+    """
+    Return the bound of eq. (29) on ||tau||, as printed (Euclidean norms).
 
     ||Y||_i-inf ||phi_bar|| + kp ||Y_J||_i-inf ||phi_bar_J|| + kv sqrt(n), with
     kp, kv the largest diagonal gains, phi_bar the component-wise max |phi|
@@ -41,7 +43,8 @@ def torque_bound_eq29(config):
 
 
 def torque_bound_per_joint(config):
-    """Return the per-joint bound tau_bar (n,) of notes section 6, still guaranteed.
+    """
+    Return the per-joint bound tau_bar (n,) of notes section 6, still guaranteed.
 
     |tau_i| <= sum_j |Y_ij|max phi_bar_j + ||Kp||_2 sum_k Y_J_bound_ik phi_bar_J,k + kv_i,
     since |Y_J(q, Kp Tanh(e))_ik| <= ||Kp Tanh(e)|| Y_J_bound_ik <= ||kp|| Y_J_bound_ik.
@@ -54,7 +57,8 @@ def torque_bound_per_joint(config):
 
 
 def check_effort_limits(config, allow_exceed=False):
-    """Raise EffortLimitError if a per-joint bound exceeds ``config.effort_limits``.
+    """
+    Raise EffortLimitError if a per-joint bound exceeds ``config.effort_limits``.
 
     Returns the per-joint bound.  With ``allow_exceed`` the check only reports.
     """
@@ -77,7 +81,8 @@ def delta_2(config):
 
 
 def min_singular_near_setpoint(config, samples=64, seed=0):
-    """Return min lambda_min(Jhat Jhat^T) near the setpoint over sampled phi_J_hat.
+    """
+    Return min lambda_min(Jhat Jhat^T) near the setpoint over sampled phi_J_hat.
 
     For each sampled estimate in the box, the joint configuration that puts
     the *estimated* arm at x_d is found by damped least squares; lambda_min is
@@ -107,7 +112,8 @@ def inverse_kinematics(model, phi_j, x_target, rng, iters=200, damping=1e-3):
 
 
 def gain_conditions(config, inertia_bounds=None):
-    """Evaluate the sufficient conditions (32) and (33); report, do not enforce.
+    """
+    Evaluate the sufficient conditions (32) and (33); report, do not enforce.
 
     inertia_bounds = (m1, m2) of eq. (4) when known (the true plant); without
     them only the parts of (33) that do not involve inertia are evaluated.

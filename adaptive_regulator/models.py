@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Robot models: forward kinematics and the two regressors of the paper.
+"""
+Robot models: forward kinematics and the two regressors of the paper.
 
 A model describes the *structure* the controller knows: which functions of
 q multiply the uncertain parameters.  The parameters themselves (phi, phi_J)
@@ -35,7 +36,8 @@ def signum(v, v_s=0.0):
 
 
 class RobotModel(ABC):
-    """Kinematic and dynamic structure of a revolute arm (Properties 3 and 6).
+    """
+    Kinematic and dynamic structure of a revolute arm (Properties 3 and 6).
 
     Subclasses set ``n`` (joints), ``m`` (task dimensions), ``phi_names`` and
     ``phi_j_names``, and implement the abstract methods.
@@ -48,12 +50,12 @@ class RobotModel(ABC):
 
     @property
     def p(self):
-        """Number of dynamic parameters phi (eq. 6)."""
+        """Return the number p of dynamic parameters phi (eq. 6)."""
         return len(self.phi_names)
 
     @property
     def p2(self):
-        """Number of kinematic parameters phi_J (Property 6)."""
+        """Return the number p2 of kinematic parameters phi_J (Property 6)."""
         return len(self.phi_j_names)
 
     @abstractmethod
@@ -62,11 +64,11 @@ class RobotModel(ABC):
 
     @abstractmethod
     def Y_J(self, q, xi):  # noqa: N802 (the paper's symbol)
-        """Kinematic regressor: Y_J(q, xi) @ phi_J == J(q)^T xi (Property 6)."""
+        """Return the kinematic regressor, with Y_J @ phi_J == J(q)^T xi (Property 6)."""
 
     @abstractmethod
     def Y(self, q, qdot, v_s=0.0):  # noqa: N802 (the paper's symbol)
-        """Dynamic regressor: Y(q, qdot) @ phi == G(q) + F_s sgn(qdot), eq. (6)."""
+        """Return the dynamic regressor, with Y @ phi == G(q) + F_s sgn(qdot), eq. (6)."""
 
     @abstractmethod
     def Y_bound(self):  # noqa: N802
@@ -74,7 +76,8 @@ class RobotModel(ABC):
 
     @abstractmethod
     def Y_J_bound(self):  # noqa: N802
-        """Bound on the Euclidean norm over l of Y_J(q, e_l)[i, k], shape (n, p2).
+        """
+        Bound on the Euclidean norm over l of Y_J(q, e_l)[i, k], shape (n, p2).
 
         e_l is the l-th unit task vector.  It bounds |Y_J(q, xi)[i, k]| by
         ||xi|| * Y_J_bound[i, k] (Cauchy-Schwarz), for every q.
@@ -87,12 +90,13 @@ class RobotModel(ABC):
     def jacobian(self, q, phi_j):
         """Return J(q) (..., m, n), rebuilt from Y_J: column l of J^T is Y_J(q, e_l) phi_J."""
         eye = np.eye(self.m)
-        cols = [self.Y_J(q, eye[l]) @ phi_j for l in range(self.m)]
+        cols = [self.Y_J(q, unit) @ phi_j for unit in eye]
         return np.stack(cols, axis=-2)
 
 
 class PlanarArm(RobotModel):
-    """Planar n-link arm; the task space is the end-effector (x, y) in the arm's plane.
+    """
+    Planar n-link arm; the task space is the end-effector (x, y) in the arm's plane.
 
     phi_J = [L_1 .. L_n], the link lengths (the last one includes the tool).
     phi = [theta_1 .. theta_n, Fs_1 .. Fs_n] when gravity acts in the plane
@@ -155,7 +159,8 @@ class PlanarArm(RobotModel):
 
 
 class TwoLinkArm(PlanarArm):
-    """The horizontal two-link arm of Sec. V: phi_J = [L1, L2], phi = [Fs1, Fs2].
+    """
+    The horizontal two-link arm of Sec. V: phi_J = [L1, L2], phi = [Fs1, Fs2].
 
     Written out in the closed form of eq. (50), so it doubles as a check on
     the general PlanarArm.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Parameter schema and the ROS-form parameter YAML, shared by nodes and the reference sim.
+"""
+Parameter schema and the ROS-form parameter YAML, shared by nodes and the reference sim.
 
 One table per node: name, default, type, description, optional numeric
 range.  The nodes declare ROS parameters from these tables; the reference
@@ -109,7 +110,8 @@ def defaults(table):
 
 
 def load_sections(*paths):
-    """Read ROS parameter YAML files; return {node_name: {param: value}}.
+    """
+    Read ROS parameter YAML files; return {node_name: {param: value}}.
 
     Later files override earlier ones, as repeated ``--params-file`` do.  The
     '/**' wildcard section is merged under every named node.
@@ -170,7 +172,8 @@ def plant_from_params(values):
                 'initial_positions', 'initial_velocities'):
         arr = np.asarray(values[key], dtype=float)
         if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-            raise ConfigError(key, f'expected {n} finite values (one per joint), got {values[key]}')
+            raise ConfigError(key, f'expected {n} finite values (one per joint), '
+                              f'got {values[key]}')
         arrays[key] = arr
     for key in ('link_lengths', 'link_masses'):
         if np.any(arrays[key] <= 0):

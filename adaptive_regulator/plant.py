@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Analytic planar-arm plant for the reference simulation, eq. (2).
+"""
+Analytic planar-arm plant for the reference simulation, eq. (2).
 
 Links are uniform rods: centre of mass at mid-length, inertia m L^2 / 12
 about it.  Gravity g acts along -y in the arm's plane (0 for a horizontal
@@ -29,7 +30,8 @@ FRICTION_MODELS = ('sign', 'tanh', 'stiction')
 
 @dataclass(frozen=True)
 class PlanarPlant:
-    """Physical parameters of a planar arm plus its friction model.
+    """
+    Physical parameters of a planar arm plus its friction model.
 
     friction_model: 'sign' (F_s sgn(qdot), sgn(0) = 0), 'tanh'
     (F_s tanh(qdot / friction_smoothing)) or 'stiction' (Coulomb friction as
@@ -58,11 +60,12 @@ class PlanarPlant:
 
     @property
     def n(self):
-        """Number of joints."""
+        """Return the number of joints."""
         return len(self.link_lengths)
 
     def terms(self, q, qdot):
-        """Return (M(q), V_m(q, qdot) qdot + G(q)) from the links' centre-of-mass Jacobians.
+        """
+        Return (M(q), V_m(q, qdot) qdot + G(q)) from the links' centre-of-mass Jacobians.
 
         J_v,j[:, i] = sum_{i <= k <= j} lever[j, k] du(s_k), with s the absolute
         link angles and du(s) = [-sin s, cos s]; the rotational part of M is
@@ -105,7 +108,8 @@ class PlanarPlant:
         return phi, np.array(self.link_lengths, dtype=float)
 
     def step(self, q, qdot, tau, dt, terms=None):
-        """Advance one semi-implicit Euler step; return the new (q, qdot).
+        """
+        Advance one semi-implicit Euler step; return the new (q, qdot).
 
         ``terms`` may pass in (M, bias) already computed for this state.
         """
@@ -118,7 +122,8 @@ class PlanarPlant:
         return q + dt * qdot, qdot
 
     def _stick(self, free, m_inv, dt, sweeps=30):
-        """Apply the friction impulses |p_i| <= F_s,i dt that oppose motion (Gauss-Seidel).
+        """
+        Apply the friction impulses |p_i| <= F_s,i dt that oppose motion (Gauss-Seidel).
 
         Each joint's impulse is the one that would stop it, clipped to what
         the friction can hold, so a joint sticks exactly when it can.
@@ -126,7 +131,13 @@ class PlanarPlant:
         limit = self.coulomb_friction * dt
         impulse = np.zeros(self.n)
         for _ in range(sweeps):
+            before = impulse.copy()
             for i in range(self.n):
                 vel = free[i] - m_inv[i] @ impulse
                 impulse[i] = np.clip(impulse[i] + vel / m_inv[i, i], -limit[i], limit[i])
-        return free - m_inv @ impulse
+            if np.array_equal(impulse, before):
+                break
+        qdot = free - m_inv @ impulse
+        # Joints whose friction is not saturated are held: zero, not round-off.
+        qdot[np.abs(impulse) < limit] = 0.0
+        return qdot

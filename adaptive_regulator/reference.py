@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Reference simulation: the regulator on the analytic plant, no ROS involved.
+"""
+Reference simulation: the regulator on the analytic plant, no ROS involved.
 
     python -m adaptive_regulator.reference PARAMS.yaml [--duration S]
         [--summary OUT.json] [--trace OUT.csv] [--plot OUT.png]
@@ -48,7 +49,8 @@ def load_scenario(*paths):
     config, estimates = regulator_from_params(ctrl)
     plant, q0, qdot0, dt = plant_from_params(plant_values)
     if plant.n != config.model.n:
-        raise ConfigError('joint_names', f'plant has {plant.n} joints, controller {config.model.n}')
+        raise ConfigError('joint_names',
+                          f'plant has {plant.n} joints, controller {config.model.n}')
     return config, estimates, plant, q0, qdot0, dt, ctrl['allow_exceeding_limits']
 
 
@@ -130,7 +132,8 @@ def main(argv=None):
             print(f'wrote {path}', file=sys.stderr)
     if args.plot:
         from .plotting import plot_run
-        plot_run(trace, summary, args.plot, title='reference simulation: ' + ' + '.join(args.params))
+        plot_run(trace, summary, args.plot,
+                 title='reference simulation: ' + ' + '.join(args.params))
         print(f'wrote {args.plot}', file=sys.stderr)
     print(f'final |e| = {summary["final_error_norm"] * 1000:.3f} mm, settle(1 mm) = '
           f'{summary["settle_time_1mm"]} s, peak |tau| = {summary["max_abs_effort"]} N m, '

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The adaptive regulator of Dixon (2007): control law (11), adaptation (14)-(16).
+"""
+The adaptive regulator of Dixon (2007): control law (11), adaptation (14)-(16).
 
 Configuration (model, gains, boxes, setpoint) is the frozen
 ``RegulatorConfig``; what evolves (phi_hat, phi_J_hat) is ``Estimates``.
@@ -57,7 +58,8 @@ class Box:
 
     def project(self, estimate, omega):
         """Corrected proj{Omega} (notes section 1): stop only motion that leaves the box."""
-        blocked = ((estimate >= self.upper) & (omega > 0)) | ((estimate <= self.lower) & (omega < 0))
+        blocked = (((estimate >= self.upper) & (omega > 0))
+                   | ((estimate <= self.lower) & (omega < 0)))
         return np.where(blocked, 0.0, omega)
 
 
@@ -97,7 +99,8 @@ def _setpoint(model, phi_j_box, value):
 
 @dataclass(frozen=True)
 class RegulatorConfig:
-    """Everything the law needs that does not change while it runs.
+    """
+    Everything the law needs that does not change while it runs.
 
     kp (m,) and kv (n,) are the diagonals of Kp and Kv; gamma_dynamic (p,) and
     gamma_kinematic (p2,) the diagonals of Gamma0 and Gamma1; sign_smoothing is
@@ -120,7 +123,8 @@ class RegulatorConfig:
     def create(cls, model, *, setpoint, kp, kv, epsilon, gamma_dynamic, gamma_kinematic,
                phi_initial, phi_lower, phi_upper, phi_j_initial, phi_j_lower, phi_j_upper,
                sign_smoothing=0.0, effort_limits=None):
-        """Validate every argument and return (config, initial Estimates).
+        """
+        Validate every argument and return (config, initial Estimates).
 
         Raises ConfigError (a ValueError) naming the first bad parameter.
         """
@@ -163,7 +167,8 @@ class Estimates:
 
 
 def control(config, est, q, qdot, x):
-    """Return (tau, e) of eq. (11) with diagonal Kp in task space.
+    """
+    Return (tau, e) of eq. (11) with diagonal Kp in task space.
 
     tau = Y(q, qdot) phi_hat - Y_J(q, Kp Tanh(e)) phi_J_hat - Kv Tanh(qdot)
     where Y_J(q, Kp Tanh(e)) phi_J_hat = Jhat^T Kp Tanh(e), eq. (13).
@@ -177,7 +182,8 @@ def control(config, est, q, qdot, x):
 
 
 def adaptation_rates(config, est, q, qdot, e):
-    """Return (Omega_o, Omega_1) of eq. (15) with the signs of notes section 1.
+    """
+    Return (Omega_o, Omega_1) of eq. (15) with the signs of notes section 1.
 
     Omega_o = -Gamma0 Y^T (qdot + eps Jhat^T Tanh(e))
     Omega_1 =  Gamma1 Y_J(q, Kp Tanh(e))^T qdot
@@ -216,7 +222,8 @@ class DixonRegulator:
 
 
 def lyapunov(config, est, q, qdot, x, mass, phi, phi_j):
-    """Return V of eq. (35) with diagonal Kp (notes section 2); needs the true plant.
+    """
+    Return V of eq. (35) with diagonal Kp (notes section 2); needs the true plant.
 
     V = 1/2 qdot^T M qdot + eps Tanh(e)^T Jhat M qdot + sum_i kp_i ln cosh(e_i)
         + 1/2 phi_tilde^T Gamma0^-1 phi_tilde + 1/2 phi_tilde_J^T Gamma1^-1 phi_tilde_J

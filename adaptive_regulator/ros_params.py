@@ -20,7 +20,8 @@ from .params import resolve
 
 
 def declare_table(node, table):
-    """Declare every parameter of ``table`` on ``node``; return {name: value}.
+    """
+    Declare every parameter of ``table`` on ``node``; return {name: value}.
 
     Scalars with a range get a FloatingPointRange or IntegerRange, so `ros2 param describe`
     shows it and rclpy rejects out-of-range sets by itself.  Values are then

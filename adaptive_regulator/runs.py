@@ -20,7 +20,8 @@ import pathlib
 
 
 def new_run_dir(kind, root=None):
-    """Create and return a fresh folder runs/<date>-<time>-<kind>[-N].
+    """
+    Create and return a fresh folder runs/<date>-<time>-<kind>[-N].
 
     The root is ``root``, else $ADAPTIVE_REGULATOR_RUNS, else ./runs.
     """

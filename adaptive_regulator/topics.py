@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Topic names, QoS profiles and the layout of ~/state, shared by every node.
+"""
+Topic names, QoS profiles and the layout of ~/state, shared by every node.
 
 ~/state (std_msgs/Float64MultiArray) is one flat record per control update:
 

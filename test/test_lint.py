@@ -1,0 +1,52 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The ament linters as tests: flake8, pep257 and the copyright header."""
+
+import pathlib
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+PATHS = [str(ROOT / p) for p in ('adaptive_regulator', 'sim_bridge', 'test', 'launch',
+                                 'setup.py')]
+
+
+@pytest.mark.linter
+def test_flake8():
+    from ament_flake8.main import main_with_errors
+    rc, errors = main_with_errors(argv=PATHS)
+    assert rc == 0, f'{len(errors)} flake8 errors:\n' + '\n'.join(errors)
+
+
+@pytest.mark.linter
+def test_pep257():
+    from ament_pep257.main import main
+    assert main(argv=PATHS) == 0, 'pep257 errors, see the output above'
+
+
+@pytest.mark.linter
+def test_copyright():
+    """ament_copyright where installed (full ROS), else the same header check by hand."""
+    try:
+        from ament_copyright.main import main
+    except ImportError:
+        missing = [str(p) for path in PATHS for p in
+                   (pathlib.Path(path).rglob('*.py') if pathlib.Path(path).is_dir()
+                    else [pathlib.Path(path)])
+                   if 'Licensed under the Apache License, Version 2.0' not in p.read_text()
+                   or not p.read_text().startswith('# Copyright ')]
+        assert not missing, 'files without the Apache-2.0 header: ' + ', '.join(missing)
+    else:
+        assert main(argv=PATHS + ['exclude', '.venv']) == 0
