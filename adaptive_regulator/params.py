@@ -39,26 +39,31 @@ class Param:
     description: str
     lower: float = None
     upper: float = None
+    read_only: bool = False
 
 
 CONTROLLER_NODE = 'regulator'
 PLANT_NODE = 'sim'
 
 CONTROLLER_PARAMS = (
-    Param('joints', ['joint1', 'joint2'], 'Joint names, in the order of q, tau and the command.'),
-    Param('model', 'two_link', "Robot model: 'two_link' (Sec. V, eq. 50) or 'planar' (n links)."),
+    Param('joints', ['joint1', 'joint2'], 'Joint names, in the order of q, tau and the command.',
+          read_only=True),
+    Param('model', 'two_link', "Robot model: 'two_link' (Sec. V, eq. 50) or 'planar' (n links).",
+          read_only=True),
     Param('gravity', 0.0, 'g [m/s^2] in the model regressor, acting along -y in the arm plane; '
-          '0 for a horizontal arm (no gravity columns in Y).', 0.0, 100.0),
+          '0 for a horizontal arm (no gravity columns in Y).', 0.0, 100.0, read_only=True),
     Param('setpoint', [2.6, -0.08], 'Task-space setpoint x_d [m], eq. (10).'),
     Param('kp', [120.0, 80.0], 'Diagonal of Kp [N], one per task axis, eq. (11).'),
     Param('kv', [1.0, 1.0], 'Diagonal of Kv [N m], one per joint, eq. (11).'),
     Param('epsilon', 0.005, 'Adaptation weighting gain eps [1/s], eq. (15).', 1e-12, 1e3),
     Param('gamma_dynamic', [0.35, 0.025], 'Diagonal of Gamma0, one per entry of phi, eq. (15).'),
     Param('gamma_kinematic', [0.015, 0.0015], 'Diagonal of Gamma1, one per entry of phi_J.'),
-    Param('phi_initial', [0.0, 0.0], 'Initial phi_hat: [theta_1..n (if gravity), Fs_1..n].'),
+    Param('phi_initial', [0.0, 0.0], 'Initial phi_hat: [theta_1..n (if gravity), Fs_1..n].',
+          read_only=True),
     Param('phi_lower', [0.0, 0.0], 'Lower bounds of the phi box, eq. (7).'),
     Param('phi_upper', [1.0, 1.0], 'Upper bounds of the phi box, eq. (7).'),
-    Param('phi_j_initial', [1.0, 1.0], 'Initial phi_J_hat [m] (link lengths for planar arms).'),
+    Param('phi_j_initial', [1.0, 1.0], 'Initial phi_J_hat [m] (link lengths for planar arms).',
+          read_only=True),
     Param('phi_j_lower', [0.1, 0.1], 'Lower bounds of the phi_J box [m], Property 6.'),
     Param('phi_j_upper', [3.0, 3.0], 'Upper bounds of the phi_J box [m], Property 6.'),
     Param('effort_limits', [1000.0, 1000.0], 'Actuator effort limits [N m]; the a-priori '

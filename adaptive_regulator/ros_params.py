@@ -29,7 +29,7 @@ def declare_table(node, table):
     simulation applies).
     """
     for p in table:
-        descriptor = ParameterDescriptor(description=p.description)
+        descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only)
         if p.lower is not None and isinstance(p.default, float):
             descriptor.floating_point_range = [FloatingPointRange(
                 from_value=float(p.lower), to_value=float(p.upper))]
@@ -37,6 +37,11 @@ def declare_table(node, table):
             descriptor.integer_range = [IntegerRange(
                 from_value=int(p.lower), to_value=int(p.upper), step=1)]
         node.declare_parameter(p.name, p.default, descriptor)
-    given = {p.name: node.get_parameter(p.name).value for p in table}
-    return resolve(table, {k: list(v) if isinstance(v, (list, tuple)) or hasattr(v, 'tolist')
-                           else v for k, v in given.items()}, node.get_name())
+    return resolve(table, plain({p.name: node.get_parameter(p.name).value for p in table}),
+                   node.get_name())
+
+
+def plain(values):
+    """Turn rclpy's array values (array.array, numpy) into lists, leaving scalars as they are."""
+    return {k: list(v) if hasattr(v, '__len__') and not isinstance(v, str) else v
+            for k, v in values.items()}

@@ -1,0 +1,203 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The controller node: JointState + measured pose in, bounded effort commands out.
+
+One command per new joint state (event-driven), computed with the newest
+pose; the adaptation integrates over the dt between joint-state stamps.
+Run: ``ros2 run adaptive_regulator controller --ros-args --params-file F.yaml``
+(or the ``controller`` console script on a pip install).
+"""
+
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, PoseStamped
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from . import topics
+from .bounds import check_effort_limits, torque_bound_per_joint
+from .params import CONTROLLER_NODE, CONTROLLER_PARAMS, regulator_from_params, resolve
+from .regulator import ConfigError, DixonRegulator
+from .ros_params import declare_table, plain
+
+PROGRESS_EVERY = 5.0  # [s of joint-state time] between progress log lines
+
+
+def _stamp(msg):
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+class RegulatorNode(Node):
+    """Dixon (2007) adaptive regulator as a ROS 2 node (default name 'regulator')."""
+
+    def __init__(self, **kwargs):
+        super().__init__(CONTROLLER_NODE, **kwargs)
+        self._values = declare_table(self, CONTROLLER_PARAMS)
+        config, estimates = regulator_from_params(self._values)
+        self._bound = check_effort_limits(config, self._values['allow_exceeding_limits'])
+        self._reg = DixonRegulator(config, estimates)
+        self._joints = list(self._values['joints'])
+        self._index_cache = {}
+        self._x = None
+        self._last_t = None
+        self._peak = np.zeros(len(self._joints))
+        self._next_progress = 0.0
+        self._updates = 0
+
+        self._cmd_pub = self.create_publisher(Float64MultiArray, topics.COMMANDS,
+                                              topics.PUBLISH_QOS)
+        self._state_pub = self.create_publisher(Float64MultiArray, '~/state', topics.PUBLISH_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_state,
+                                 topics.SENSOR_QOS)
+        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, topics.SENSOR_QOS)
+        self.create_subscription(PointStamped, '~/setpoint', self._on_setpoint, 10)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+        model = config.model
+        self._cmd = Float64MultiArray()
+        self._state = Float64MultiArray()
+        labels = topics.state_labels(model.m, model.p, model.p2, model.n)
+        self._state.layout.dim = [MultiArrayDimension(label=','.join(labels), size=len(labels),
+                                                      stride=len(labels))]
+        self.get_logger().info(
+            f'joints {self._joints}, setpoint {config.setpoint.tolist()} m; a-priori per-joint '
+            f'torque bound {np.round(self._bound, 2).tolist()} N m (effort_limits '
+            f'{self._values["effort_limits"]})')
+
+    # --- measurements -----------------------------------------------------------------
+
+    def _on_pose(self, msg):
+        p = msg.pose.position
+        self._x = np.array([p.x, p.y, p.z][:self._reg.config.model.m])
+
+    def _indices(self, names):
+        key = tuple(names)
+        if key not in self._index_cache:
+            where = {name: i for i, name in enumerate(names)}
+            missing = [j for j in self._joints if j not in where]
+            self._index_cache[key] = None if missing else np.array([where[j] for j in
+                                                                    self._joints])
+        return self._index_cache[key]
+
+    def _on_joint_state(self, msg):
+        idx = self._indices(msg.name)
+        if idx is None or self._x is None:
+            self._publish_command(np.zeros(len(self._joints)))
+            return
+        q = np.asarray(msg.position)[idx]
+        qdot = np.asarray(msg.velocity)[idx]
+        t = _stamp(msg)
+        dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
+        self._last_t = t
+        tau, e = self._reg.step(q, qdot, self._x, dt)
+        self._publish_command(tau)
+        est = self._reg.estimates
+        self._state.data = np.concatenate(([t], e, est.phi_hat, est.phi_j_hat, self._bound,
+                                           tau)).tolist()
+        self._state_pub.publish(self._state)
+        self._updates += 1
+        np.maximum(self._peak, np.abs(tau), out=self._peak)
+        if t >= self._next_progress:
+            self._next_progress = t + PROGRESS_EVERY
+            self.get_logger().info(f't = {t:6.1f} s   |e| = {np.linalg.norm(e) * 1e3:9.3f} mm   '
+                                   f'peak |tau| = {np.round(self._peak, 2).tolist()} N m')
+
+    def _publish_command(self, tau):
+        self._cmd.data = tau.tolist()
+        self._cmd_pub.publish(self._cmd)
+
+    # --- run-time changes -------------------------------------------------------------
+
+    def _on_setpoint(self, msg):
+        p = msg.point
+        try:
+            config = self._reg.config.with_setpoint([p.x, p.y, p.z][:self._reg.config.model.m])
+        except ConfigError as err:
+            self.get_logger().warning(f'setpoint rejected: {err}')
+            return
+        self._reg.config = config
+        self.get_logger().info(f'new setpoint {config.setpoint.tolist()} m')
+
+    def _on_set_parameters(self, params):
+        """Validate a parameter update as a whole; apply it only if it is valid and bounded."""
+        est = self._reg.estimates
+        given = {**self._values, **{p.name: p.value for p in params},
+                 'phi_initial': est.phi_hat.tolist(), 'phi_j_initial': est.phi_j_hat.tolist()}
+        try:
+            values = resolve(CONTROLLER_PARAMS, plain(given), self.get_name())
+            config, _ = regulator_from_params(values)
+            bound = check_effort_limits(config, values['allow_exceeding_limits'])
+        except ValueError as err:
+            reason = str(err).replace('phi_initial:', 'phi_lower/phi_upper: current phi_hat') \
+                .replace('phi_j_initial:', 'phi_j_lower/phi_j_upper: current phi_j_hat')
+            self.get_logger().warning(f'parameter update rejected: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        self._values = {**values, 'phi_initial': self._values['phi_initial'],
+                        'phi_j_initial': self._values['phi_j_initial']}
+        self._reg.config, self._bound = config, bound
+        self.get_logger().info(f'parameters updated; torque bound '
+                               f'{np.round(bound, 2).tolist()} N m')
+        return SetParametersResult(successful=True)
+
+    # --- health -----------------------------------------------------------------------
+
+    def _publish_diagnostics(self):
+        config = self._reg.config
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f'{self.get_name()}: regulator',
+                                  hardware_id='adaptive_regulator')
+        status.message = 'regulating' if self._updates else 'waiting for joint states and pose'
+        if not self._updates:
+            status.level = DiagnosticStatus.WARN
+        status.values = [KeyValue(key='updates', value=str(self._updates)),
+                         KeyValue(key='torque_bound_per_joint',
+                                  value=str(np.round(torque_bound_per_joint(config), 3).tolist())),
+                         KeyValue(key='effort_limits', value=str(self._values['effort_limits'])),
+                         KeyValue(key='peak_abs_effort',
+                                  value=str(np.round(self._peak, 3).tolist()))]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(msg)
+
+
+def main(args=None):
+    """Spin the controller until shutdown; exit 2 on a bad configuration."""
+    rclpy.init(args=args)
+    try:
+        node = RegulatorNode()
+    except (ValueError, ParameterException) as err:
+        rclpy.logging.get_logger(CONTROLLER_NODE).fatal(f'not starting: {err}')
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

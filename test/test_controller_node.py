@@ -1,0 +1,154 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The controller node in-process: message mapping, the law, parameter updates, start-up checks."""
+
+import subprocess
+import sys
+
+from adaptive_regulator.bounds import EffortLimitError
+from adaptive_regulator.controller_node import RegulatorNode
+from adaptive_regulator.reference import load_scenario
+from adaptive_regulator.regulator import adapt, ConfigError, control
+from conftest import wait_for
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+PARAMS = 'config/paper_two_link.yaml'
+
+
+@pytest.fixture
+def ros(ros_env):
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def rig(ros):
+    """Yield a controller node and a probe node that feeds it and listens, on one executor."""
+    ctrl = RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS])
+    probe = rclpy.create_node('probe')
+    received = {'cmd': [], 'state': []}
+    probe.create_subscription(Float64MultiArray, '/effort_controller/commands',
+                              lambda m: received['cmd'].append(np.array(m.data)), 10)
+    probe.create_subscription(Float64MultiArray, '/regulator/state',
+                              lambda m: received['state'].append(m), 10)
+    pubs = {'js': probe.create_publisher(JointState, '/joint_states', 10),
+            'pose': probe.create_publisher(PoseStamped, '/end_effector/pose', 10)}
+    executor = SingleThreadedExecutor()
+    executor.add_node(ctrl)
+    executor.add_node(probe)
+
+    def spin_until(pred, timeout=10.0):
+        return wait_for(lambda: executor.spin_once(timeout_sec=0.01) or pred(), timeout)
+
+    spin_until(lambda: pubs['js'].get_subscription_count()
+               and pubs['pose'].get_subscription_count()
+               and probe.count_publishers('/effort_controller/commands'))
+    yield ctrl, pubs, received, spin_until
+    executor.shutdown()
+    ctrl.destroy_node()
+    probe.destroy_node()
+
+
+def joint_state(names, q, qdot, t):
+    msg = JointState(name=names, position=list(q), velocity=list(qdot))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = int(t), int(round((t % 1) * 1e9))
+    return msg
+
+
+def pose(x):
+    msg = PoseStamped()
+    msg.pose.position.x, msg.pose.position.y = float(x[0]), float(x[1])
+    return msg
+
+
+def test_command_is_the_core_law_in_the_configured_joint_order(rig):
+    ctrl, pubs, received, spin_until = rig
+    config, est = load_scenario(PARAMS)[:2]
+    q, qdot, x = np.array([0.5, -0.5]), np.array([0.3, -0.2]), np.array([2.39, 0.86])
+    pubs['pose'].publish(pose(x))
+    spin_until(lambda: ctrl._x is not None)
+    # Reversed order plus a joint the controller does not know.
+    pubs['js'].publish(joint_state(['gripper', 'joint2', 'joint1'], [9.0, q[1], q[0]],
+                                   [9.0, qdot[1], qdot[0]], 3.0))
+    spin_until(lambda: received['cmd'])
+    expected, e = control(config, est, q, qdot, x)
+    np.testing.assert_allclose(received['cmd'][0], expected, rtol=1e-12)
+    spin_until(lambda: received['state'])
+    state = received['state'][0]
+    labels = state.layout.dim[0].label.split(',')
+    record = dict(zip(labels, state.data))
+    assert record['t'] == 3.0 and record['e_0'] == pytest.approx(e[0])
+    assert record['tau_bound_0'] == pytest.approx(434.666, abs=1e-3)
+
+
+def test_adaptation_integrates_over_the_stamp_difference(rig):
+    ctrl, pubs, received, spin_until = rig
+    config, est = load_scenario(PARAMS)[:2]
+    x = np.array([2.39, 0.86])
+    pubs['pose'].publish(pose(x))
+    spin_until(lambda: ctrl._x is not None)
+    q, qdot = np.array([0.5, -0.5]), np.array([0.3, -0.2])
+    for t in (1.0, 1.25):
+        pubs['js'].publish(joint_state(['joint1', 'joint2'], q, qdot, t))
+        count = len(received['cmd'])
+        spin_until(lambda: len(received['cmd']) > count)
+    after = adapt(config, est, q, qdot, x - config.setpoint, 0.25)
+    np.testing.assert_allclose(ctrl._reg.estimates.phi_j_hat, after.phi_j_hat, rtol=1e-12)
+    assert not np.allclose(after.phi_j_hat, est.phi_j_hat)
+
+
+def test_parameter_updates_are_validated_and_recompute_the_bound(rig):
+    ctrl = rig[0]
+    result = ctrl.set_parameters([Parameter('kv', value=[1.0, -1.0])])[0]
+    assert not result.successful and result.reason.startswith('kv:')
+    result = ctrl.set_parameters([Parameter('phi_j_lower', value=[2.5, 0.05])])[0]
+    assert not result.successful and 'phi_j_lower' in result.reason
+    result = ctrl.set_parameters([Parameter('kp', value=[1000.0, 1000.0])])[0]
+    assert not result.successful and 'effort_limits' in result.reason
+    result = ctrl.set_parameters([Parameter('kp', value=[60.0, 40.0])])[0]
+    assert result.successful
+    assert ctrl._reg.config.kp.tolist() == [60.0, 40.0]
+    assert ctrl._bound[0] == pytest.approx(1.0 + np.hypot(60, 40) * 3.0 + 1.0)
+    result = ctrl.set_parameters([Parameter('joints', value=['a', 'b'])])[0]
+    assert not result.successful   # read-only
+
+
+def test_refuses_to_start_when_the_bound_exceeds_the_limits(ros):
+    over = [Parameter('effort_limits', value=[100.0, 100.0])]
+    with pytest.raises(EffortLimitError, match='joint 0'):
+        RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS],
+                      parameter_overrides=over)
+    node = RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS],
+                         parameter_overrides=over + [Parameter('allow_exceeding_limits',
+                                                               value=True)])
+    node.destroy_node()
+    with pytest.raises(ConfigError, match='^kp:'):
+        RegulatorNode(parameter_overrides=[Parameter('kp', value=[1.0, 2.0, 3.0])])
+
+
+def test_bad_configuration_exits_nonzero_with_the_parameter_named(ros_env):
+    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.controller_node',
+                           '--ros-args', '--params-file', PARAMS, '-p', 'kv:=[1.0, -2.0]'],
+                          capture_output=True, text=True, timeout=60, env=ros_env)
+    assert proc.returncode == 2
+    assert 'kv:' in proc.stderr + proc.stdout
