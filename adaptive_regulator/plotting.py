@@ -42,7 +42,9 @@ def plot_run(trace, summary, path, title=''):
     axes[2].set_ylabel('tau [N m]  (Fig. 2)')
     peak = max(summary['max_abs_effort'])
     axes[2].set_ylim(-1.3 * peak, 1.3 * peak)
-    axes[2].legend(loc='upper right', title='dashed: a-priori bound (off scale if not shown)')
+    off_scale = min(bound) > 1.3 * peak
+    axes[2].legend(loc='upper right', title='a-priori bound ' + (
+        f'{[round(b, 1) for b in bound]} N m, off scale' if off_scale else 'dashed'))
     for key, style in (('phi_hat', '-'), ('phi_j_hat', '-.')):
         for i in range(trace[key].shape[1]):
             axes[3].plot(t, trace[key][:, i], ls=style, label=f'{key}[{i}]')
