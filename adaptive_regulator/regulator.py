@@ -166,6 +166,45 @@ class Estimates:
         return Estimates(self.phi_hat.copy(), self.phi_j_hat.copy())
 
 
+def _mv(matrix, vector):
+    """Matrix-vector product over the last axes; leading (batch) axes broadcast."""
+    return (matrix @ vector[..., None])[..., 0]
+
+
+def _mtv(matrix, vector):
+    """Transposed matrix-vector product over the last axes, batch axes broadcast."""
+    return (vector[..., None, :] @ matrix)[..., 0, :]
+
+
+def _regressors(config, q, qdot, x):
+    """Return e, Tanh(e), Y(q, qdot) and Y_J(q, Kp Tanh(e)): all the law needs of the state."""
+    e = x - config.setpoint
+    tanh_e = np.tanh(e)
+    return (e, tanh_e, config.model.Y(q, qdot, config.sign_smoothing),
+            config.model.Y_J(q, config.kp * tanh_e))
+
+
+def _torque(config, est, qdot, y, y_j_kp):
+    """Eq. (11): Y phi_hat - Y_J(q, Kp Tanh(e)) phi_J_hat - Kv Tanh(qdot)."""
+    return _mv(y, est.phi_hat) - _mv(y_j_kp, est.phi_j_hat) - config.kv * np.tanh(qdot)
+
+
+def _rates(config, est, q, qdot, tanh_e, y, y_j_kp):
+    """Eq. (15) with the signs of notes section 1 (see adaptation_rates)."""
+    jhat_t_tanh = _mv(config.model.Y_J(q, tanh_e), est.phi_j_hat)
+    omega_o = -config.gamma_dynamic * _mtv(y, qdot + config.epsilon * jhat_t_tanh)
+    omega_1 = config.gamma_kinematic * _mtv(y_j_kp, qdot)
+    return omega_o, omega_1
+
+
+def _integrate(config, est, omega_o, omega_1, dt):
+    """Eq. (14) with the corrected projection (16), one Euler step of dt, then clip."""
+    phi = config.phi_box.clip(est.phi_hat + dt * config.phi_box.project(est.phi_hat, omega_o))
+    phi_j = config.phi_j_box.clip(
+        est.phi_j_hat + dt * config.phi_j_box.project(est.phi_j_hat, omega_1))
+    return Estimates(phi, phi_j)
+
+
 def control(config, est, q, qdot, x):
     """
     Return (tau, e) of eq. (11) with diagonal Kp in task space.
@@ -173,37 +212,36 @@ def control(config, est, q, qdot, x):
     tau = Y(q, qdot) phi_hat - Y_J(q, Kp Tanh(e)) phi_J_hat - Kv Tanh(qdot)
     where Y_J(q, Kp Tanh(e)) phi_J_hat = Jhat^T Kp Tanh(e), eq. (13).
     """
-    model = config.model
-    e = x - config.setpoint
-    y = model.Y(q, qdot, config.sign_smoothing)
-    y_j = model.Y_J(q, config.kp * np.tanh(e))
-    tau = y @ est.phi_hat - y_j @ est.phi_j_hat - config.kv * np.tanh(qdot)
-    return tau, e
+    e, _, y, y_j_kp = _regressors(config, q, qdot, x)
+    return _torque(config, est, qdot, y, y_j_kp), e
 
 
-def adaptation_rates(config, est, q, qdot, e):
+def adaptation_rates(config, est, q, qdot, x):
     """
     Return (Omega_o, Omega_1) of eq. (15) with the signs of notes section 1.
 
     Omega_o = -Gamma0 Y^T (qdot + eps Jhat^T Tanh(e))
     Omega_1 =  Gamma1 Y_J(q, Kp Tanh(e))^T qdot
     """
-    model = config.model
-    tanh_e = np.tanh(e)
-    jhat_t_tanh = model.Y_J(q, tanh_e) @ est.phi_j_hat
-    y = model.Y(q, qdot, config.sign_smoothing)
-    omega_o = -config.gamma_dynamic * (y.T @ (qdot + config.epsilon * jhat_t_tanh))
-    omega_1 = config.gamma_kinematic * (model.Y_J(q, config.kp * tanh_e).T @ qdot)
-    return omega_o, omega_1
+    _, tanh_e, y, y_j_kp = _regressors(config, q, qdot, x)
+    return _rates(config, est, q, qdot, tanh_e, y, y_j_kp)
 
 
-def adapt(config, est, q, qdot, e, dt):
-    """Advance the estimates by dt with proj{Omega} (eq. 14, corrected 16), then clip."""
-    omega_o, omega_1 = adaptation_rates(config, est, q, qdot, e)
-    phi = config.phi_box.clip(est.phi_hat + dt * config.phi_box.project(est.phi_hat, omega_o))
-    phi_j = config.phi_j_box.clip(
-        est.phi_j_hat + dt * config.phi_j_box.project(est.phi_j_hat, omega_1))
-    return Estimates(phi, phi_j)
+def adapt(config, est, q, qdot, x, dt):
+    """Return the estimates advanced by dt with proj{Omega} (eq. 14, corrected 16)."""
+    return _integrate(config, est, *adaptation_rates(config, est, q, qdot, x), dt)
+
+
+def step(config, est, q, qdot, x, dt):
+    """
+    Return (estimates, tau, e): adapt over the elapsed dt, then apply eq. (11).
+
+    The regressors are evaluated once for both.  Every argument may carry
+    leading batch axes (N plants at once); dt may be 0 (first sample).
+    """
+    e, tanh_e, y, y_j_kp = _regressors(config, q, qdot, x)
+    est = _integrate(config, est, *_rates(config, est, q, qdot, tanh_e, y, y_j_kp), dt)
+    return est, _torque(config, est, qdot, y, y_j_kp), e
 
 
 class DixonRegulator:
@@ -215,10 +253,8 @@ class DixonRegulator:
 
     def step(self, q, qdot, x, dt):
         """Adapt over the elapsed dt at the current sample, then return (tau, e)."""
-        if dt > 0:
-            e = x - self.config.setpoint
-            self.estimates = adapt(self.config, self.estimates, q, qdot, e, dt)
-        return control(self.config, self.estimates, q, qdot, x)
+        self.estimates, tau, e = step(self.config, self.estimates, q, qdot, x, dt)
+        return tau, e
 
 
 def lyapunov(config, est, q, qdot, x, mass, phi, phi_j):
@@ -229,13 +265,13 @@ def lyapunov(config, est, q, qdot, x, mass, phi, phi_j):
         + 1/2 phi_tilde^T Gamma0^-1 phi_tilde + 1/2 phi_tilde_J^T Gamma1^-1 phi_tilde_J
     """
     e = x - config.setpoint
-    jhat_t_tanh = config.model.Y_J(q, np.tanh(e)) @ est.phi_j_hat
-    mq = mass @ qdot
+    jhat_t_tanh = _mv(config.model.Y_J(q, np.tanh(e)), est.phi_j_hat)
+    mq = _mv(mass, qdot)
     phi_t = phi - est.phi_hat
     phi_jt = phi_j - est.phi_j_hat
     # ln cosh(e) written to stay finite for large |e|.
     log_cosh = np.abs(e) + np.log1p(np.exp(-2 * np.abs(e))) - np.log(2.0)
-    return (0.5 * qdot @ mq + config.epsilon * jhat_t_tanh @ mq
-            + config.kp @ log_cosh
-            + 0.5 * phi_t @ (phi_t / config.gamma_dynamic)
-            + 0.5 * phi_jt @ (phi_jt / config.gamma_kinematic))
+    return ((0.5 * qdot + config.epsilon * jhat_t_tanh) * mq).sum(-1) \
+        + (config.kp * log_cosh).sum(-1) \
+        + 0.5 * (phi_t * phi_t / config.gamma_dynamic).sum(-1) \
+        + 0.5 * (phi_jt * phi_jt / config.gamma_kinematic).sum(-1)

@@ -112,7 +112,7 @@ def test_adaptation_integrates_over_the_stamp_difference(rig):
         pubs['js'].publish(joint_state(['joint1', 'joint2'], q, qdot, t))
         count = len(received['cmd'])
         spin_until(lambda: len(received['cmd']) > count)
-    after = adapt(config, est, q, qdot, x - config.setpoint, 0.25)
+    after = adapt(config, est, q, qdot, x, 0.25)
     np.testing.assert_allclose(ctrl._reg.estimates.phi_j_hat, after.phi_j_hat, rtol=1e-12)
     assert not np.allclose(after.phi_j_hat, est.phi_j_hat)
 

@@ -18,7 +18,7 @@ from adaptive_regulator.bounds import (check_effort_limits, EffortLimitError, ga
                                        torque_bound_eq29, torque_bound_per_joint)
 from adaptive_regulator.models import PlanarArm, TwoLinkArm
 from adaptive_regulator.regulator import (adapt, adaptation_rates, Box, control, Estimates,
-                                          RegulatorConfig)
+                                          RegulatorConfig, step)
 import numpy as np
 import pytest
 
@@ -93,7 +93,7 @@ def test_control_law_closed_form_two_link():
     tau, e_out = control(config, est, q, qdot, x)
     np.testing.assert_allclose(tau, expected, atol=1e-12)
     np.testing.assert_allclose(e_out, e)
-    omega_o, omega_1 = adaptation_rates(config, est, q, qdot, e)
+    omega_o, omega_1 = adaptation_rates(config, est, q, qdot, x)
     np.testing.assert_allclose(omega_o, -config.gamma_dynamic * np.sign(qdot)
                                * (qdot + 0.005 * jhat.T @ np.tanh(e)), atol=1e-12)
     xi = config.kp * np.tanh(e)
@@ -149,3 +149,25 @@ def test_gain_conditions_report():
     assert report['lambda_min_JJt_near_setpoint'] > 0.1
     assert report['eq32_holds'] and report['eq33_holds']
     assert report['epsilon_max_eq33'] == pytest.approx(0.5 / (2 * 3.3 * 5.0))
+
+
+@pytest.mark.parametrize('model', [TwoLinkArm(), PlanarArm(3, gravity=9.81)],
+                         ids=['two_link', 'planar3g'])
+def test_batched_step_equals_the_scalar_step(model):
+    """One call over N plants gives what N scalar calls give, to round-off."""
+    rng = np.random.default_rng(9)
+    config, _ = make_config(model, rng)
+    n_plants = 50
+    est = Estimates(rng.uniform(config.phi_box.lower, config.phi_box.upper, (n_plants, model.p)),
+                    rng.uniform(config.phi_j_box.lower, config.phi_j_box.upper,
+                                (n_plants, model.p2)))
+    q = rng.uniform(-np.pi, np.pi, (n_plants, model.n))
+    qdot = rng.normal(size=(n_plants, model.n))
+    x = rng.normal(size=(n_plants, model.m))
+    batch_est, batch_tau, _ = step(config, est, q, qdot, x, 0.01)
+    for i in range(n_plants):
+        one = Estimates(est.phi_hat[i], est.phi_j_hat[i])
+        est_i, tau_i, _ = step(config, one, q[i], qdot[i], x[i], 0.01)
+        np.testing.assert_allclose(batch_tau[i], tau_i, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(batch_est.phi_j_hat[i], est_i.phi_j_hat, rtol=1e-12)
+        np.testing.assert_allclose(batch_est.phi_hat[i], est_i.phi_hat, rtol=1e-12)
