@@ -1,0 +1,115 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The PyBullet arm against the analytic plant: dynamics, tip, gravity, stiction."""
+
+from adaptive_regulator.models import PlanarArm
+from adaptive_regulator.plant import PlanarPlant
+import numpy as np
+import pybullet
+import pytest
+from sim_bridge.pybullet_arm import PyBulletArm
+
+LENGTHS = np.array([1.8, 0.81, 0.5])
+MASSES = np.array([3.0, 1.5, 0.7])
+Q0 = np.array([0.5, -0.5, 0.3])
+DT = 1e-3
+JOINTS = ['joint1', 'joint2', 'joint3']
+
+
+def make_plant(gravity=0.0, coulomb=(0.0, 0.0, 0.0), model='sign'):
+    """Return the three-link test plant."""
+    return PlanarPlant(LENGTHS, MASSES, np.array(coulomb, dtype=float), np.zeros(3),
+                       gravity, model, 0.01)
+
+
+@pytest.fixture
+def make_arm():
+    """Build PyBulletArms at q0 (at rest) and close them after the test."""
+    arms = []
+
+    def build(plant, q0=Q0):
+        arms.append(PyBulletArm(plant, JOINTS, q0, np.zeros(3), DT))
+        return arms[-1]
+    yield build
+    for arm in arms:
+        arm.close()
+
+
+def smooth_torques(seed, steps):
+    """Return seeded sums of sinusoids, one row per step [N m]."""
+    rng = np.random.default_rng(seed)
+    amp, freq = rng.normal(0, 2, (3, 3)), rng.uniform(0.5, 5, (3, 3))
+    phase = rng.uniform(0, 7, (3, 3))
+    t = np.arange(steps)[:, None, None] * DT
+    return (amp * np.sin(freq * t + phase)).sum(1)
+
+
+@pytest.mark.parametrize('gravity', [0.0, 9.81])
+def test_follows_analytic_plant(make_arm, gravity):
+    plant = make_plant(gravity)
+    arm = make_arm(plant)
+    q, qdot = Q0.copy(), np.zeros(3)
+    joint_error = tip_error = 0.0
+    for tau in smooth_torques(seed=3, steps=1000):
+        q, qdot = plant.step(q, qdot, tau, DT)
+        arm.step(tau)
+        q_sim, _ = arm.state()
+        joint_error = max(joint_error, np.abs(q_sim - q).max())
+        tip = PlanarArm(3).forward_kinematics(q_sim, LENGTHS)
+        tip_error = max(tip_error, np.abs(arm.end_effector_position() - tip).max())
+    assert np.abs(q - Q0).max() > 0.5  # the arm really moved
+    # Both are semi-implicit Euler on the same model, so they differ by rounding
+    # only: measured 3e-14 rad here (2e-12 rad over other seeds at up to 190 rad/s).
+    assert joint_error < 1e-11
+    assert tip_error < 1e-12  # measured 1.3e-15 m
+
+
+def test_gravity_torque_holds_static_pose(make_arm):
+    plant = make_plant(gravity=9.81)
+    q0 = np.array([0.3, 0.7, -1.1])
+    arm = make_arm(plant, q0)
+    zeros = [0.0] * 3
+    inverse = pybullet.calculateInverseDynamics(arm.body, list(q0), zeros, zeros,
+                                                physicsClientId=arm.client)
+    hold = plant.terms(q0, np.zeros(3))[1]
+    np.testing.assert_allclose(inverse, hold, atol=1e-9)
+    for _ in range(500):
+        arm.step(hold)
+    np.testing.assert_allclose(arm.state()[0], q0, atol=1e-9)
+    for _ in range(100):
+        arm.step(np.zeros(3))
+    assert np.abs(arm.state()[0] - q0).max() > 1e-2  # without it, the arm falls
+
+
+def test_stiction_holds_below_and_slips_above(make_arm):
+    coulomb = np.array([2.0, 1.0, 0.5])
+    plant = make_plant(coulomb=coulomb, model='stiction')
+    below = make_arm(plant)
+    for _ in range(500):
+        below.step(0.9 * coulomb * [1, -1, 1])
+    q, qdot = below.state()
+    np.testing.assert_allclose(q, Q0, atol=1e-9)
+    np.testing.assert_allclose(qdot, 0.0, atol=1e-9)
+
+    above = make_arm(plant)
+    tau = coulomb * [1.2, 0.0, -1.1]
+    q, qdot = Q0.copy(), np.zeros(3)
+    for _ in range(500):
+        q, qdot = plant.step(q, qdot, tau, DT)
+        above.step(tau)
+    q_sim, qdot_sim = above.state()
+    assert np.abs(qdot_sim[[0, 2]]).min() > 1e-2
+    # The same impulse-based stiction as PlanarPlant._stick (measured 1e-15 rad apart).
+    np.testing.assert_allclose(q_sim, q, atol=1e-9)

@@ -1,0 +1,192 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The sim node as a process: topics, lockstep stepping, the watchdog, shutdown, bad parameters."""
+
+import os
+import pathlib
+import signal
+import time
+
+from adaptive_regulator import topics
+from adaptive_regulator.models import PlanarArm
+from conftest import wait_for
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+pytestmark = pytest.mark.dds
+
+PARAMS = str(pathlib.Path(__file__).resolve().parent.parent / 'config' / 'paper_two_link.yaml')
+DT = 0.001  # time_step in PARAMS
+
+
+def start_sim(processes, *overrides):
+    """Start the sim node on PARAMS with ``name:=value`` overrides."""
+    args = [arg for override in overrides for arg in ('-p', override)]
+    return processes.python('-m', 'sim_bridge.sim_node', '--ros-args', '--params-file', PARAMS,
+                            *args)
+
+
+def step_of(msg):
+    """Return the plant step of a stamped message."""
+    return round((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9) / DT)
+
+
+class Probe:
+    """A test-side node that records states and poses and sends commands."""
+
+    def __init__(self):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+        self.node = rclpy.create_node('probe', context=self.context)
+        self.states, self.poses = [], []
+        self.node.create_subscription(JointState, topics.JOINT_STATES, self.states.append,
+                                      topics.PUBLISH_QOS)
+        self.node.create_subscription(PoseStamped, topics.POSE, self.poses.append,
+                                      topics.PUBLISH_QOS)
+        self.commands = self.node.create_publisher(Float64MultiArray, topics.COMMANDS,
+                                                   topics.PUBLISH_QOS)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def send(self, effort):
+        """Publish one effort command."""
+        self.commands.publish(Float64MultiArray(data=[float(v) for v in effort]))
+
+    def spin_until(self, predicate, timeout, what):
+        """Spin until ``predicate()`` is truthy; fail after ``timeout`` seconds."""
+        return wait_for(lambda: self.executor.spin_once(timeout_sec=0.005) or predicate(),
+                        timeout, interval=0.0, what=what)
+
+    def spin_for(self, seconds):
+        """Spin for ``seconds`` (for checking that nothing happens)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def close(self):
+        """Destroy the node and shut the context down."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def probe(ros_env):
+    """Yield a Probe on the test's private domain."""
+    probe = Probe()
+    yield probe
+    probe.close()
+
+
+def test_lockstep_waits_for_commands_and_steps_once_per_command(processes, probe):
+    start_sim(processes, 'mode:=lockstep', 'lockstep_timeout:=30.0')
+    # Before any command, state 0 is re-published and time stands still.
+    probe.spin_until(lambda: len(probe.states) >= 3 and probe.poses, 30, 'state 0, three times')
+    state, pose = probe.states[0], probe.poses[0]
+    assert [step_of(m) for m in probe.states] == [0] * len(probe.states)
+    assert list(state.name) == ['joint1', 'joint2']
+    assert len(state.position) == len(state.velocity) == 2 and list(state.effort) == [0.0, 0.0]
+    np.testing.assert_allclose(state.position, [0.5, -0.5], atol=1e-12)
+    assert pose.header.frame_id == 'world' and step_of(pose) == 0
+    tip = PlanarArm(2).forward_kinematics(np.array([0.5, -0.5]), np.array([1.80, 0.81]))
+    np.testing.assert_allclose([pose.pose.position.x, pose.pose.position.y], tip, atol=1e-12)
+
+    # The first command may be lost while the sim's subscription still matches ours.
+    probe.spin_until(lambda: probe.send([0.0, 0.0]) or probe.spin_for(0.2)
+                     or step_of(probe.states[-1]) > 0, 10, 'the first step')
+    for i in range(20):
+        k, effort = step_of(probe.states[-1]), [0.5 + i, -0.25 * i]
+        probe.send(effort)
+        probe.spin_until(lambda: step_of(probe.states[-1]) > k, 5, f'the step after {k}')
+        assert step_of(probe.states[-1]) == k + 1
+        assert list(probe.states[-1].effort) == effort  # lockstep applies the answer itself
+    # Malformed commands are ignored, and nothing else advances the plant.
+    probe.send([1.0])
+    probe.send([float('nan'), 0.0])
+    probe.spin_for(0.5)
+    assert step_of(probe.states[-1]) == k + 1
+    assert step_of(probe.poses[-1]) == k + 1  # pose_rate 1000 Hz: a pose every step
+
+
+def test_lockstep_start_waits_for_subscribers_and_pose_latency(processes, probe):
+    start_sim(processes, 'mode:=lockstep', 'wait_for_subscribers:=2', 'pose_latency_steps:=3',
+              'pose_rate:=500.0')
+    probe.spin_until(lambda: probe.states, 30, 'state 0')
+    probe.spin_until(lambda: probe.send([1.0, 1.0]) or probe.spin_for(0.1)
+                     or probe.commands.get_subscription_count(), 10, 'the sim subscribing')
+    probe.spin_for(0.5)
+    assert step_of(probe.states[-1]) == 0  # one subscriber of /joint_states, two wanted
+    probe.node.create_subscription(JointState, topics.JOINT_STATES, lambda _: None,
+                                   topics.PUBLISH_QOS)
+    probe.spin_until(lambda: probe.send([1.0, 1.0]) or probe.spin_for(0.2)
+                     or step_of(probe.states[-1]) > 0, 10, 'the first step')
+    while step_of(probe.states[-1]) < 12:
+        k = step_of(probe.states[-1])
+        probe.send([1.0, 1.0])
+        probe.spin_until(lambda: step_of(probe.states[-1]) > k, 5, f'the step after {k}')
+    # A pose every second step, measured 3 steps before (state 0 before that).
+    probe.spin_until(lambda: step_of(probe.poses[-1]) == 9, 5, 'the pose published at step 12')
+    positions = {step_of(m): np.array(m.position) for m in probe.states}
+    model, lengths = PlanarArm(2), np.array([1.80, 0.81])
+    published = [m for m in probe.poses if m.header.stamp.sec or m.header.stamp.nanosec]
+    assert [step_of(m) for m in published] == [1, 3, 5, 7, 9]
+    for pose in published:
+        tip = model.forward_kinematics(positions[step_of(pose)], lengths)
+        np.testing.assert_allclose([pose.pose.position.x, pose.pose.position.y], tip, atol=1e-12)
+
+
+def test_realtime_watchdog_zeroes_the_effort(processes, probe):
+    start_sim(processes, 'mode:=realtime', 'command_timeout:=0.05')
+    probe.spin_until(lambda: probe.states, 30, 'a joint state')
+    probe.spin_until(lambda: probe.send([2.0, -1.0]) or list(probe.states[-1].effort)
+                     == [2.0, -1.0], 10, 'the command applied')
+    probe.spin_until(lambda: list(probe.states[-1].effort) == [0.0, 0.0], 5,
+                     'zero effort after the commands stop')
+    # Paced to the wall clock (a loaded machine may fall behind, never run ahead).
+    start, first = time.monotonic(), step_of(probe.states[-1])
+    probe.spin_for(0.5)
+    rate = (step_of(probe.states[-1]) - first) * DT / (time.monotonic() - start)
+    assert 0.5 < rate < 1.2
+
+
+def test_duration_ends_the_process_cleanly(processes):
+    sim = start_sim(processes, 'mode:=realtime', 'duration:=0.5')
+    assert sim.wait(timeout=30) == 0
+    assert 'duration reached at t = 0.500 s' in sim.stdout.read()
+
+
+def test_sigterm_shuts_down_cleanly(processes, probe):
+    sim = start_sim(processes, 'mode:=lockstep')
+    probe.spin_until(lambda: probe.states, 30, 'state 0')
+    assert processes.stop(sim, signal.SIGTERM) == 0
+
+
+@pytest.mark.parametrize('override, name', [
+    ('link_masses:=[-3.0, 1.5]', 'link_masses'),
+    ('link_lengths:=[1.8]', 'link_lengths'),
+    ('mode:=fast', 'mode'),
+    ('time_step:=1.0', 'time_step'),
+])
+def test_bad_parameter_exits_nonzero_naming_it(processes, override, name):
+    sim = start_sim(processes, override)
+    assert sim.wait(timeout=30) != 0
+    output = sim.stdout.read()
+    assert name in output and 'invalid parameter' in output, output
