@@ -27,15 +27,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import topics
 from .bounds import check_effort_limits, torque_bound_per_joint
+from .node_main import spin_node
 from .params import CONTROLLER_NODE, CONTROLLER_PARAMS, regulator_from_params, resolve
 from .regulator import ConfigError, DixonRegulator
 from .ros_params import declare_table, plain
@@ -68,9 +66,11 @@ class RegulatorNode(Node):
                                               topics.PUBLISH_QOS)
         self._state_pub = self.create_publisher(Float64MultiArray, '~/state', topics.PUBLISH_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        # The pose first: when both are ready, executors take them in creation order,
+        # and the plant publishes the pose of step k before its joint state.
+        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, topics.SENSOR_QOS)
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_state,
                                  topics.SENSOR_QOS)
-        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, topics.SENSOR_QOS)
         self.create_subscription(PointStamped, '~/setpoint', self._on_setpoint, 10)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -182,22 +182,9 @@ class RegulatorNode(Node):
 
 
 def main(args=None):
-    """Spin the controller until shutdown; exit 2 on a bad configuration."""
-    rclpy.init(args=args)
-    try:
-        node = RegulatorNode()
-    except (ValueError, ParameterException) as err:
-        rclpy.logging.get_logger(CONTROLLER_NODE).fatal(f'not starting: {err}')
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    """Spin the controller until SIGINT/SIGTERM; exit code 2 on a bad configuration."""
+    return spin_node(RegulatorNode, CONTROLLER_NODE, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

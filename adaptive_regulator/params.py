@@ -103,6 +103,8 @@ PLANT_PARAMS = (
     Param('pose_latency_steps', 0, 'Latency of the pose measurement, in plant steps.', 0, 10000),
     Param('pose_frame_id', 'world', 'frame_id of /end_effector/pose.'),
     Param('noise_seed', 0, 'Seed of the pose-noise generator.', 0, 2 ** 31 - 1),
+    Param('wait_for_subscribers', 1, 'Lockstep: do not start stepping before /joint_states '
+          'has this many matched subscribers (e.g. 2 for a controller and a recorder).', 0, 100),
     Param('gui', False, 'Open the PyBullet GUI (needs a display).'),
     Param('duration', 0.0, 'Stop after this much simulated time [s]; 0 runs until shut down.',
           0.0, 1e9),

@@ -26,23 +26,18 @@ older than command_timeout is replaced by zero effort.
 """
 
 from collections import deque
-import signal
 import sys
 import time
 
 from adaptive_regulator import topics
+from adaptive_regulator.node_main import spin_node
 from adaptive_regulator.params import plant_from_params, PLANT_NODE, PLANT_PARAMS
 from adaptive_regulator.regulator import ConfigError
 from adaptive_regulator.ros_params import declare_table
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 import numpy as np
-import rclpy
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -214,31 +209,8 @@ class SimNode(Node):
 
 
 def main(args=None):
-    """Run the plant until its duration is reached or it is shut down; return the exit code."""
-    # Own SIGINT/SIGTERM handlers: rclpy's would invalidate the context while a
-    # callback may be publishing (RCLError); these let the node finish instead.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = SimNode()
-    except (ConfigError, ParameterException) as err:
-        rclpy.logging.get_logger(PLANT_NODE).fatal(f'invalid parameter: {err}')
-        rclpy.try_shutdown()
-        return 1
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: node.finished.done() or node.finished.set_result(False))
-    # EventsExecutor: about 2.5x the lockstep rate of the default executor here.
-    # Its spin_until_future_complete without a timeout never runs timers (rclpy
-    # 7.1.6), hence the loop.
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok() and not node.finished.done():
-            executor.spin_until_future_complete(node.finished, timeout_sec=1.0)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    node.destroy_node()
-    rclpy.try_shutdown()
-    return 0
+    """Run the plant until its duration is reached or it is signalled; return the exit code."""
+    return spin_node(SimNode, PLANT_NODE, args)
 
 
 if __name__ == '__main__':

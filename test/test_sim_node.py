@@ -189,4 +189,4 @@ def test_bad_parameter_exits_nonzero_naming_it(processes, override, name):
     sim = start_sim(processes, override)
     assert sim.wait(timeout=30) != 0
     output = sim.stdout.read()
-    assert name in output and 'invalid parameter' in output, output
+    assert name in output and 'not starting' in output, output

@@ -1,0 +1,143 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The main demo: plant and controller as two processes over DDS, recorded, then analysed.
+
+    python -m adaptive_regulator.demo [--config A.yaml [B.yaml ...]] [--duration S]
+
+Runs on a private ROS_DOMAIN_ID with localhost-only discovery.  The
+recorder starts first, then the controller, then the plant in lockstep,
+which waits until the controller and the recorder both subscribe.  When the
+plant's simulated duration is over, the bag is read back and the summary,
+trace and plot are written into a new folder under runs/.
+"""
+
+import argparse
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from . import topics
+from .analysis import summarize, write_summary, write_trace
+from .reference import load_scenario
+from .runs import new_run_dir
+
+RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
+            topics.POSE: 'geometry_msgs/msg/PoseStamped',
+            topics.COMMANDS: 'std_msgs/msg/Float64MultiArray',
+            '/regulator/state': 'std_msgs/msg/Float64MultiArray',
+            topics.CLOCK: 'rosgraph_msgs/msg/Clock',
+            topics.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray'}
+
+
+def _echo(proc, name, ready, marker):
+    """Copy a child's output line by line with a prefix; set ``ready`` on ``marker``."""
+    for line in proc.stdout:
+        print(f'[{name}] {line.rstrip()}', flush=True)
+        if marker and marker in line:
+            ready.set()
+
+
+def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
+    """Run the loop over DDS and record it; return the bag path (raises on failure)."""
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id),
+           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
+    ros_args = ['--ros-args'] + [a for c in configs for a in ('--params-file', c)]
+    bag = run / 'bag'
+    procs = []
+
+    def start(name, args, marker=None):
+        proc = subprocess.Popen([sys.executable, '-m', *args], env=env, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+        procs.append(proc)
+        ready = threading.Event()
+        threading.Thread(target=_echo, args=(proc, name, ready, marker), daemon=True).start()
+        return proc, ready
+
+    try:
+        recorder, recording = start('record', ['adaptive_regulator.recorder', '-o', str(bag),
+                                               '--storage', storage,
+                                               *(f'{t}:{m}' for t, m in RECORDED.items())],
+                                    marker='recording')
+        if not recording.wait(60) or recorder.poll() is not None:
+            raise RuntimeError('the recorder did not start')
+        start('controller', ['adaptive_regulator.controller_node', *ros_args])
+        sim, _ = start('sim', ['sim_bridge.sim_node', *ros_args, '-p', f'duration:={duration}',
+                               '-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2'])
+        code = sim.wait(timeout)
+        if code != 0:
+            raise RuntimeError(f'the plant exited with code {code}')
+    finally:
+        for proc in reversed(procs):       # the recorder last, so it sees everything
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+                try:
+                    proc.wait(20)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+    return bag
+
+
+def main(argv=None):
+    """Command-line entry point; returns the process exit code."""
+    parser = argparse.ArgumentParser(prog='python -m adaptive_regulator.demo',
+                                     description=__doc__.split('\n\n')[0].strip())
+    parser.add_argument('--config', nargs='+', default=['config/paper_two_link.yaml'],
+                        help='parameter YAML files (later ones override earlier ones)')
+    parser.add_argument('--duration', type=float, default=40.0, help='simulated time [s]')
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--domain-id', type=int, default=random.randint(1, 101),
+                        help='ROS_DOMAIN_ID to use (default: a random one)')
+    args = parser.parse_args(argv)
+    try:
+        config, _, plant, *_ = load_scenario(*args.config)
+    except ValueError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    from .bag_analysis import load_trace
+    from .plotting import plot_run
+    run = new_run_dir('demo')
+    print(f'domain {args.domain_id}, localhost only; {args.duration} s simulated', flush=True)
+    start = time.perf_counter()
+    try:
+        bag = run_demo(args.config, args.duration, run, args.domain_id, args.storage,
+                       timeout=60 + 20 * args.duration)
+    except (RuntimeError, subprocess.TimeoutExpired) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - start
+    trace = load_trace(bag, config, plant)
+    summary = summarize(trace, config)
+    summary.update(wall_time_s=wall, real_time_factor=args.duration / wall,
+                   samples_dropped=trace.get('samples_dropped', 0), bag=str(bag))
+    write_summary(run / 'summary.json', summary)
+    write_trace(run / 'trace.csv', trace)
+    plot_run(trace, summary, run / 'plot.png', title='DDS loop: ' + ' + '.join(args.config))
+    print(f'final |e| = {summary["final_error_norm"] * 1e3:.3f} mm, settle(1 mm) = '
+          f'{summary["settle_time_1mm"]} s, peak |tau| = '
+          f'{[round(v, 2) for v in summary["max_abs_effort"]]} N m within bound '
+          f'{[round(v, 1) for v in summary["torque_bound_per_joint"]]}: '
+          f'{summary["effort_within_bound"]}; {wall:.1f} s wall')
+    print(f'outputs: {run.resolve()}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

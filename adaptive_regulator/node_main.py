@@ -1,0 +1,59 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The one way every node here is run: init, build, spin until done or signalled, shut down."""
+
+import signal
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+
+
+def spin_node(factory, name, args=None):
+    """
+    Build the node with ``factory()`` and spin it; return the process exit code.
+
+    A bad parameter (ValueError, rclpy ParameterException) is logged and gives
+    exit code 2.  The node stops when its optional ``finished`` Future is done,
+    or on SIGINT/SIGTERM; then destroy_node(), then rclpy.try_shutdown().
+    Own signal handlers: rclpy's would invalidate the context while a callback
+    may be publishing (RCLError at exit).  The EventsExecutor halves the CPU of
+    the default one (notes section 7); in rclpy 7.1.6 its spin() without a
+    timeout never runs timers, hence the loop with a timeout.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = factory()
+    except (ValueError, ParameterException) as err:
+        rclpy.logging.get_logger(name).fatal(f'not starting: {err}')
+        rclpy.try_shutdown()
+        return 2
+    finished = getattr(node, 'finished', None) or Future()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: finished.done() or finished.set_result(False))
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not finished.done():
+            executor.spin_until_future_complete(finished, timeout_sec=1.0)
+    except ExternalShutdownException:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

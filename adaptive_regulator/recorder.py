@@ -1,0 +1,179 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Record topics into a rosbag2 bag, for installs without rosbag2_py (`ros2 bag record`).
+
+    record [-o BAG_DIR] [--storage mcap|sqlite3] [--wait S] TOPIC[:pkg/msg/Type] ...
+
+A topic is subscribed once it has a publisher, with the type, reliability and
+durability its publishers offer; a topic given with its type is subscribed at
+once, reliably unless a best-effort publisher is already there.  The CDR bytes
+are stored as received, stamped with the receive time (system clock, ns), and
+the publishers' QoS goes into the bag as offered_qos_profiles.  SIGINT or
+SIGTERM closes the bag, which writes metadata.yaml.
+"""
+
+import argparse
+import importlib
+import os
+import sys
+import time
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
+
+from .node_main import spin_node
+from .runs import new_run_dir
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+REPORT_EVERY = 5.0  # [s] between "still waiting" lines
+
+
+def message_class(msgtype):
+    """Import the Python class of 'pkg/msg/Name'."""
+    package, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def _qos_time(duration):
+    return QosTime(*divmod(duration.nanoseconds, 10**9))
+
+
+def bag_qos(profile):
+    """Convert an rclpy QoSProfile to the rosbags Qos (the rmw enum values are the same)."""
+    return Qos(QosHistory(profile.history.value), profile.depth,
+               QosReliability(profile.reliability.value), QosDurability(profile.durability.value),
+               _qos_time(profile.deadline), _qos_time(profile.lifespan),
+               QosLiveliness(profile.liveliness.value),
+               _qos_time(profile.liveliness_lease_duration),
+               profile.avoid_ros_namespace_conventions)
+
+
+def reader_qos(offers):
+    """Return the subscription QoS for the publishers' profiles ``offers``.
+
+    Reliable only if every publisher is: a reliable reader does not match a
+    best-effort writer, and a best-effort reader drops samples under load.  The
+    depth absorbs one second at 1 kHz before a reliable reader loses samples.
+    """
+    reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    latched = bool(offers) and all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                   for o in offers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=1000,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class Recorder(Node):
+    """Subscribe raw to topics as they appear and write every message into a bag."""
+
+    def __init__(self, topics, bag_path, storage='mcap', wait=None, **kwargs):
+        """Open the bag; ``topics`` are names, optionally 'name:pkg/msg/Type'."""
+        super().__init__('recorder', **kwargs)
+        self.pending = {}
+        for spec in topics:
+            name, _, msgtype = spec.partition(':')
+            self.pending[self.resolve_topic_name(name)] = msgtype or None
+        self.bag_path = bag_path
+        self.writer = Writer(bag_path, version=9, storage_plugin=StoragePlugin[storage.upper()])
+        self.writer.open()
+        self.deadline = None if wait is None else time.monotonic() + wait
+        self.next_report = 0.0
+        self.timer = self.create_timer(0.1, self.discover)
+        self.discover()
+
+    def discover(self):
+        """Subscribe to the pending topics that have publishers now; give up after --wait."""
+        changed = False
+        for topic, msgtype in list(self.pending.items()):
+            offers = self.get_publishers_info_by_topic(topic)
+            types = sorted({o.topic_type for o in offers})
+            if not (msgtype or types):
+                continue
+            msgtype = msgtype or types[0]
+            if set(types) - {msgtype}:
+                self.get_logger().warn(f'{topic} has publishers of types {types}; '
+                                       f'recording {msgtype} only')
+            self.subscribe(topic, msgtype, [o.qos_profile for o in offers
+                                            if o.topic_type == msgtype])
+            del self.pending[topic]
+            changed = True
+        now = time.monotonic()
+        if not self.pending:
+            self.destroy_timer(self.timer)
+            self.get_logger().info(f'recording {len(self.writer.connections)} topics '
+                                   f'to {self.bag_path}')
+        elif self.deadline is not None and now > self.deadline:
+            self.get_logger().error(f'no publisher appeared for {", ".join(self.pending)}')
+            raise SystemExit(1)
+        elif changed or now >= self.next_report:
+            self.next_report = now + REPORT_EVERY
+            self.get_logger().info(f'waiting for {", ".join(self.pending)}')
+
+    def subscribe(self, topic, msgtype, offers):
+        """Add the bag connection and a raw subscription that writes into it."""
+        conn = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE,
+                                          serialization_format='cdr',
+                                          offered_qos_profiles=[bag_qos(o) for o in offers])
+        qos = reader_qos(offers)
+        # The EventsExecutor cannot hand out the rmw receive stamp, so stamp on arrival.
+        self.create_subscription(message_class(msgtype), topic,
+                                 lambda raw: self.writer.write(conn, time.time_ns(), raw),
+                                 qos, raw=True)
+        self.get_logger().info(f'subscribed to {topic} ({msgtype}, '
+                               f'{qos.reliability.name.lower()})')
+
+    def destroy_node(self):
+        """Close the bag (this writes metadata.yaml) and report the message counts."""
+        self.writer.close()
+        counts = ', '.join(f'{c.topic}: {self.writer.counts[c.id]}'
+                           for c in self.writer.connections)
+        print(f'closed {self.bag_path} ({counts or "no topics"})', file=sys.stderr, flush=True)
+        super().destroy_node()
+
+
+def parse_args(argv):
+    """Parse the non-ROS command line."""
+    parser = argparse.ArgumentParser(prog='record', description=__doc__.split('\n\n')[0])
+    parser.add_argument('topics', nargs='+', metavar='TOPIC',
+                        help='topic name, or name:pkg/msg/Type to skip type discovery')
+    parser.add_argument('-o', '--output', help='bag folder to create (default: a new run '
+                        'folder + /bag)')
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--wait', type=float, metavar='S',
+                        help='exit with an error if a topic has no publisher after S seconds '
+                        '(default: wait for ever)')
+    args = parser.parse_args(argv)
+    if args.output and os.path.exists(args.output):
+        parser.error(f'{args.output} exists already')
+    return args
+
+
+def main(args=None):
+    """Record until SIGINT or SIGTERM."""
+    opts = parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
+    bag = opts.output or str(new_run_dir('record') / 'bag')
+    print(f'bag: {os.path.abspath(bag)}', flush=True)
+    return spin_node(lambda: Recorder(opts.topics, bag, opts.storage, opts.wait), 'recorder',
+                     args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
