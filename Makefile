@@ -22,7 +22,7 @@ $(STAMP): requirements.txt setup.py
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m adaptive_regulator.reference config/paper_two_link.yaml
+	$(PY) -m adaptive_regulator.demo --config config/paper_two_link.yaml
 
 test: $(STAMP)
 	$(PY) -m pytest test
