@@ -22,7 +22,7 @@ from adaptive_regulator.controller_node import RegulatorNode
 from adaptive_regulator.reference import load_scenario
 from adaptive_regulator.regulator import adapt, ConfigError, control
 from conftest import wait_for
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import Point, PointStamped, PoseStamped
 import numpy as np
 import pytest
 import rclpy
@@ -152,3 +152,16 @@ def test_bad_configuration_exits_nonzero_with_the_parameter_named(ros_env):
                           capture_output=True, text=True, timeout=60, env=ros_env)
     assert proc.returncode == 2
     assert 'kv:' in proc.stderr + proc.stdout
+
+
+def test_setpoint_topic_moves_x_d_and_rejects_bad_points(rig):
+    ctrl, _, _, spin_until = rig
+    probe = rclpy.create_node('setpoint_probe')
+    pub = probe.create_publisher(PointStamped, '/regulator/setpoint', 10)
+    spin_until(lambda: pub.get_subscription_count())
+    pub.publish(PointStamped(point=Point(x=2.0, y=0.5)))
+    spin_until(lambda: ctrl._reg.config.setpoint.tolist() == [2.0, 0.5])
+    for bad in ((float('nan'), 0.0), (3.5, 0.0)):        # NaN; outside the reach 3.0 m
+        ctrl._on_setpoint(PointStamped(point=Point(x=bad[0], y=bad[1])))
+        assert ctrl._reg.config.setpoint.tolist() == [2.0, 0.5]
+    probe.destroy_node()
