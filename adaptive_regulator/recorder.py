@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Record topics into a rosbag2 bag, for installs without rosbag2_py (`ros2 bag record`).
+"""
+Record topics into a rosbag2 bag, for installs without rosbag2_py (`ros2 bag record`).
 
     record [-o BAG_DIR] [--storage mcap|sqlite3] [--wait S] TOPIC[:pkg/msg/Type] ...
 
@@ -46,9 +47,15 @@ REPORT_EVERY = 5.0  # [s] between "still waiting" lines
 
 
 def message_class(msgtype):
-    """Import the Python class of 'pkg/msg/Name'."""
-    package, kind, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    """Import the Python class of 'pkg/msg/Name'; ValueError if it or its bag schema is unknown."""
+    try:
+        package, kind, name = msgtype.split('/')
+        cls = getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ValueError, ImportError, AttributeError):
+        raise ValueError(f"unknown message type '{msgtype}'") from None
+    if msgtype not in TYPESTORE.fielddefs:
+        raise ValueError(f"'{msgtype}' is not in the rosbags typestore of Jazzy")
+    return cls
 
 
 def _qos_time(duration):
@@ -66,7 +73,8 @@ def bag_qos(profile):
 
 
 def reader_qos(offers):
-    """Return the subscription QoS for the publishers' profiles ``offers``.
+    """
+    Return the subscription QoS for the publishers' profiles ``offers``.
 
     Reliable only if every publisher is: a reliable reader does not match a
     best-effort writer, and a best-effort reader drops samples under load.  The
@@ -90,6 +98,8 @@ class Recorder(Node):
         self.pending = {}
         for spec in topics:
             name, _, msgtype = spec.partition(':')
+            if msgtype:
+                message_class(msgtype)      # a typo fails here, with exit code 2
             self.pending[self.resolve_topic_name(name)] = msgtype or None
         self.bag_path = bag_path
         self.writer = Writer(bag_path, version=9, storage_plugin=StoragePlugin[storage.upper()])
@@ -97,7 +107,6 @@ class Recorder(Node):
         self.deadline = None if wait is None else time.monotonic() + wait
         self.next_report = 0.0
         self.timer = self.create_timer(0.1, self.discover)
-        self.discover()
 
     def discover(self):
         """Subscribe to the pending topics that have publishers now; give up after --wait."""
@@ -117,7 +126,7 @@ class Recorder(Node):
             changed = True
         now = time.monotonic()
         if not self.pending:
-            self.destroy_timer(self.timer)
+            self.timer.cancel()
             self.get_logger().info(f'recording {len(self.writer.connections)} topics '
                                    f'to {self.bag_path}')
         elif self.deadline is not None and now > self.deadline:
@@ -129,12 +138,13 @@ class Recorder(Node):
 
     def subscribe(self, topic, msgtype, offers):
         """Add the bag connection and a raw subscription that writes into it."""
+        cls = message_class(msgtype)
         conn = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE,
                                           serialization_format='cdr',
                                           offered_qos_profiles=[bag_qos(o) for o in offers])
         qos = reader_qos(offers)
         # The EventsExecutor cannot hand out the rmw receive stamp, so stamp on arrival.
-        self.create_subscription(message_class(msgtype), topic,
+        self.create_subscription(cls, topic,
                                  lambda raw: self.writer.write(conn, time.time_ns(), raw),
                                  qos, raw=True)
         self.get_logger().info(f'subscribed to {topic} ({msgtype}, '
@@ -145,13 +155,13 @@ class Recorder(Node):
         self.writer.close()
         counts = ', '.join(f'{c.topic}: {self.writer.counts[c.id]}'
                            for c in self.writer.connections)
-        print(f'closed {self.bag_path} ({counts or "no topics"})', file=sys.stderr, flush=True)
+        self.get_logger().info(f'closed {self.bag_path} ({counts or "no topics"})')
         super().destroy_node()
 
 
 def parse_args(argv):
     """Parse the non-ROS command line."""
-    parser = argparse.ArgumentParser(prog='record', description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(prog='record', description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('topics', nargs='+', metavar='TOPIC',
                         help='topic name, or name:pkg/msg/Type to skip type discovery')
     parser.add_argument('-o', '--output', help='bag folder to create (default: a new run '
@@ -167,7 +177,7 @@ def parse_args(argv):
 
 
 def main(args=None):
-    """Record until SIGINT or SIGTERM."""
+    """Record until SIGINT or SIGTERM; return the exit code."""
     opts = parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
     bag = opts.output or str(new_run_dir('record') / 'bag')
     print(f'bag: {os.path.abspath(bag)}', flush=True)
