@@ -9,7 +9,7 @@ PYTHON ?= $(shell for p in python3.12 python3.11 python3; do \
 	command -v $$p >/dev/null && $$p -c 'import sys; sys.exit(not (3, 11) <= sys.version_info[:2] <= (3, 12))' \
 	&& echo $$p && break; done)
 
-.PHONY: demo test setup clean
+.PHONY: demo test bench setup clean
 
 setup: $(STAMP)
 
@@ -23,6 +23,9 @@ $(STAMP): requirements.txt setup.py
 
 demo: $(STAMP)
 	$(PY) -m adaptive_regulator.demo --config config/paper_two_link.yaml
+
+bench: $(STAMP)
+	$(PY) -m adaptive_regulator.bench
 
 test: $(STAMP)
 	$(PY) -m pytest test

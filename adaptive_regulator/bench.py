@@ -1,0 +1,263 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Benchmarks, one after another in one run: the latency figures are ratios to a bare echo.
+
+    python -m adaptive_regulator.bench [--seconds S]      (make bench)
+    python -m adaptive_regulator.bench echo --ros-args ...  (the echo peer)
+
+1. Bare echo: the plant node (realtime, 1 kHz) against a process that answers
+   each JointState with a Float64MultiArray; the same types, QoS and executor.
+2. The real loop: the same plant node against the real controller.
+   Both round trips are measured at the plant: from publishing a joint state
+   to the arrival of the first command after it.
+3. Controller compute per update: the core step alone, and the whole
+   joint-state callback (conversion, law, both publications).
+4. The lockstep real-time factor at 1 ms steps.
+5. Reference-simulation steps per second.
+"""
+
+import argparse
+import json
+import os
+import platform
+import random
+import subprocess
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.logging import LoggingSeverity
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from sim_bridge.sim_node import SimNode
+from std_msgs.msg import Float64MultiArray
+
+from . import topics
+from .controller_node import RegulatorNode
+from .node_main import spin_node
+from .reference import load_scenario, simulate
+from .regulator import DixonRegulator
+from .runs import new_run_dir
+
+PARAMS = 'config/paper_two_link.yaml'
+PERCENTILES = (50, 90, 99, 99.9)
+
+
+class EchoNode(Node):
+    """Answer every joint state with a command of the same length: the middleware's floor."""
+
+    def __init__(self, **kwargs):
+        super().__init__('echo', **kwargs)
+        self._pub = self.create_publisher(Float64MultiArray, topics.COMMANDS, topics.PUBLISH_QOS)
+        self._msg = Float64MultiArray()
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state,
+                                 topics.SENSOR_QOS)
+
+    def _on_state(self, msg):
+        self._msg.data = [0.0] * len(msg.position)
+        self._pub.publish(self._msg)
+
+
+class TimedSim(SimNode):
+    """The plant node, recording when each state goes out and when its answer comes in."""
+
+    def __init__(self, **kwargs):
+        self.sent, self.answered = [], []      # before SimNode publishes state 0
+        super().__init__(**kwargs)
+
+    def publish(self):
+        """Publish as the plant does, then note the time."""
+        super().publish()
+        self.sent.append(time.perf_counter())
+        self.answered.append(None)
+
+    def on_command(self, msg):
+        """Note the arrival of the first command after the newest state."""
+        if self.answered and self.answered[-1] is None:
+            self.answered[-1] = time.perf_counter()
+        super().on_command(msg)
+
+
+def timed_sim(**overrides):
+    """Return a TimedSim on the paper scenario with parameter ``overrides``."""
+    return TimedSim(cli_args=['--ros-args', '--params-file', PARAMS],
+                    parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+
+
+def spin_for(node, seconds, until=None):
+    """Spin ``node`` with an EventsExecutor for ``seconds`` (or until ``until()``)."""
+    executor = EventsExecutor()
+    executor.add_node(node)
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and not (until and until()):
+        executor.spin_once(timeout_sec=0.05)
+    executor.remove_node(node)
+
+
+def round_trips(peer, seconds, env):
+    """Run the realtime plant against a peer process (module and args); return round trips."""
+    peer = subprocess.Popen([sys.executable, '-m', *peer, '--ros-args', '--params-file',
+                             PARAMS], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        node = timed_sim(mode='realtime')
+        spin_for(node, 30.0, until=lambda: any(a is not None for a in node.answered[-50:]))
+        start = len(node.sent)
+        spin_for(node, seconds)
+        sent = np.array(node.sent[start:-1])
+        answered = np.array([np.nan if a is None else a for a in node.answered[start:-1]])
+        node.destroy_node()
+    finally:
+        peer.terminate()
+        peer.wait(10)
+    rtt = (answered - sent) * 1e6
+    return rtt[np.isfinite(rtt)], int(np.isnan(rtt).sum())
+
+
+def latency_figures(rtt, unanswered):
+    """Return the percentile figures of round trips ``rtt`` [us]."""
+    figures = {f'rtt_p{p:g}_us'.replace('.', '_'): float(np.percentile(rtt, p))
+               for p in PERCENTILES}
+    figures.update(rtt_max_us=float(rtt.max()), samples=int(rtt.size), unanswered=unanswered)
+    return figures
+
+
+def compute_times(updates=20000):
+    """Return per-update times [us] of the core step and of the whole callback."""
+    config, est, *_ = load_scenario(PARAMS)
+    reg = DixonRegulator(config, est)
+    q, qdot, x = np.array([0.5, -0.5]), np.array([0.1, -0.2]), np.array([2.39, 0.86])
+    core = np.empty(updates)
+    for i in range(updates):
+        start = time.perf_counter()
+        reg.step(q, qdot, x, 0.001)
+        core[i] = time.perf_counter() - start
+    node = RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS])
+    node.get_logger().set_level(LoggingSeverity.WARN)    # no progress lines from fake data
+    node._x = x
+    msg = JointState(name=['joint1', 'joint2'], position=q.tolist(), velocity=qdot.tolist())
+    callback = np.empty(updates)
+    for i in range(updates):
+        msg.header.stamp.nanosec = (i * 1_000_000) % 1_000_000_000
+        msg.header.stamp.sec = i // 1000
+        start = time.perf_counter()
+        node._on_joint_state(msg)
+        callback[i] = time.perf_counter() - start
+    node.destroy_node()
+    return core * 1e6, callback * 1e6
+
+
+def lockstep_rtf(seconds, env):
+    """Run the lockstep plant against the controller; return simulated s per wall s."""
+    peer = subprocess.Popen([sys.executable, '-m', 'adaptive_regulator.controller_node',
+                             '--ros-args', '--params-file', PARAMS], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        node = timed_sim(mode='lockstep', duration=seconds + 1.0)
+        spin_for(node, 30.0, until=lambda: node.k > 0)
+        k0, t0 = node.k, time.perf_counter()
+        spin_for(node, 600.0, until=lambda: node.k - k0 >= round(seconds / node.dt))
+        rtf = (node.k - k0) * node.dt / (time.perf_counter() - t0)
+        node.destroy_node()
+    finally:
+        peer.terminate()
+        peer.wait(10)
+    return rtf
+
+
+def reference_rate(seconds=5.0):
+    """Return reference-simulation steps per second (law, plant and V each step)."""
+    config, est, plant, q0, qdot0, dt, _ = load_scenario(PARAMS)
+    start = time.perf_counter()
+    trace = simulate(config, est, plant, q0, qdot0, dt, seconds)
+    return len(trace['t']) / (time.perf_counter() - start)
+
+
+def run(seconds):
+    """Run all five benchmarks; return the bench.json dictionary."""
+    domain = random.randint(1, 101)
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
+           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    os.environ.update(env)
+    rclpy.init()
+    try:
+        print(f'1/5 bare echo, {seconds} s at 1 kHz ...', flush=True)
+        echo = latency_figures(*round_trips(['adaptive_regulator.bench', 'echo'], seconds, env))
+        print(f'2/5 real loop, {seconds} s at 1 kHz ...', flush=True)
+        loop = latency_figures(*round_trips(['adaptive_regulator.controller_node'], seconds,
+                                            env))
+        print('3/5 controller compute ...', flush=True)
+        core, callback = compute_times()
+        print(f'4/5 lockstep, {seconds} s simulated ...', flush=True)
+        rtf = lockstep_rtf(seconds, env)
+    finally:
+        rclpy.try_shutdown()
+    print('5/5 reference simulation ...', flush=True)
+    for key in ('rtt_p50_us', 'rtt_p99_us'):
+        loop[key.replace('rtt', 'ratio').replace('_us', '')] = loop[key] / echo[key]
+    return {'machine': {'cpus': os.cpu_count(), 'processor': platform.processor(),
+                        'python': platform.python_version(), 'load_1min': os.getloadavg()[0]},
+            'echo': echo, 'loop': loop,
+            'core_compute_p50_us': float(np.percentile(core, 50)),
+            'core_compute_p99_us': float(np.percentile(core, 99)),
+            'callback_p50_us': float(np.percentile(callback, 50)),
+            'callback_p99_us': float(np.percentile(callback, 99)),
+            'lockstep_rtf': rtf, 'reference_steps_per_s': reference_rate()}
+
+
+def table(result):
+    """Return the Markdown table of a bench result."""
+    echo, loop = result['echo'], result['loop']
+    rows = ['| round trip [us] | p50 | p90 | p99 | p99.9 | max |', '|---|---|---|---|---|---|']
+    keys = ('rtt_p50_us', 'rtt_p90_us', 'rtt_p99_us', 'rtt_p99_9_us', 'rtt_max_us')
+    for name, fig in (('bare echo', echo), ('real loop', loop)):
+        rows.append(f'| {name} | ' + ' | '.join(f'{fig[k]:.0f}' for k in keys) + ' |')
+    rows.append(f'| loop / echo | {loop["ratio_p50"]:.2f} | | {loop["ratio_p99"]:.2f} | | |')
+    rows += ['', '| figure | value |', '|---|---|',
+             f'| core compute p50 / p99 [us] | {result["core_compute_p50_us"]:.1f} / '
+             f'{result["core_compute_p99_us"]:.1f} |',
+             f'| whole callback p50 / p99 [us] | {result["callback_p50_us"]:.1f} / '
+             f'{result["callback_p99_us"]:.1f} |',
+             f'| lockstep real-time factor (1 ms steps) | {result["lockstep_rtf"]:.2f} |',
+             f'| reference simulation [steps/s] | {result["reference_steps_per_s"]:.0f} |']
+    return '\n'.join(rows)
+
+
+def main(argv=None):
+    """Run the benchmarks (or, with 'echo', the echo peer); return the exit code."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ['echo']:
+        return spin_node(EchoNode, 'echo', sys.argv)
+    parser = argparse.ArgumentParser(prog='python -m adaptive_regulator.bench',
+                                     description=__doc__.split('\n\n')[0].strip())
+    parser.add_argument('--seconds', type=float, default=10.0,
+                        help='length of each latency and lockstep run [s]')
+    args = parser.parse_args(argv)
+    folder = new_run_dir('bench')
+    result = run(args.seconds)
+    (folder / 'bench.json').write_text(json.dumps(result, indent=2) + '\n')
+    text = table(result)
+    (folder / 'bench.md').write_text(text + '\n')
+    print(text)
+    print(f'wrote {folder.resolve() / "bench.json"}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
