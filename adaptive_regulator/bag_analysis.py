@@ -13,83 +13,150 @@
 # limitations under the License.
 
 """
-Summary and plot from a recorded bag: the same figures as the reference simulation.
+Summary, plot and trace of a recorded run, the same as the reference simulation's.
 
-    analyze BAG PARAMS.yaml [MORE.yaml ...] [--summary OUT.json] [--plot OUT.png]
+    analyze BAG PARAMS.yaml [PARAMS2.yaml ...] [--summary OUT.json] [--plot OUT.png]
         [--trace OUT.csv]
 
-Samples are the joint states; each is joined, by its stamp, to the ~/state
-record the controller published when it answered (which carries e, the
-estimates and tau).  Outputs default to the bag's parent folder.
+Without output options all three go into the bag's parent folder.  One sample
+per joint state (t, q, qdot from its stamp): e and the estimates come from the
+~/state record carrying its stamp, tau from the command that record answered,
+x from the newest pose stamped at or before it.  Samples missing a piece are
+dropped.
 """
 
 import argparse
-import pathlib
+from pathlib import Path
 import sys
 
 import numpy as np
-from rosbags.highlevel import AnyReader
+from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.typesys import get_typestore, Stores
 
 from .analysis import summarize, write_summary, write_trace
-from .reference import load_scenario
+from .bounds import gain_conditions
+from .params import CONTROLLER_NODE, CONTROLLER_PARAMS, load_sections, resolve
+from .reference import inertia_bounds, load_scenario
 from .regulator import Estimates, lyapunov
-from .topics import JOINT_STATES, split_state
+from .topics import COMMANDS, JOINT_STATES, POSE, split_state
 
 STATE = '/regulator/state'
+STAMP_TOLERANCE = 1e-6  # [s] float t of a ~/state record vs the joint-state stamp
+SEARCH_WINDOW = 100     # commands to look ahead for the one a record answered
 
 
-def _ns(stamp):
-    return stamp.sec * 10 ** 9 + stamp.nanosec
+def _ns(header):
+    return header.stamp.sec * 10**9 + header.stamp.nanosec
 
 
-def read_topics(bag_path, topics):
-    """Return {topic: [message, ...]} in bag order for the topics present."""
+def read_topics(bag_path):
+    """Return {topic: [(receive time [ns], message), ...]} for the four topics of a trace."""
+    topics = (JOINT_STATES, COMMANDS, POSE, STATE)
     out = {t: [] for t in topics}
-    with AnyReader([pathlib.Path(bag_path)],
-                   default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        conns = [c for c in reader.connections if c.topic in out]
-        for conn, _, raw in reader.messages(connections=conns):
-            out[conn.topic].append(reader.deserialize(raw, conn.msgtype))
+    with AnyReader([Path(bag_path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as bag:
+        conns = [c for c in bag.connections if c.topic in out]
+        for conn, recv, raw in bag.messages(connections=conns):
+            out[conn.topic].append((recv, bag.deserialize(raw, conn.msgtype)))
+    missing = [t for t in topics if not out[t]]
+    if missing:
+        raise ValueError(f'{bag_path}: no messages on {", ".join(missing)}')
     return out
+
+
+def _joint_order(msg, joints):
+    names = list(msg.name)
+    if not joints or not names:
+        return slice(None)
+    try:
+        return [names.index(j) for j in joints]
+    except ValueError:
+        raise ValueError(f'joint states name {names}, expected {list(joints)}') from None
+
+
+def _latest(records, key):
+    """Return the records sorted by ``key``, keeping the last received of equal keys."""
+    unique = {key(r): r for r in sorted(records, key=lambda r: r[0])}
+    return [unique[k] for k in sorted(unique)]
+
+
+def _nearest(values, targets):
+    """Return, for each target, the index of the nearest of the sorted ``values``."""
+    right = np.clip(np.searchsorted(values, targets), 0, len(values) - 1)
+    left = np.maximum(right - 1, 0)
+    return np.where(np.abs(values[left] - targets) < np.abs(values[right] - targets), left, right)
+
+
+def _answers(records, commands):
+    """
+    Return, per ~/state record, the index of the command carrying its tau (-1: none).
+
+    The controller publishes each command just before its record, so a walk
+    along both pairs them.  Receive order across topics cannot: on a loaded
+    machine a command can arrive before the joint state it answers.
+    """
+    found, start = [], 0
+    for rec in records:
+        tau = tuple(rec['tau'])
+        i = next((i for i in range(start, min(start + SEARCH_WINDOW, len(commands)))
+                  if commands[i] == tau), -1)
+        found.append(i)
+        start = start if i < 0 else i + 1
+    return found
 
 
 def load_trace(bag_path, config, plant=None, joints=None):
     """
-    Return the trace dict of a recorded run (t, q, qdot, x, e, tau, phi_hat, phi_j_hat[, V]).
+    Return the trace of a bag as the reference simulation builds it.
 
-    ``joints`` picks and orders the joints by name (default: the message order).
-    ``trace['samples_dropped']`` counts joint-state stamps without a state
-    record (or the reverse); repeated stamps (state 0 while the plant waits
-    for a controller) count once, with the last answer.
+    ``joints`` orders q and qdot by name; with the true ``plant`` the trace
+    also holds V, phi_true and phi_j_true.  A joint state re-published with the
+    same stamp (the lockstep plant's state 0) counts once, as its last copy.
+    'samples_dropped' counts the joint states left out for lack of a command,
+    pose or state record.
     """
-    msgs = read_topics(bag_path, [JOINT_STATES, STATE])
-    if not msgs[STATE]:
-        raise ValueError(f'{bag_path} has no {STATE} messages')
-    labels = msgs[STATE][0].layout.dim[0].label.split(',')
-    records = {round(r['t'] * 1e9): r for r in
-               (split_state(labels, m.data) for m in msgs[STATE])}
-    states = {}
-    for msg in msgs[JOINT_STATES]:
-        idx = [list(msg.name).index(j) for j in joints] if joints else slice(None)
-        states[_ns(msg.header.stamp)] = (np.asarray(msg.position)[idx],
-                                         np.asarray(msg.velocity)[idx])
-    stamps = sorted(set(states) & set(records))
-    trace = {'t': np.array(stamps) * 1e-9,
-             'q': np.array([states[s][0] for s in stamps]),
-             'qdot': np.array([states[s][1] for s in stamps]),
-             'e': np.array([records[s]['e'] for s in stamps]),
-             'tau': np.array([records[s]['tau'] for s in stamps]),
-             'phi_hat': np.array([records[s]['phi_hat'] for s in stamps]),
-             'phi_j_hat': np.array([records[s]['phi_j_hat'] for s in stamps]),
-             'samples_dropped': len(set(states) ^ set(records))}
-    trace['x'] = trace['e'] + config.setpoint
+    msgs = read_topics(bag_path)
+    js = _latest(msgs[JOINT_STATES], lambda r: _ns(r[1].header))
+    stamps = np.array([_ns(m.header) for _, m in js])
+    order = _joint_order(js[0][1], joints)
+    q = np.array([np.asarray(m.position)[order] for _, m in js], dtype=float)
+    qdot = np.array([np.asarray(m.velocity)[order] for _, m in js], dtype=float)
+
+    poses = _latest(msgs[POSE], lambda r: _ns(r[1].header))
+    pose_idx = np.searchsorted([_ns(m.header) for _, m in poses], stamps, side='right') - 1
+    pose_ok = pose_idx >= 0
+
+    labels = msgs[STATE][0][1].layout.dim[0].label.split(',')
+    records = [split_state(labels, m.data) for _, m in sorted(msgs[STATE], key=lambda r: r[0])]
+    cmds = [tuple(m.data) for _, m in sorted(msgs[COMMANDS], key=lambda r: r[0])]
+    for rec, i in zip(records, _answers(records, cmds)):
+        rec['command'] = i
+    unique = {r['t']: r for r in records}   # a re-published state: its last answer
+    records = [unique[k] for k in sorted(unique)]
+    rec_t = np.array([r['t'] for r in records])
+    t = stamps * 1e-9
+    near = _nearest(rec_t, t)
+    rec_ok = (np.abs(rec_t[near] - t) <= STAMP_TOLERANCE) & \
+        np.array([records[i]['command'] >= 0 for i in near])
+
+    keep = np.flatnonzero(pose_ok & rec_ok)
+    if keep.size == 0:
+        raise ValueError(f'{bag_path}: no joint state has a command, pose and state record')
+    m = config.model.m
+    trace = {
+        't': t[keep], 'q': q[keep], 'qdot': qdot[keep],
+        'x': np.array([[p.x, p.y, p.z][:m] for p in
+                       (poses[i][1].pose.position for i in pose_idx[keep])]),
+        'tau': np.array([cmds[records[i]['command']] for i in near[keep]], dtype=float),
+        'samples_dropped': int(len(js) - keep.size),
+    }
+    for key in ('e', 'phi_hat', 'phi_j_hat'):
+        trace[key] = np.array([records[i][key] for i in near[keep]], dtype=float)
     if plant is not None:
         phi, phi_j = plant.true_phi(config.model)
-        mass = np.array([plant.terms(q, np.zeros(plant.n))[0] for q in trace['q']])
-        est = Estimates(trace['phi_hat'], trace['phi_j_hat'])
-        trace['V'] = lyapunov(config, est, trace['q'], trace['qdot'], trace['x'], mass,
-                              phi, phi_j)
+        trace['V'] = np.array([
+            lyapunov(config, Estimates(ph, pj), qk, qdk, xk, plant.mass_matrix(qk), phi, phi_j)
+            for qk, qdk, xk, ph, pj in zip(trace['q'], trace['qdot'], trace['x'],
+                                           trace['phi_hat'], trace['phi_j_hat'])])
         trace['phi_true'], trace['phi_j_true'] = phi, phi_j
     return trace
 
@@ -98,28 +165,39 @@ def main(argv=None):
     """Command-line entry point; returns the process exit code."""
     parser = argparse.ArgumentParser(prog='analyze', description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('bag', help='rosbag2 folder (mcap or sqlite3)')
-    parser.add_argument('params', nargs='+', help='the parameter YAML files of the run')
+    parser.add_argument('params', nargs='+', help='parameter YAML with regulator: and sim: '
+                        'sections (the true plant for V); later files override earlier ones')
     parser.add_argument('--summary', help='JSON summary path')
     parser.add_argument('--plot', help='PNG plot path')
     parser.add_argument('--trace', help='CSV trace path')
     args = parser.parse_args(argv)
-    folder = pathlib.Path(args.bag).resolve().parent
     try:
         config, _, plant, *_ = load_scenario(*args.params)
-        trace = load_trace(args.bag, config, plant)
-    except (ValueError, OSError) as err:
+        joints = resolve(CONTROLLER_PARAMS, load_sections(*args.params)[CONTROLLER_NODE],
+                         CONTROLLER_NODE)['joints']
+        trace = load_trace(args.bag, config, plant, joints)
+    except (ValueError, OSError, AnyReaderError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
-    from .plotting import plot_run
+    if not (args.summary or args.trace or args.plot):
+        folder = Path(args.bag).resolve().parent
+        args.summary, args.trace, args.plot = (str(folder / f) for f in
+                                               ('summary.json', 'trace.csv', 'plot.png'))
     summary = summarize(trace, config)
     summary['samples_dropped'] = trace['samples_dropped']
-    paths = {'summary': args.summary or folder / 'summary.json',
-             'plot': args.plot or folder / 'plot.png', 'trace': args.trace or folder / 'trace.csv'}
-    write_summary(paths['summary'], summary)
-    write_trace(paths['trace'], trace)
-    plot_run(trace, summary, paths['plot'], title=f'bag: {args.bag}')
-    for path in paths.values():
-        print(f'wrote {path}')
+    summary['gain_conditions'] = gain_conditions(config, inertia_bounds(plant))
+    for path, writer, data in ((args.summary, write_summary, summary),
+                               (args.trace, write_trace, trace)):
+        if path:
+            writer(path, data)
+            print(f'wrote {path}', file=sys.stderr)
+    if args.plot:
+        from .plotting import plot_run
+        plot_run(trace, summary, args.plot, title=f'recorded run: {args.bag}')
+        print(f'wrote {args.plot}', file=sys.stderr)
+    print(f'final |e| = {summary["final_error_norm"] * 1000:.3f} mm, settle(1 mm) = '
+          f'{summary["settle_time_1mm"]} s, peak |tau| = {summary["max_abs_effort"]} N m, '
+          f'{summary["samples_dropped"]} samples dropped', file=sys.stderr)
     return 0
 
 

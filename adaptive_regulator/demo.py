@@ -38,20 +38,29 @@ from .analysis import summarize, write_summary, write_trace
 from .reference import load_scenario
 from .runs import new_run_dir
 
+STATE = '/regulator/state'
 RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
             topics.POSE: 'geometry_msgs/msg/PoseStamped',
             topics.COMMANDS: 'std_msgs/msg/Float64MultiArray',
-            '/regulator/state': 'std_msgs/msg/Float64MultiArray',
+            STATE: 'std_msgs/msg/Float64MultiArray',
             topics.CLOCK: 'rosgraph_msgs/msg/Clock',
             topics.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray'}
 
 
-def _echo(proc, name, ready, marker):
-    """Copy a child's output line by line with a prefix; set ``ready`` on ``marker``."""
+def _echo(proc, name, lines):
+    """Copy a child's output line by line with a prefix, keeping the lines."""
     for line in proc.stdout:
+        lines.append(line)
         print(f'[{name}] {line.rstrip()}', flush=True)
-        if marker and marker in line:
-            ready.set()
+
+
+def _wait_for_line(proc, lines, text, timeout=60.0):
+    """Wait until ``proc`` has printed a line containing ``text``; raise if it cannot."""
+    deadline = time.monotonic() + timeout
+    while not any(text in line for line in lines):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"no '{text}' from the recorder")
+        time.sleep(0.05)
 
 
 def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
@@ -62,23 +71,25 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
     bag = run / 'bag'
     procs = []
 
-    def start(name, args, marker=None):
+    def start(name, args):
         proc = subprocess.Popen([sys.executable, '-m', *args], env=env, text=True,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                 start_new_session=True)
         procs.append(proc)
-        ready = threading.Event()
-        threading.Thread(target=_echo, args=(proc, name, ready, marker), daemon=True).start()
-        return proc, ready
+        lines = []
+        threading.Thread(target=_echo, args=(proc, name, lines), daemon=True).start()
+        return proc, lines
 
     try:
-        recorder, recording = start('record', ['adaptive_regulator.recorder', '-o', str(bag),
-                                               '--storage', storage,
-                                               *(f'{t}:{m}' for t, m in RECORDED.items())],
-                                    marker='recording')
-        if not recording.wait(60) or recorder.poll() is not None:
-            raise RuntimeError('the recorder did not start')
+        recorder, said = start('record', ['adaptive_regulator.recorder', '-o', str(bag),
+                                          '--storage', storage,
+                                          *(f'{t}:{m}' for t, m in RECORDED.items())])
+        _wait_for_line(recorder, said, 'recording')
         start('controller', ['adaptive_regulator.controller_node', *ros_args])
+        # The plant waits for the controller and the recorder on /joint_states; the
+        # recorder must also have matched the controller's outputs before time starts.
+        for topic in (topics.COMMANDS, STATE):
+            _wait_for_line(recorder, said, f'{topic}: 1 publisher(s) matched')
         sim, _ = start('sim', ['sim_bridge.sim_node', *ros_args, '-p', f'duration:={duration}',
                                '-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2'])
         code = sim.wait(timeout)

@@ -24,13 +24,14 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 
-def spin_node(factory, name, args=None):
+def spin_node(factory, name, args=None, drain=0.0):
     """
     Build the node with ``factory()`` and spin it; return the process exit code.
 
     A bad parameter (ValueError, rclpy ParameterException) is logged and gives
     exit code 2.  The node stops when its optional ``finished`` Future is done,
-    or on SIGINT/SIGTERM; then destroy_node(), then rclpy.try_shutdown().
+    or on SIGINT/SIGTERM; it then keeps handling what has already arrived for
+    ``drain`` seconds, then destroy_node(), then rclpy.try_shutdown().
     Own signal handlers: rclpy's would invalidate the context while a callback
     may be publishing (RCLError at exit).  The EventsExecutor halves the CPU of
     the default one (notes section 7); in rclpy 7.1.6 its spin() without a
@@ -51,6 +52,8 @@ def spin_node(factory, name, args=None):
     try:
         while rclpy.ok() and not finished.done():
             executor.spin_until_future_complete(finished, timeout_sec=1.0)
+        if drain and rclpy.ok():
+            executor.spin_until_future_complete(Future(), timeout_sec=drain)
     except ExternalShutdownException:
         pass
     finally:

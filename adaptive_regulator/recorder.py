@@ -21,8 +21,9 @@ A topic is subscribed once it has a publisher, with the type, reliability and
 durability its publishers offer; a topic given with its type is subscribed at
 once, reliably unless a best-effort publisher is already there.  The CDR bytes
 are stored as received, stamped with the receive time (system clock, ns), and
-the publishers' QoS goes into the bag as offered_qos_profiles.  SIGINT or
-SIGTERM closes the bag, which writes metadata.yaml.
+the publishers' QoS goes into the bag as offered_qos_profiles.  It logs
+'recording N topics' once every topic is subscribed and 'TOPIC: N publisher(s)
+matched' as matches change.  SIGINT or SIGTERM closes the bag (metadata.yaml).
 """
 
 import argparse
@@ -44,6 +45,7 @@ from .runs import new_run_dir
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 REPORT_EVERY = 5.0  # [s] between "still waiting" lines
+DRAIN = 0.25        # [s] of writing on after SIGINT/SIGTERM
 
 
 def message_class(msgtype):
@@ -106,10 +108,18 @@ class Recorder(Node):
         self.writer.open()
         self.deadline = None if wait is None else time.monotonic() + wait
         self.next_report = 0.0
-        self.timer = self.create_timer(0.1, self.discover)
+        self.matched = {}               # topic: [subscription, connection, publishers matched]
+        self.create_timer(0.1, self.discover)
 
     def discover(self):
-        """Subscribe to the pending topics that have publishers now; give up after --wait."""
+        """Subscribe to pending topics that have publishers now; log matches; obey --wait."""
+        for topic, entry in self.matched.items():
+            count = entry[0].get_publisher_count()
+            if count != entry[2]:
+                entry[2] = count
+                self.get_logger().info(f'{topic}: {count} publisher(s) matched')
+        if not self.pending:
+            return
         changed = False
         for topic, msgtype in list(self.pending.items()):
             offers = self.get_publishers_info_by_topic(topic)
@@ -126,7 +136,6 @@ class Recorder(Node):
             changed = True
         now = time.monotonic()
         if not self.pending:
-            self.timer.cancel()
             self.get_logger().info(f'recording {len(self.writer.connections)} topics '
                                    f'to {self.bag_path}')
         elif self.deadline is not None and now > self.deadline:
@@ -144,14 +153,19 @@ class Recorder(Node):
                                           offered_qos_profiles=[bag_qos(o) for o in offers])
         qos = reader_qos(offers)
         # The EventsExecutor cannot hand out the rmw receive stamp, so stamp on arrival.
-        self.create_subscription(cls, topic,
-                                 lambda raw: self.writer.write(conn, time.time_ns(), raw),
-                                 qos, raw=True)
+        sub = self.create_subscription(cls, topic,
+                                       lambda raw: self.writer.write(conn, time.time_ns(), raw),
+                                       qos, raw=True)
+        self.matched[topic] = [sub, conn, 0]
         self.get_logger().info(f'subscribed to {topic} ({msgtype}, '
                                f'{qos.reliability.name.lower()})')
 
     def destroy_node(self):
-        """Close the bag (this writes metadata.yaml) and report the message counts."""
+        """Write what DDS delivered but the executor has not run, close the bag, log counts."""
+        for sub, conn, _ in self.matched.values():
+            with sub.handle:
+                while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    self.writer.write(conn, taken[1]['received_timestamp'], taken[0])
         self.writer.close()
         counts = ', '.join(f'{c.topic}: {self.writer.counts[c.id]}'
                            for c in self.writer.connections)
@@ -181,8 +195,10 @@ def main(args=None):
     opts = parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
     bag = opts.output or str(new_run_dir('record') / 'bag')
     print(f'bag: {os.path.abspath(bag)}', flush=True)
+    # The drain writes what already arrived when the signal came, so nothing acknowledged
+    # by the recorder's reader is lost.
     return spin_node(lambda: Recorder(opts.topics, bag, opts.storage, opts.wait), 'recorder',
-                     args)
+                     args, drain=DRAIN)
 
 
 if __name__ == '__main__':

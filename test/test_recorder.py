@@ -1,0 +1,250 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The recorder against messages sent from the test, and load_trace on a hand-made bag."""
+
+import os
+import pathlib
+import signal
+import threading
+import time
+
+from adaptive_regulator import bag_analysis, topics
+from adaptive_regulator.analysis import summarize
+from adaptive_regulator.bag_analysis import load_trace
+from adaptive_regulator.reference import load_scenario
+from conftest import wait_for
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import QosReliability
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+PARAMS = str(pathlib.Path(__file__).resolve().parent.parent / 'config' / 'paper_two_link.yaml')
+COUNT = 300
+BEST_EFFORT = '/regulator/state'
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+class Output:
+    """Collect a child's output lines in a thread, so waiting on them never blocks."""
+
+    def __init__(self, proc):
+        self.lines = []
+        threading.Thread(target=lambda: self.lines.extend(proc.stdout), daemon=True).start()
+
+    def has(self, text):
+        return any(text in line for line in list(self.lines))
+
+
+def publishers(node):
+    """Return {topic: publisher}; the history holds every message, so reliable means lossless."""
+    reliable = QoSProfile(depth=COUNT, reliability=ReliabilityPolicy.RELIABLE)
+    return {topics.JOINT_STATES: node.create_publisher(JointState, topics.JOINT_STATES, reliable),
+            topics.POSE: node.create_publisher(PoseStamped, topics.POSE, reliable),
+            topics.COMMANDS: node.create_publisher(Float64MultiArray, topics.COMMANDS, reliable),
+            BEST_EFFORT: node.create_publisher(Float64MultiArray, BEST_EFFORT,
+                                               topics.SENSOR_QOS)}
+
+
+def publish_all(pubs):
+    """Publish COUNT messages per topic, message k carrying k; wait until they are acked."""
+    for k in range(COUNT):
+        state = JointState(name=['joint1', 'joint2'], position=[k, -k], velocity=[0.5 * k, 0.0])
+        state.header.stamp.sec, state.header.stamp.nanosec = divmod(k * 10 ** 6, 10 ** 9)
+        pose = PoseStamped(header=state.header)
+        pose.pose.position.x = float(k)
+        pubs[topics.JOINT_STATES].publish(state)
+        pubs[topics.POSE].publish(pose)
+        pubs[topics.COMMANDS].publish(Float64MultiArray(data=[float(k), 0.25 * k]))
+        pubs[BEST_EFFORT].publish(Float64MultiArray(data=[float(k)]))
+        time.sleep(0.001)
+    for pub in pubs.values():
+        assert pub.wait_for_all_acked(Duration(seconds=10))
+
+
+def decoded(reader, conn, raw):
+    """Return the k a test message carries."""
+    msg = reader.deserialize(raw, conn.msgtype)
+    if conn.topic == topics.JOINT_STATES:
+        assert list(msg.name) == ['joint1', 'joint2'] and msg.position[1] == -msg.position[0]
+        return msg.position[0]
+    if conn.topic == topics.POSE:
+        assert msg.header.stamp.nanosec == round(msg.pose.position.x * 10 ** 6)
+        return msg.pose.position.x
+    if conn.topic == topics.COMMANDS:
+        assert msg.data[1] == 0.25 * msg.data[0]
+    return msg.data[0]
+
+
+@pytest.mark.dds
+@pytest.mark.parametrize('storage, sig', [('mcap', signal.SIGINT), ('sqlite3', signal.SIGINT),
+                                          ('mcap', signal.SIGTERM)])
+def test_records_every_message_in_order(processes, tmp_path, storage, sig):
+    bag = tmp_path / 'bag'
+    recorder = processes.python(
+        '-m', 'adaptive_regulator.recorder', '-o', str(bag), '--storage', storage,
+        topics.JOINT_STATES, topics.POSE, f'{topics.COMMANDS}:std_msgs/msg/Float64MultiArray',
+        BEST_EFFORT, '--ros-args', '--log-level', 'info')
+    out = Output(recorder)
+    context = Context()
+    rclpy.init(context=context, domain_id=int(os.environ['ROS_DOMAIN_ID']),
+               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node('sender', context=context)
+        wait_for(lambda: out.has(f'waiting for {topics.JOINT_STATES}'), 30,
+                 what='the recorder to start')
+        pubs = publishers(node)
+        wait_for(lambda: out.has('recording 4 topics') and
+                 all(p.get_subscription_count() > 0 for p in pubs.values()), 30,
+                 what='the recorder to subscribe')
+        publish_all(pubs)
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert processes.stop(recorder, sig) == 0
+    assert out.has('closed')
+
+    with AnyReader([bag]) as reader:
+        assert reader.connections[0].ext.serialization_format == 'cdr'
+        assert {c.topic for c in reader.connections} == {
+            topics.JOINT_STATES, topics.POSE, topics.COMMANDS, BEST_EFFORT}
+        qos = {c.topic: [q.reliability for q in c.ext.offered_qos_profiles]
+               for c in reader.connections}
+        sent = {}
+        for conn, stamp, raw in reader.messages():
+            sent.setdefault(conn.topic, []).append((stamp, decoded(reader, conn, raw)))
+    assert qos[topics.JOINT_STATES] == [QosReliability.RELIABLE]
+    assert qos[BEST_EFFORT] == [QosReliability.BEST_EFFORT]
+    assert qos[topics.COMMANDS] == []       # subscribed before its publisher existed
+    for topic, records in sent.items():
+        stamps, ks = np.array(records).T
+        assert np.all(np.diff(stamps) >= 0) and np.all(np.diff(ks) > 0), topic
+        if topic == BEST_EFFORT:            # best effort: in order, nearly all
+            assert len(ks) >= 0.9 * COUNT and set(ks) <= set(range(COUNT))
+        else:
+            assert ks.tolist() == list(range(COUNT)), topic
+
+
+@pytest.mark.dds
+def test_gives_up_without_publisher_and_rejects_unknown_types(processes, tmp_path):
+    late = processes.python('-m', 'adaptive_regulator.recorder', '-o', str(tmp_path / 'a'),
+                            '--wait', '0.5', '/nobody_publishes_this')
+    bad = processes.python('-m', 'adaptive_regulator.recorder', '-o', str(tmp_path / 'b'),
+                           '/x:std_msgs/msg/NoSuchType')
+    assert late.wait(30) == 1 and (tmp_path / 'a' / 'metadata.yaml').exists()
+    assert 'no publisher appeared for /nobody_publishes_this' in late.stdout.read()
+    assert bad.wait(30) == 2 and not (tmp_path / 'b').exists()
+
+
+# --- load_trace on a bag written here ---------------------------------------------------
+
+MSG = TYPESTORE.types
+START_NS = 10 ** 9            # stamps from 1 s, where sec + 1e-9 nanosec != ns * 1e-9
+DT_NS = 10 ** 7
+STEPS = 101
+SETTLE_K = 60                 # |e| = 10 mm before, 0.5 mm from here on
+NO_RECORD_K = 30              # the controller's record of this state is missing
+
+
+def stamp(ns):
+    return MSG['builtin_interfaces/msg/Time'](sec=ns // 10 ** 9, nanosec=ns % 10 ** 9)
+
+
+def floats(values, label=''):
+    size = len(values)
+    dim = MSG['std_msgs/msg/MultiArrayDimension'](label=label, size=size, stride=size)
+    return MSG['std_msgs/msg/Float64MultiArray'](
+        layout=MSG['std_msgs/msg/MultiArrayLayout'](dim=[dim] if label else [], data_offset=0),
+        data=np.array(values, dtype=float))
+
+
+def design(k):
+    """Return (q, e, tau, phi_hat, phi_j_hat) of step k."""
+    e = [0.01, 0.0] if k < SETTLE_K else [0.0003, -0.0004]
+    return ([0.5 + 0.01 * k, -0.5], e, [10.0 - 0.05 * k, 2.0 + 0.01 * k], [0.0, 0.01 * k],
+            [1.0, 0.5])
+
+
+def write_bag(path, config):
+    """Write a bag as a lockstep run records it, with the awkward cases on purpose."""
+    model = config.model
+    labels = ','.join(topics.state_labels(model.m, model.p, model.p2, model.n))
+    out = []                  # (receive time, topic, message)
+
+    def answer(recv, k, stamp_ns, tau):
+        q, e, _, phi, phi_j = design(k)
+        out.append((recv, topics.COMMANDS, floats(tau)))
+        if k != NO_RECORD_K:
+            t = stamp_ns // 10 ** 9 + 1e-9 * (stamp_ns % 10 ** 9)   # as the controller does
+            out.append((recv + 50_000, '/regulator/state',
+                        floats([t, *e, *phi, *phi_j, 400.0, 100.0, *tau], labels)))
+
+    recv = 5 * 10 ** 18
+    out.append((recv - 10 ** 6, topics.COMMANDS, floats([0.0, 0.0])))  # before any pose
+    for k in [0] + list(range(STEPS)):          # state 0 twice, as a waiting plant does
+        q, _, tau, _, _ = design(k)
+        ns = START_NS + k * DT_NS
+        header = MSG['std_msgs/msg/Header'](stamp=stamp(ns), frame_id='')
+        if k % 2 == 0:                          # poses at half the rate
+            point = MSG['geometry_msgs/msg/Point'](x=2.0 + 1e-3 * k, y=0.5, z=0.0)
+            pose = MSG['geometry_msgs/msg/Pose'](
+                position=point, orientation=MSG['geometry_msgs/msg/Quaternion'](0, 0, 0, 1))
+            out.append((recv - 50_000, topics.POSE,
+                        MSG['geometry_msgs/msg/PoseStamped'](header=header, pose=pose)))
+        out.append((recv, topics.JOINT_STATES, MSG['sensor_msgs/msg/JointState'](
+            header=header, name=['joint2', 'joint1'], position=np.array(q[::-1]),
+            velocity=np.array([0.0, 0.1]), effort=np.zeros(2))))
+        # Some answers are received before the state they answer, as on a loaded machine.
+        answer(recv + (-100_000 if k % 7 == 3 else 300_000), k, ns,
+               [99.0, 99.0] if recv == 5 * 10 ** 18 else tau)
+        recv += 10 ** 7
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {}
+        for t, topic, msg in sorted(out, key=lambda r: r[0]):
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, msg.__msgtype__, typestore=TYPESTORE)
+            writer.write(conns[topic], t, TYPESTORE.serialize_cdr(msg, msg.__msgtype__))
+
+
+def test_load_trace_of_a_hand_made_bag(tmp_path):
+    config, _, plant, *_ = load_scenario(PARAMS)
+    write_bag(tmp_path / 'bag', config)
+    trace = load_trace(tmp_path / 'bag', config, plant, joints=['joint1', 'joint2'])
+    ks = [k for k in range(STEPS) if k != NO_RECORD_K]
+    assert trace['samples_dropped'] == 1
+    np.testing.assert_allclose(trace['t'], [1.0 + 0.01 * k for k in ks], rtol=0, atol=1e-12)
+    for key, i in (('q', 0), ('e', 1), ('tau', 2), ('phi_hat', 3), ('phi_j_hat', 4)):
+        np.testing.assert_array_equal(trace[key], [design(k)[i] for k in ks], err_msg=key)
+    np.testing.assert_array_equal(trace['qdot'][0], [0.1, 0.0])
+    np.testing.assert_allclose(trace['x'][:, 0], [2.0 + 1e-3 * (k - k % 2) for k in ks])
+    assert trace['V'].shape == (len(ks),) and np.all(np.isfinite(trace['V']))
+
+    summary = summarize(trace, config)
+    assert summary['samples'] == STEPS - 1
+    assert summary['final_error_norm'] == pytest.approx(5e-4)
+    assert summary['settle_time_1mm'] == pytest.approx(1.0 + 0.01 * SETTLE_K)
+    assert summary['max_abs_effort'] == [10.0, 3.0]
+
+    assert bag_analysis.main([str(tmp_path / 'bag'), PARAMS,
+                              '--summary', str(tmp_path / 's.json')]) == 0
+    assert '"samples_dropped": 1' in (tmp_path / 's.json').read_text()
