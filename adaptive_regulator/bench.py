@@ -75,22 +75,20 @@ class EchoNode(Node):
 
 
 class TimedSim(SimNode):
-    """The plant node, recording when each state goes out and when its answer comes in."""
+    """The plant node, recording when each state goes out and when each command comes in."""
 
     def __init__(self, **kwargs):
-        self.sent, self.answered = [], []      # before SimNode publishes state 0
+        self.sent, self.arrived = [], []      # before SimNode publishes state 0
         super().__init__(**kwargs)
 
     def publish(self):
         """Publish as the plant does, then note the time."""
         super().publish()
         self.sent.append(time.perf_counter())
-        self.answered.append(None)
 
     def on_command(self, msg):
-        """Note the arrival of the first command after the newest state."""
-        if self.answered and self.answered[-1] is None:
-            self.answered[-1] = time.perf_counter()
+        """Note the arrival time, then handle the command as the plant does."""
+        self.arrived.append(time.perf_counter())
         super().on_command(msg)
 
 
@@ -111,23 +109,32 @@ def spin_for(node, seconds, until=None):
 
 
 def round_trips(peer, seconds, env):
-    """Run the realtime plant against a peer process (module and args); return round trips."""
+    """
+    Run the realtime plant against a peer process (module and args); return round trips [us].
+
+    A state's round trip ends at the first command that arrives before the next
+    state goes out; states with none are counted as unanswered (a command
+    later than one period is thus charged to the next state: the tail beyond
+    1 ms shows as the unanswered count).
+    """
     peer = subprocess.Popen([sys.executable, '-m', *peer, '--ros-args', '--params-file',
                              PARAMS], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
         node = timed_sim(mode='realtime')
-        spin_for(node, 30.0, until=lambda: any(a is not None for a in node.answered[-50:]))
+        spin_for(node, 30.0, until=lambda: len(node.arrived) > 100)
         start = len(node.sent)
         spin_for(node, seconds)
-        sent = np.array(node.sent[start:-1])
-        answered = np.array([np.nan if a is None else a for a in node.answered[start:-1]])
+        sent, arrived = np.array(node.sent[start:]), np.array(node.arrived)
         node.destroy_node()
     finally:
         peer.terminate()
         peer.wait(10)
-    rtt = (answered - sent) * 1e6
-    return rtt[np.isfinite(rtt)], int(np.isnan(rtt).sum())
+    first = np.searchsorted(arrived, sent[:-1])       # first arrival after each state
+    answered = (first < len(arrived)) & (arrived[np.minimum(first, len(arrived) - 1)]
+                                         < sent[1:])
+    rtt = (arrived[first[answered]] - sent[:-1][answered]) * 1e6
+    return rtt, int((~answered).sum())
 
 
 def latency_figures(rtt, unanswered):
