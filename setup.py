@@ -43,6 +43,8 @@ setup(
             'record = adaptive_regulator.recorder:main',
             'analyze = adaptive_regulator.bag_analysis:main',
             'reference = adaptive_regulator.reference:main',
+            'compare = adaptive_regulator.compare:main',
+            'montecarlo = adaptive_regulator.montecarlo:main',
         ],
     },
 )

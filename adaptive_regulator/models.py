@@ -116,6 +116,7 @@ class PlanarArm(RobotModel):
         self.phi_names = moments + friction
         # upper[i, j] = 1 where link j moves with joint i (j >= i).
         self._upper = np.triu(np.ones((self.n, self.n)))
+        self._eye = np.eye(self.n)
 
     def _angles(self, q):
         s = np.cumsum(q, axis=-1)
@@ -135,7 +136,7 @@ class PlanarArm(RobotModel):
 
     def Y(self, q, qdot, v_s=0.0):  # noqa: N802
         """Gravity columns g cos(s_k) for k >= i, then diagonal sgn(qdot_i) columns."""
-        friction = signum(np.asarray(qdot, dtype=float), v_s)[..., None] * np.eye(self.n)
+        friction = signum(np.asarray(qdot, dtype=float), v_s)[..., None] * self._eye
         if not self.gravity:
             return friction
         _, cos = self._angles(q)
@@ -184,6 +185,51 @@ class TwoLinkArm(PlanarArm):
         out[..., 0, 0] = -np.sin(q1) * xi[..., 0] + np.cos(q1) * xi[..., 1]
         out[..., 0, 1] = out[..., 1, 1] = -np.sin(q12) * xi[..., 0] + np.cos(q12) * xi[..., 1]
         return out
+
+
+class RotatedPlanarArm(PlanarArm):
+    """
+    Planar arm seen by a camera turned by an unknown angle th about its viewing axis.
+
+    x = R(th) h(q; L) = sum_j [a_j cos s_j - b_j sin s_j, a_j sin s_j + b_j cos s_j]
+    with phi_J = [a_1 .. a_n, b_1 .. b_n], a_j = L_j cos th and b_j = L_j sin th:
+    still linear in phi_J (Property 6), with p2 = 2n.  The dynamics (Y) are the arm's.
+    """
+
+    def __init__(self, n, gravity=0.0):
+        super().__init__(n, gravity)
+        self.phi_j_names = (tuple(f'a{k + 1}' for k in range(self.n))
+                            + tuple(f'b{k + 1}' for k in range(self.n)))
+
+    @staticmethod
+    def rotated(lengths, theta):
+        """Return phi_J = [L cos th, L sin th] for link lengths L and camera angle th."""
+        lengths = np.asarray(lengths, dtype=float)
+        return np.concatenate([lengths * np.cos(theta), lengths * np.sin(theta)], axis=-1)
+
+    def forward_kinematics(self, q, phi_j):
+        """Return x = R(th) h(q; L), written in a_j and b_j."""
+        sin, cos = self._angles(q)
+        a, b = phi_j[..., :self.n], phi_j[..., self.n:]
+        return np.stack([(a * cos - b * sin).sum(-1), (a * sin + b * cos).sum(-1)], axis=-1)
+
+    def Y_J(self, q, xi):  # noqa: N802
+        """Return Y_J: the a columns of PlanarArm, b columns [j >= i] (-cos s_j, -sin s_j) xi."""
+        xi = np.asarray(xi, dtype=float)
+        sin, cos = self._angles(q)
+        row_a = -sin * xi[..., :1] + cos * xi[..., 1:2]
+        row_b = -cos * xi[..., :1] - sin * xi[..., 1:2]
+        return np.concatenate([self._upper * row_a[..., None, :],
+                               self._upper * row_b[..., None, :]], axis=-1)
+
+    def Y_J_bound(self):  # noqa: N802
+        """Both (-sin s_j, cos s_j) and (-cos s_j, -sin s_j) have unit norm."""
+        return np.concatenate([self._upper, self._upper], axis=-1)
+
+    def max_reach(self, phi_j_upper):
+        """Return sum_j hypot(a_j, b_j): the reach for all |phi_J| <= |upper| (b box symmetric)."""
+        upper = np.abs(np.asarray(phi_j_upper, dtype=float))
+        return float(np.hypot(upper[:self.n], upper[self.n:]).sum())
 
 
 def build_model(name, n, gravity=0.0):

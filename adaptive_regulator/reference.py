@@ -54,27 +54,36 @@ def load_scenario(*paths):
     return config, estimates, plant, q0, qdot0, dt, ctrl['allow_exceeding_limits']
 
 
-def simulate(config, estimates, plant, q0, qdot0, dt, duration, progress=None):
-    """Run the closed loop; return a dict of arrays (t, q, qdot, x, e, tau, phi_hat, ...)."""
+def simulate(config, estimates, plant, q0, qdot0, dt, duration, progress=None, controller=None):
+    """
+    Run the closed loop; return a dict of arrays (t, q, qdot, x, e, tau, phi_hat, ...).
+
+    ``controller`` (any object with ``step(q, qdot, x, dt) -> (tau, e)``) replaces
+    the regulator built from (config, estimates); phi_hat, phi_j_hat and V are
+    recorded for a DixonRegulator only.  The camera sees config.model's h(q; phi_J).
+    """
     steps = int(round(duration / dt)) + 1
     model = config.model
     phi, phi_j = plant.true_phi(model)
-    reg = DixonRegulator(config, estimates)
+    reg = DixonRegulator(config, estimates) if controller is None else controller
+    adaptive = isinstance(reg, DixonRegulator)
     n, m = model.n, model.m
     out = {'t': np.arange(steps) * dt, 'q': np.empty((steps, n)), 'qdot': np.empty((steps, n)),
-           'x': np.empty((steps, m)), 'e': np.empty((steps, m)), 'tau': np.empty((steps, n)),
-           'phi_hat': np.empty((steps, model.p)), 'phi_j_hat': np.empty((steps, model.p2)),
-           'V': np.empty(steps)}
+           'x': np.empty((steps, m)), 'e': np.empty((steps, m)), 'tau': np.empty((steps, n))}
+    if adaptive:
+        out.update(phi_hat=np.empty((steps, model.p)), phi_j_hat=np.empty((steps, model.p2)),
+                   V=np.empty(steps))
     q, qdot = np.array(q0, dtype=float), np.array(qdot0, dtype=float)
     report_every = max(1, int(round(5.0 / dt)))
     for k in range(steps):
         x = model.forward_kinematics(q, phi_j)      # the camera measures the true arm
         tau, e = reg.step(q, qdot, x, dt if k else 0.0)
-        est = reg.estimates
         out['q'][k], out['qdot'][k], out['x'][k], out['e'][k], out['tau'][k] = q, qdot, x, e, tau
-        out['phi_hat'][k], out['phi_j_hat'][k] = est.phi_hat, est.phi_j_hat
         terms = plant.terms(q, qdot)
-        out['V'][k] = lyapunov(config, est, q, qdot, x, terms[0], phi, phi_j)
+        if adaptive:
+            est = reg.estimates
+            out['phi_hat'][k], out['phi_j_hat'][k] = est.phi_hat, est.phi_j_hat
+            out['V'][k] = lyapunov(config, est, q, qdot, x, terms[0], phi, phi_j)
         if progress and k % report_every == 0:
             progress(k * dt, float(np.linalg.norm(e)), float(np.abs(out['tau'][:k + 1]).max()))
         q, qdot = plant.step(q, qdot, tau, dt, terms)

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .bounds import torque_bound_per_joint
 from .models import RobotModel
 
 
@@ -177,11 +178,15 @@ def _mtv(matrix, vector):
 
 
 def _regressors(config, q, qdot, x):
-    """Return e, Tanh(e), Y(q, qdot) and Y_J(q, Kp Tanh(e)): all the law needs of the state."""
+    """
+    Return e, Y(q, qdot), Y_J(q, Tanh(e)) and Y_J(q, Kp Tanh(e)): all the law needs.
+
+    Both Y_J come from one call, with the two xi stacked on a leading axis.
+    """
     e = x - config.setpoint
     tanh_e = np.tanh(e)
-    return (e, tanh_e, config.model.Y(q, qdot, config.sign_smoothing),
-            config.model.Y_J(q, config.kp * tanh_e))
+    y_j = config.model.Y_J(q[..., None, :], np.stack([tanh_e, config.kp * tanh_e], axis=-2))
+    return e, config.model.Y(q, qdot, config.sign_smoothing), y_j[..., 0, :, :], y_j[..., 1, :, :]
 
 
 def _torque(config, est, qdot, y, y_j_kp):
@@ -189,9 +194,9 @@ def _torque(config, est, qdot, y, y_j_kp):
     return _mv(y, est.phi_hat) - _mv(y_j_kp, est.phi_j_hat) - config.kv * np.tanh(qdot)
 
 
-def _rates(config, est, q, qdot, tanh_e, y, y_j_kp):
+def _rates(config, est, qdot, y, y_j_tanh, y_j_kp):
     """Eq. (15) with the signs of notes section 1 (see adaptation_rates)."""
-    jhat_t_tanh = _mv(config.model.Y_J(q, tanh_e), est.phi_j_hat)
+    jhat_t_tanh = _mv(y_j_tanh, est.phi_j_hat)
     omega_o = -config.gamma_dynamic * _mtv(y, qdot + config.epsilon * jhat_t_tanh)
     omega_1 = config.gamma_kinematic * _mtv(y_j_kp, qdot)
     return omega_o, omega_1
@@ -212,7 +217,7 @@ def control(config, est, q, qdot, x):
     tau = Y(q, qdot) phi_hat - Y_J(q, Kp Tanh(e)) phi_J_hat - Kv Tanh(qdot)
     where Y_J(q, Kp Tanh(e)) phi_J_hat = Jhat^T Kp Tanh(e), eq. (13).
     """
-    e, _, y, y_j_kp = _regressors(config, q, qdot, x)
+    e, y, _, y_j_kp = _regressors(config, q, qdot, x)
     return _torque(config, est, qdot, y, y_j_kp), e
 
 
@@ -223,8 +228,8 @@ def adaptation_rates(config, est, q, qdot, x):
     Omega_o = -Gamma0 Y^T (qdot + eps Jhat^T Tanh(e))
     Omega_1 =  Gamma1 Y_J(q, Kp Tanh(e))^T qdot
     """
-    _, tanh_e, y, y_j_kp = _regressors(config, q, qdot, x)
-    return _rates(config, est, q, qdot, tanh_e, y, y_j_kp)
+    _, y, y_j_tanh, y_j_kp = _regressors(config, q, qdot, x)
+    return _rates(config, est, qdot, y, y_j_tanh, y_j_kp)
 
 
 def adapt(config, est, q, qdot, x, dt):
@@ -239,8 +244,8 @@ def step(config, est, q, qdot, x, dt):
     The regressors are evaluated once for both.  Every argument may carry
     leading batch axes (N plants at once); dt may be 0 (first sample).
     """
-    e, tanh_e, y, y_j_kp = _regressors(config, q, qdot, x)
-    est = _integrate(config, est, *_rates(config, est, q, qdot, tanh_e, y, y_j_kp), dt)
+    e, y, y_j_tanh, y_j_kp = _regressors(config, q, qdot, x)
+    est = _integrate(config, est, *_rates(config, est, qdot, y, y_j_tanh, y_j_kp), dt)
     return est, _torque(config, est, qdot, y, y_j_kp), e
 
 
@@ -255,6 +260,10 @@ class DixonRegulator:
         """Adapt over the elapsed dt at the current sample, then return (tau, e)."""
         self.estimates, tau, e = step(self.config, self.estimates, q, qdot, x, dt)
         return tau, e
+
+    def torque_bound(self):
+        """Return the per-joint a-priori bound on |tau| (notes section 6)."""
+        return torque_bound_per_joint(self.config)
 
 
 def lyapunov(config, est, q, qdot, x, mass, phi, phi_j):

@@ -1,0 +1,272 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Monte-Carlo robustness check: N two-link plants drawn from the parameter boxes.
+
+    python -m adaptive_regulator.montecarlo [PARAMS.yaml ...] [--plants N]
+        [--duration S] [--seed S] [--chunk C] [--setpoint X Y] [--no-friction]
+
+All N plants run at once: the controller is the core's regulator.step on
+batched arrays (one row per plant), the plant the closed-form two-link arm
+of PlanarPlant.  Every torque sample is checked against the controller's
+a-priori bound; the command exits with status 1 if one exceeds it.
+"""
+
+import argparse
+import csv
+from dataclasses import dataclass
+import functools
+import json
+import sys
+import time
+
+import numpy as np
+
+from .models import TwoLinkArm
+from .reference import load_scenario
+from .regulator import DixonRegulator, Estimates
+from .runs import new_run_dir
+
+# True masses: uniform in this range times the sim section's link_masses (the
+# law does not use them, and the paper gives none).
+MASS_RANGE = (0.5, 2.0)
+# Drawn lengths must put x_d at least this far [m] inside their workspace.
+REACH_MARGIN = 0.1
+# |x_d| = 1.3 m lies inside the workspace of most of the Sec. V length box; the
+# paper's x_d (2.60 m) is reachable only from its 3.0 m corner.
+SETPOINT = (1.2, 0.5)
+# Converged: |e| < 1 mm from the settle time on, for at least the last HOLD seconds.
+TOLERANCE, HOLD = 1e-3, 1.0
+
+
+class BoundExceeded(RuntimeError):
+    """A torque sample exceeded the controller's a-priori bound."""
+
+
+@dataclass(frozen=True)
+class TwoLinkBatch:
+    """
+    N horizontal two-link arms of uniform rods, eq. (2), stepped at once.
+
+    lengths, masses, coulomb_friction are (N, 2).  M(q) = [[c0 + 2 c1 cos q2,
+    c2 + c1 cos q2], [c2 + c1 cos q2, c2]] with c0 = m1 L1^2 / 3 + m2 L1^2 + c2,
+    c1 = m2 L1 L2 / 2, c2 = m2 L2^2 / 3; friction F_s sgn(qdot) with sgn(0) = 0
+    and the semi-implicit Euler step of PlanarPlant ('sign' model).
+    """
+
+    lengths: np.ndarray
+    masses: np.ndarray
+    coulomb_friction: np.ndarray
+
+    def __post_init__(self):
+        """Precompute the constant inertia coefficients c0, c1, c2."""
+        (l1, l2), (m1, m2) = self.lengths.T, self.masses.T
+        c2 = m2 * l2 ** 2 / 3
+        object.__setattr__(self, '_c', (m1 * l1 ** 2 / 3 + m2 * l1 ** 2 + c2,
+                                        m2 * l1 * l2 / 2, c2))
+
+    def __getitem__(self, index):
+        """Return the plants selected by ``index`` (a slice or index array)."""
+        return TwoLinkBatch(self.lengths[index], self.masses[index],
+                            self.coulomb_friction[index])
+
+    def step(self, q, qdot, tau, dt):
+        """Advance every arm one step of dt; return the new (q, qdot)."""
+        c0, c1, c2 = self._c
+        cos2, sin2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+        m12 = c2 + c1 * cos2
+        m11 = c0 + 2 * c1 * cos2
+        h = c1 * sin2
+        w1, w2 = qdot[:, 0], qdot[:, 1]
+        r = tau - self.coulomb_friction * np.sign(qdot)
+        r1 = r[:, 0] + h * (2 * w1 + w2) * w2           # minus the Coriolis/centripetal bias
+        r2 = r[:, 1] - h * w1 * w1
+        det = m11 * c2 - m12 * m12
+        acc = np.stack([c2 * r1 - m12 * r2, m11 * r2 - m12 * r1], axis=1) / det[:, None]
+        qdot = qdot + dt * acc
+        return q + dt * qdot, qdot
+
+
+def advance(controller, plants, q, qdot, dt, first=False):
+    """One closed-loop sample: measure x, compute tau, step the plants; return q, qdot, tau, e."""
+    x = controller.config.model.forward_kinematics(q, plants.lengths)
+    tau, e = controller.step(q, qdot, x, 0.0 if first else dt)
+    q, qdot = plants.step(q, qdot, tau, dt)
+    return q, qdot, tau, e
+
+
+def draw(config, sim_masses, count, rng, friction=True):
+    """
+    Return (plants, estimates, q0, acceptance) for ``count`` random plants.
+
+    Lengths and friction are uniform in the estimate boxes (the truth may be
+    anywhere in them), lengths rejected unless x_d is REACH_MARGIN inside the
+    workspace; masses per MASS_RANGE; estimates uniform in the boxes; q0 uniform
+    in [-pi, pi)^2, at rest.
+    """
+    box, reach = config.phi_j_box, np.linalg.norm(config.setpoint)
+    accepted, tried = [], 0
+    while sum(len(a) for a in accepted) < count:
+        lengths = rng.uniform(box.lower, box.upper, (count, 2))
+        tried += count
+        ok = ((np.abs(lengths[:, 0] - lengths[:, 1]) + REACH_MARGIN <= reach)
+              & (reach <= lengths.sum(1) - REACH_MARGIN))
+        accepted.append(lengths[ok])
+    acceptance = sum(len(a) for a in accepted) / tried
+    lengths = np.concatenate(accepted)[:count]
+    masses = np.asarray(sim_masses) * rng.uniform(*MASS_RANGE, (count, 2))
+    fs = rng.uniform(config.phi_box.lower, config.phi_box.upper, (count, 2))
+    if not friction:
+        if not config.phi_box.contains(np.zeros(2)):
+            raise ValueError('phi_lower: a friction-free plant lies outside the phi box')
+        fs = np.zeros_like(fs)
+    estimates = Estimates(rng.uniform(config.phi_box.lower, config.phi_box.upper, (count, 2)),
+                          rng.uniform(box.lower, box.upper, (count, 2)))
+    q0 = rng.uniform(-np.pi, np.pi, (count, 2))
+    return TwoLinkBatch(lengths, masses, fs), estimates, q0, acceptance
+
+
+def run_chunk(controller, plants, q0, dt, steps, progress=None):
+    """Run one chunk; return (final |e|, index of the last sample with |e| >= 1 mm, peak |tau|)."""
+    q, qdot = q0.copy(), np.zeros_like(q0)
+    last_above = np.full(len(q0), -1)
+    peak = np.zeros_like(q0)
+    report_every = max(1, int(round(5.0 / dt)))
+    for k in range(steps):
+        q, qdot, tau, e = advance(controller, plants, q, qdot, dt, first=k == 0)
+        np.maximum(peak, np.abs(tau), out=peak)
+        err = np.hypot(e[:, 0], e[:, 1])
+        last_above[err >= TOLERANCE] = k
+        if progress and k % report_every == 0:
+            progress(k * dt)
+    return err, last_above, peak
+
+
+def check_bound(peak, bound, offset=0):
+    """Raise BoundExceeded naming the worst sample if any peak |tau| exceeds ``bound``."""
+    ratio = peak / bound
+    if np.any(ratio > 1.0):
+        i, j = np.unravel_index(np.argmax(ratio), ratio.shape)
+        raise BoundExceeded(f'plant {offset + i}, joint {j + 1}: |tau| = {peak[i, j]:.3f} N m '
+                            f'exceeds the a-priori bound {bound[j]:.3f} N m '
+                            f'({int(np.sum(np.any(ratio > 1.0, axis=1)))} plants in this chunk)')
+    return ratio.max(axis=0)
+
+
+def run(config, plants, estimates, q0, dt, duration, chunk, controller_class=DixonRegulator,
+        progress=None):
+    """
+    Simulate every plant for ``duration``, ``chunk`` plants at a time.
+
+    Returns per-plant arrays (final_error, settle_time (nan if never), peak_tau)
+    and the worst peak / bound ratio per joint.  Raises BoundExceeded.
+    """
+    count, steps = len(q0), int(round(duration / dt)) + 1
+    t = np.arange(steps) * dt
+    final, settle, peak = np.empty(count), np.empty(count), np.empty((count, 2))
+    worst = np.zeros(2)
+    for start in range(0, count, chunk):
+        sl = slice(start, min(start + chunk, count))
+        ctrl = controller_class(config, Estimates(estimates.phi_hat[sl],
+                                                  estimates.phi_j_hat[sl]))
+        final[sl], last_above, peak[sl] = run_chunk(
+            ctrl, plants[sl], q0[sl], dt, steps, progress and functools.partial(progress, sl))
+        worst = np.maximum(worst, check_bound(peak[sl], ctrl.torque_bound(), start))
+        settle[sl] = [np.nan if k + 1 >= steps else t[k + 1] for k in last_above]
+    return final, settle, peak, worst
+
+
+def report(final, settle, worst, duration):
+    """Return the summary figures of a run."""
+    converged = settle <= duration - HOLD
+    pct = (5, 50, 95, 100)
+    settle_pct = np.percentile(settle[converged], pct).tolist() if converged.any() \
+        else [None] * len(pct)
+    return {'plants': int(len(final)),
+            'converged_fraction': float(converged.mean()),
+            'settle_time_percentiles_s': dict(zip(map(str, pct), settle_pct)),
+            'final_error_percentiles_mm': dict(zip(
+                map(str, pct), (1000 * np.percentile(final, pct)).tolist())),
+            'worst_peak_over_bound': worst.tolist()}
+
+
+def main(argv=None):
+    """Command-line entry point; returns the process exit code."""
+    parser = argparse.ArgumentParser(prog='python -m adaptive_regulator.montecarlo',
+                                     description=__doc__.split('\n\n')[0])
+    parser.add_argument('params', nargs='*', default=['config/paper_two_link.yaml'],
+                        help='parameter YAML (gains, boxes, dt, nominal masses)')
+    parser.add_argument('--plants', type=int, default=10000)
+    parser.add_argument('--duration', type=float, default=20.0, help='simulated time [s]')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--chunk', type=int, default=5000, help='plants simulated at once')
+    parser.add_argument('--setpoint', type=float, nargs=2, default=SETPOINT,
+                        help='x_d [m] (default: %(default)s)')
+    parser.add_argument('--no-friction', action='store_true', help='friction-free plants')
+    args = parser.parse_args(argv)
+    if args.plants < 1 or args.chunk < 1:
+        parser.error('--plants and --chunk must be >= 1')
+    try:
+        config, _, plant, _, _, dt, _ = load_scenario(*args.params)
+        if not isinstance(config.model, TwoLinkArm):
+            raise ValueError("model: the Monte-Carlo plant is the 'two_link' arm")
+        if plant.friction_model != 'sign' or plant.gravity or np.any(plant.viscous_friction):
+            raise ValueError("friction_model: the Monte-Carlo plant is horizontal, with 'sign' "
+                             'Coulomb friction only')
+        config = config.with_setpoint(args.setpoint)
+        plants, estimates, q0, acceptance = draw(config, plant.link_masses, args.plants,
+                                                 np.random.default_rng(args.seed),
+                                                 not args.no_friction)
+    except ValueError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    run_folder = new_run_dir('montecarlo')
+    steps = int(round(args.duration / dt)) + 1
+    print(f'{args.plants} plants x {steps} steps of {dt} s; length draws accepted: '
+          f'{acceptance:.1%}', file=sys.stderr)
+    start = time.perf_counter()
+
+    def progress(sl, sim_t):
+        print(f'plants {sl.start}-{sl.stop - 1}: t = {sim_t:5.1f} s, '
+              f'{time.perf_counter() - start:6.1f} s wall', file=sys.stderr, flush=True)
+
+    try:
+        final, settle, peak, worst = run(config, plants, estimates, q0, dt, args.duration,
+                                         args.chunk, progress=progress)
+    except BoundExceeded as err:
+        print(f'error: torque bound violated: {err}', file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - start
+    summary = {**report(final, settle, worst, args.duration), 'duration_s': args.duration,
+               'dt_s': dt, 'seed': args.seed, 'setpoint': list(args.setpoint),
+               'friction': not args.no_friction, 'length_acceptance': acceptance,
+               'wall_time_s': wall, 'plant_steps_per_s': args.plants * steps / wall}
+    (run_folder / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    with open(run_folder / 'plants.csv', 'w', newline='', encoding='utf-8') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(['L1', 'L2', 'm1', 'm2', 'Fs1', 'Fs2', 'final_error_m',
+                         'settle_time_s', 'peak_tau1', 'peak_tau2'])
+        writer.writerows(np.column_stack([plants.lengths, plants.masses,
+                                          plants.coulomb_friction, final, settle,
+                                          peak]).tolist())
+    print(json.dumps(summary, indent=2))
+    print(f'{wall:.1f} s wall, {summary["plant_steps_per_s"]:.3g} plant-steps/s; converged '
+          f'{summary["converged_fraction"]:.1%}; worst peak / bound '
+          f'{np.round(worst, 3).tolist()}', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

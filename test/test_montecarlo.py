@@ -1,0 +1,116 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The batched Monte-Carlo loop against the scalar core, and its torque-bound check."""
+
+import json
+
+from adaptive_regulator import montecarlo
+from adaptive_regulator.bounds import torque_bound_per_joint
+from adaptive_regulator.plant import PlanarPlant
+from adaptive_regulator.reference import load_scenario
+from adaptive_regulator.regulator import DixonRegulator, Estimates
+import numpy as np
+import pytest
+
+BASE = 'config/paper_two_link.yaml'
+
+
+@pytest.fixture(scope='module')
+def setup():
+    config, _, plant, _, _, dt, _ = load_scenario(BASE)
+    config = config.with_setpoint(montecarlo.SETPOINT)
+    plants, est, q0, _ = montecarlo.draw(config, plant.link_masses, 6,
+                                         np.random.default_rng(21))
+    return config, plants, est, q0, dt
+
+
+def test_draws_lie_in_the_boxes_and_reach_the_setpoint(setup):
+    config, plants, est, q0, _ = setup
+    reach = np.linalg.norm(config.setpoint)
+    for i in range(len(q0)):
+        assert config.phi_j_box.contains(plants.lengths[i])
+        assert config.phi_box.contains(plants.coulomb_friction[i])
+        assert config.phi_j_box.contains(est.phi_j_hat[i])
+        assert config.phi_box.contains(est.phi_hat[i])
+        lengths = plants.lengths[i]
+        assert abs(lengths[0] - lengths[1]) < reach < lengths.sum()
+    assert np.all(plants.coulomb_friction > 0)
+
+
+def test_batched_loop_matches_the_scalar_core(setup):
+    """The scalar core (DixonRegulator, PlanarPlant.step) per plant against one batched loop."""
+    config, plants, est, q0, dt = setup
+    batch = DixonRegulator(config, est)
+    q, qdot, taus = q0.copy(), np.zeros_like(q0), []
+    for k in range(400):
+        q, qdot, tau, _ = montecarlo.advance(batch, plants, q, qdot, dt, first=k == 0)
+        taus.append(tau)
+    for i in range(len(q0)):
+        plant = PlanarPlant(plants.lengths[i], plants.masses[i], plants.coulomb_friction[i],
+                            np.zeros(2))
+        reg = DixonRegulator(config, Estimates(est.phi_hat[i], est.phi_j_hat[i]))
+        qi, qdoti = q0[i].copy(), np.zeros(2)
+        for k in range(400):
+            x = config.model.forward_kinematics(qi, plant.link_lengths)
+            tau, _ = reg.step(qi, qdoti, x, dt if k else 0.0)
+            np.testing.assert_allclose(tau, taus[k][i], rtol=1e-9, atol=1e-9)
+            qi, qdoti = plant.step(qi, qdoti, tau, dt)
+        np.testing.assert_allclose(qi, q[i], rtol=0, atol=1e-11)
+        np.testing.assert_allclose(qdoti, qdot[i], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(reg.estimates.phi_j_hat, batch.estimates.phi_j_hat[i],
+                                   rtol=0, atol=1e-12)
+
+
+class Understated(DixonRegulator):
+    """The regulator claiming a fifth of its true a-priori bound."""
+
+    def torque_bound(self):
+        return 0.2 * super().torque_bound()
+
+
+def test_understated_bound_fails_the_check(setup):
+    config, plants, est, q0, dt = setup
+    _, _, peak, worst = montecarlo.run(config, plants, est, q0, dt, 0.3, 4)
+    assert np.all(worst <= 1.0) and np.all(peak > 0)
+    with pytest.raises(montecarlo.BoundExceeded, match='exceeds the a-priori bound'):
+        montecarlo.run(config, plants, est, q0, dt, 0.3, 4, controller_class=Understated)
+
+
+def test_command_fails_loudly_on_a_violated_bound(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    monkeypatch.setattr(DixonRegulator, 'torque_bound',
+                        lambda self: 0.2 * torque_bound_per_joint(self.config))
+    rc = montecarlo.main(['--plants', '8', '--duration', '0.2'])
+    assert rc == 1
+    assert 'torque bound violated' in capsys.readouterr().err
+
+
+def test_command_reports_figures(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    assert montecarlo.main(['--plants', '30', '--duration', '1.0', '--chunk', '16']) == 0
+    summary = json.loads((next(tmp_path.iterdir()) / 'summary.json').read_text())
+    assert summary['plants'] == 30 and summary['plant_steps_per_s'] > 0
+    assert 0.0 <= summary['converged_fraction'] <= 1.0
+    assert all(0 < r <= 1.0 for r in summary['worst_peak_over_bound'])
+    run_line, printed = capsys.readouterr().out.split('\n', 1)
+    assert run_line.startswith('run folder: ') and json.loads(printed) == summary
+
+
+def test_convergence_needs_the_error_to_stay_below_1mm_for_the_hold_time():
+    final = np.array([1e-4, 1e-4, 1e-4, 5e-3])
+    settle = np.array([2.0, 19.5, np.nan, np.nan])
+    summary = montecarlo.report(final, settle, np.ones(2), 20.0)
+    assert summary['converged_fraction'] == 0.25
+    assert summary['settle_time_percentiles_s']['50'] == 2.0
