@@ -16,6 +16,7 @@
 
 import csv
 import json
+import sys
 
 import numpy as np
 
@@ -58,6 +59,28 @@ def summarize(trace, config):
         summary['lyapunov_max_increase'] = float(np.diff(trace['V']).max())
         summary['lyapunov_initial'] = float(trace['V'][0])
     return summary
+
+
+def headline(summary):
+    """Return the one-line result of a run: final error, settle time, peak torque."""
+    return (f'final |e| = {summary["final_error_norm"] * 1000:.3f} mm, settle(1 mm) = '
+            f'{summary["settle_time_1mm"]} s, peak |tau| = '
+            f'{[round(v, 2) for v in summary["max_abs_effort"]]} N m (a-priori bound '
+            f'{[round(v, 1) for v in summary["torque_bound_per_joint"]]})')
+
+
+def write_outputs(trace, summary, title, summary_path=None, trace_path=None, plot_path=None):
+    """Write whichever of the summary JSON, trace CSV and plot PNG has a path; say where."""
+    if summary_path:
+        write_summary(summary_path, summary)
+    if trace_path:
+        write_trace(trace_path, trace)
+    if plot_path:
+        from .plotting import plot_run      # matplotlib only when a plot is asked for
+        plot_run(trace, summary, plot_path, title=title)
+    for path in (summary_path, trace_path, plot_path):
+        if path:
+            print(f'wrote {path}', file=sys.stderr)
 
 
 def write_summary(path, summary):

@@ -33,7 +33,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.typesys import get_typestore, Stores
 
-from .analysis import summarize, write_summary, write_trace
+from .analysis import headline, summarize, write_outputs
 from .bounds import gain_conditions
 from .params import CONTROLLER_NODE, CONTROLLER_PARAMS, load_sections, resolve
 from .reference import inertia_bounds, load_scenario
@@ -186,18 +186,9 @@ def main(argv=None):
     summary = summarize(trace, config)
     summary['samples_dropped'] = trace['samples_dropped']
     summary['gain_conditions'] = gain_conditions(config, inertia_bounds(plant))
-    for path, writer, data in ((args.summary, write_summary, summary),
-                               (args.trace, write_trace, trace)):
-        if path:
-            writer(path, data)
-            print(f'wrote {path}', file=sys.stderr)
-    if args.plot:
-        from .plotting import plot_run
-        plot_run(trace, summary, args.plot, title=f'recorded run: {args.bag}')
-        print(f'wrote {args.plot}', file=sys.stderr)
-    print(f'final |e| = {summary["final_error_norm"] * 1000:.3f} mm, settle(1 mm) = '
-          f'{summary["settle_time_1mm"]} s, peak |tau| = {summary["max_abs_effort"]} N m, '
-          f'{summary["samples_dropped"]} samples dropped', file=sys.stderr)
+    write_outputs(trace, summary, f'recorded run: {args.bag}', args.summary, args.trace,
+                  args.plot)
+    print(f'{headline(summary)}, {summary["samples_dropped"]} samples dropped', file=sys.stderr)
     return 0
 
 

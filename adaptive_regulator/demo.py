@@ -34,7 +34,8 @@ import threading
 import time
 
 from . import topics
-from .analysis import summarize, write_summary, write_trace
+from .analysis import headline, summarize, write_outputs
+from .bag_analysis import load_trace
 from .reference import load_scenario
 from .runs import new_run_dir
 
@@ -122,8 +123,6 @@ def main(argv=None):
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
-    from .bag_analysis import load_trace
-    from .plotting import plot_run
     run = new_run_dir('demo')
     print(f'domain {args.domain_id}, localhost only; {args.duration} s simulated', flush=True)
     start = time.perf_counter()
@@ -136,16 +135,10 @@ def main(argv=None):
     wall = time.perf_counter() - start
     trace = load_trace(bag, config, plant)
     summary = summarize(trace, config)
-    summary.update(wall_time_s=wall, real_time_factor=args.duration / wall,
-                   samples_dropped=trace.get('samples_dropped', 0), bag=str(bag))
-    write_summary(run / 'summary.json', summary)
-    write_trace(run / 'trace.csv', trace)
-    plot_run(trace, summary, run / 'plot.png', title='DDS loop: ' + ' + '.join(args.config))
-    print(f'final |e| = {summary["final_error_norm"] * 1e3:.3f} mm, settle(1 mm) = '
-          f'{summary["settle_time_1mm"]} s, peak |tau| = '
-          f'{[round(v, 2) for v in summary["max_abs_effort"]]} N m within bound '
-          f'{[round(v, 1) for v in summary["torque_bound_per_joint"]]}: '
-          f'{summary["effort_within_bound"]}; {wall:.1f} s wall')
+    summary.update(wall_time_s=wall, samples_dropped=trace['samples_dropped'], bag=str(bag))
+    write_outputs(trace, summary, 'DDS loop: ' + ' + '.join(args.config), run / 'summary.json',
+                  run / 'trace.csv', run / 'plot.png')
+    print(f'{headline(summary)}; {wall:.1f} s wall')
     print(f'outputs: {run.resolve()}')
     return 0
 

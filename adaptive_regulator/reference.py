@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from .analysis import summarize, write_summary, write_trace
+from .analysis import headline, summarize, write_outputs
 from .bounds import check_effort_limits, gain_conditions
 from .params import (CONTROLLER_NODE, CONTROLLER_PARAMS, load_sections, plant_from_params,
                      PLANT_NODE, PLANT_PARAMS, regulator_from_params, resolve)
@@ -135,18 +135,9 @@ def main(argv=None):
     summary = summarize(trace, config)
     summary['wall_time_s'] = wall
     summary['gain_conditions'] = gain_conditions(config, inertia_bounds(plant))
-    for path, writer in ((args.summary, write_summary), (args.trace, write_trace)):
-        if path:
-            writer(path, summary if writer is write_summary else trace)
-            print(f'wrote {path}', file=sys.stderr)
-    if args.plot:
-        from .plotting import plot_run
-        plot_run(trace, summary, args.plot,
-                 title='reference simulation: ' + ' + '.join(args.params))
-        print(f'wrote {args.plot}', file=sys.stderr)
-    print(f'final |e| = {summary["final_error_norm"] * 1000:.3f} mm, settle(1 mm) = '
-          f'{summary["settle_time_1mm"]} s, peak |tau| = {summary["max_abs_effort"]} N m, '
-          f'{wall:.1f} s wall', file=sys.stderr)
+    write_outputs(trace, summary, 'reference simulation: ' + ' + '.join(args.params),
+                  args.summary, args.trace, args.plot)
+    print(f'{headline(summary)}, {wall:.1f} s wall', file=sys.stderr)
     return 0
 
 
