@@ -108,7 +108,7 @@ class Recorder(Node):
         self.writer.open()
         self.deadline = None if wait is None else time.monotonic() + wait
         self.next_report = 0.0
-        self.matched = {}               # topic: [subscription, connection, publishers matched]
+        self.matched = {}   # topic: [subscription, connection, publishers matched, type]
         self.create_timer(0.1, self.discover)
 
     def discover(self):
@@ -136,7 +136,7 @@ class Recorder(Node):
             changed = True
         now = time.monotonic()
         if not self.pending:
-            self.get_logger().info(f'recording {len(self.writer.connections)} topics '
+            self.get_logger().info(f'recording {len(self.matched)} topics '
                                    f'to {self.bag_path}')
         elif self.deadline is not None and now > self.deadline:
             self.get_logger().error(f'no publisher appeared for {", ".join(self.pending)}')
@@ -146,23 +146,37 @@ class Recorder(Node):
             self.get_logger().info(f'waiting for {", ".join(self.pending)}')
 
     def subscribe(self, topic, msgtype, offers):
-        """Add the bag connection and a raw subscription that writes into it."""
-        cls = message_class(msgtype)
-        conn = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE,
-                                          serialization_format='cdr',
-                                          offered_qos_profiles=[bag_qos(o) for o in offers])
+        """Add a raw subscription that writes into the topic's bag connection."""
         qos = reader_qos(offers)
         # The EventsExecutor cannot hand out the rmw receive stamp, so stamp on arrival.
-        sub = self.create_subscription(cls, topic,
-                                       lambda raw: self.writer.write(conn, time.time_ns(), raw),
-                                       qos, raw=True)
-        self.matched[topic] = [sub, conn, 0]
+        sub = self.create_subscription(
+            message_class(msgtype), topic,
+            lambda raw: self.writer.write(self.connection(topic), time.time_ns(), raw),
+            qos, raw=True)
+        self.matched[topic] = [sub, None, 0, msgtype]
         self.get_logger().info(f'subscribed to {topic} ({msgtype}, '
                                f'{qos.reliability.name.lower()})')
 
+    def connection(self, topic):
+        """
+        Return the topic's bag connection, adding it on first use.
+
+        Added with the first message, not at subscription, so that the QoS of the
+        publishers (which may start after the recorder) goes into the bag.
+        """
+        entry = self.matched[topic]
+        if entry[1] is None:
+            offers = [o.qos_profile for o in self.get_publishers_info_by_topic(topic)
+                      if o.topic_type == entry[3]]
+            entry[1] = self.writer.add_connection(
+                topic, entry[3], typestore=TYPESTORE, serialization_format='cdr',
+                offered_qos_profiles=[bag_qos(o) for o in offers])
+        return entry[1]
+
     def destroy_node(self):
         """Write what DDS delivered but the executor has not run, close the bag, log counts."""
-        for sub, conn, _ in self.matched.values():
+        for topic, (sub, *_) in self.matched.items():
+            conn = self.connection(topic)   # a topic without messages is still in the bag
             with sub.handle:
                 while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
                     self.writer.write(conn, taken[1]['received_timestamp'], taken[0])

@@ -135,7 +135,8 @@ def test_records_every_message_in_order(processes, tmp_path, storage, sig):
             sent.setdefault(conn.topic, []).append((stamp, decoded(reader, conn, raw)))
     assert qos[topics.JOINT_STATES] == [QosReliability.RELIABLE]
     assert qos[BEST_EFFORT] == [QosReliability.BEST_EFFORT]
-    assert qos[topics.COMMANDS] == []       # subscribed before its publisher existed
+    # Subscribed before its publisher existed, yet the publisher's QoS is in the bag.
+    assert qos[topics.COMMANDS] == [QosReliability.RELIABLE]
     for topic, records in sent.items():
         stamps, ks = np.array(records).T
         assert np.all(np.diff(stamps) >= 0) and np.all(np.diff(ks) > 0), topic
