@@ -21,9 +21,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- Not in rosdep's Debian keys; installed with pip (see requirements.txt). -->
-  <exec_depend>python3-pybullet-pip</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- pip dependencies, with no rosdep key named here (an unknown key would make
+       `rosdep install` fail): pybullet==3.2.7 and rosbags==0.11.9, pinned in
+       requirements.txt; `pip install pybullet==3.2.7 rosbags==0.11.9` on a ROS install. -->
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
