@@ -163,6 +163,7 @@ def compute_times(updates=20000):
     for i in range(updates):
         msg.header.stamp.nanosec = (i * 1_000_000) % 1_000_000_000
         msg.header.stamp.sec = i // 1000
+        node._x_stamp = i * 1e-3            # a fresh pose for every state
         start = time.perf_counter()
         node._on_joint_state(msg)
         callback[i] = time.perf_counter() - start

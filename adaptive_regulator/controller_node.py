@@ -33,6 +33,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import topics
 from .bounds import check_effort_limits, torque_bound_per_joint
+from .input_guard import InputGuard
 from .node_main import spin_node
 from .params import CONTROLLER_NODE, CONTROLLER_PARAMS, regulator_from_params, resolve
 from .regulator import ConfigError, DixonRegulator
@@ -56,8 +57,10 @@ class RegulatorNode(Node):
         self._reg = DixonRegulator(config, estimates)
         self._joints = list(self._values['joints'])
         self._index_cache = {}
-        self._x = None
-        self._last_t = None
+        self._x = self._x_stamp = None
+        self._safe = np.zeros(len(self._joints))
+        self._guard = InputGuard(self._values['pose_timeout'], self._values['hold_off'],
+                                 self._values['max_dt'])
         self._peak = np.zeros(len(self._joints))
         self._next_progress = 0.0
         self._updates = 0
@@ -89,28 +92,40 @@ class RegulatorNode(Node):
     # --- measurements -----------------------------------------------------------------
 
     def _on_pose(self, msg):
+        if msg.header.frame_id != self._values['task_frame']:
+            self.get_logger().warning(f"pose ignored: frame_id '{msg.header.frame_id}' is not "
+                                      f"task_frame '{self._values['task_frame']}'",
+                                      throttle_duration_sec=2.0)
+            return
         p = msg.pose.position
-        self._x = np.array([p.x, p.y, p.z][:self._reg.config.model.m])
+        x = np.array([p.x, p.y, p.z][:self._reg.config.model.m])
+        if not np.all(np.isfinite(x)):
+            self.get_logger().warning('pose ignored: NaN or Inf values', throttle_duration_sec=2.0)
+            return
+        self._x, self._x_stamp = x, _stamp(msg)
 
-    def _indices(self, names):
-        key = tuple(names)
+    def _indices(self, msg):
+        """Return the indices of the configured joints in ``msg``, or None if they do not map."""
+        key = (tuple(msg.name), len(msg.position), len(msg.velocity))
         if key not in self._index_cache:
-            where = {name: i for i, name in enumerate(names)}
-            missing = [j for j in self._joints if j not in where]
-            self._index_cache[key] = None if missing else np.array([where[j] for j in
-                                                                    self._joints])
+            where = {name: i for i, name in enumerate(msg.name)}
+            ok = (len(where) == len(msg.name) == len(msg.position) == len(msg.velocity)
+                  and all(j in where for j in self._joints))
+            self._index_cache[key] = np.array([where[j] for j in self._joints]) if ok else None
         return self._index_cache[key]
 
     def _on_joint_state(self, msg):
-        idx = self._indices(msg.name)
-        if idx is None or self._x is None:
-            self._publish_command(np.zeros(len(self._joints)))
-            return
-        q = np.asarray(msg.position)[idx]
-        qdot = np.asarray(msg.velocity)[idx]
+        idx = self._indices(msg)
         t = _stamp(msg)
-        dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
-        self._last_t = t
+        q = qdot = None
+        if idx is not None:
+            q, qdot = np.asarray(msg.position)[idx], np.asarray(msg.velocity)[idx]
+        act, dt = self._guard.check(t, q, qdot, self._x, self._x_stamp)
+        if not act:
+            self._publish_command(self._safe)
+            self.get_logger().warning(f'safe command (zero effort): {self._guard.reason}',
+                                      throttle_duration_sec=1.0)
+            return
         tau, e = self._reg.step(q, qdot, self._x, dt)
         self._publish_command(tau)
         est = self._reg.estimates
@@ -167,8 +182,8 @@ class RegulatorNode(Node):
         config = self._reg.config
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f'{self.get_name()}: regulator',
                                   hardware_id='adaptive_regulator')
-        status.message = 'regulating' if self._updates else 'waiting for joint states and pose'
-        if not self._updates:
+        status.message = self._guard.reason or 'regulating'
+        if self._guard.reason:
             status.level = DiagnosticStatus.WARN
         status.values = [KeyValue(key='updates', value=str(self._updates)),
                          KeyValue(key='torque_bound_per_joint',

@@ -72,6 +72,14 @@ CONTROLLER_PARAMS = (
           'effort_limits (the guarantee is then lost).'),
     Param('sign_smoothing', 0.0, 'v_s in tanh(qdot / v_s) replacing sgn(qdot) in Y [rad/s]; '
           '0 means the exact sign.', 0.0, 10.0),
+    # Input checks of the controller node (the reference simulation ignores them).
+    Param('task_frame', 'world', 'frame_id a pose must have; others are ignored.'),
+    Param('pose_timeout', 0.1, 'A pose older than this, against the joint-state stamp, gives '
+          'the safe command [s].', 1e-6, 10.0),
+    Param('hold_off', 0.05, 'After invalid inputs, control resumes once they have been valid '
+          'this long [s, joint-state time].', 0.0, 10.0),
+    Param('max_dt', 0.1, 'A joint-state stamp jumping forward by more than this gives the safe '
+          'command instead of one long adaptation step [s].', 1e-6, 10.0),
 )
 
 PLANT_PARAMS = (

@@ -75,8 +75,10 @@ def joint_state(names, q, qdot, t):
     return msg
 
 
-def pose(x):
+def pose(x, t=0.0, frame='world'):
     msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = int(t), int(round((t % 1) * 1e9))
     msg.pose.position.x, msg.pose.position.y = float(x[0]), float(x[1])
     return msg
 
@@ -85,7 +87,7 @@ def test_command_is_the_core_law_in_the_configured_joint_order(rig):
     ctrl, pubs, received, spin_until = rig
     config, est = load_scenario(PARAMS)[:2]
     q, qdot, x = np.array([0.5, -0.5]), np.array([0.3, -0.2]), np.array([2.39, 0.86])
-    pubs['pose'].publish(pose(x))
+    pubs['pose'].publish(pose(x, 3.0))
     spin_until(lambda: ctrl._x is not None)
     # Reversed order plus a joint the controller does not know.
     pubs['js'].publish(joint_state(['gripper', 'joint2', 'joint1'], [9.0, q[1], q[0]],
@@ -105,14 +107,14 @@ def test_adaptation_integrates_over_the_stamp_difference(rig):
     ctrl, pubs, received, spin_until = rig
     config, est = load_scenario(PARAMS)[:2]
     x = np.array([2.39, 0.86])
-    pubs['pose'].publish(pose(x))
+    pubs['pose'].publish(pose(x, 1.0))
     spin_until(lambda: ctrl._x is not None)
     q, qdot = np.array([0.5, -0.5]), np.array([0.3, -0.2])
-    for t in (1.0, 1.25):
+    for t in (1.0, 1.05):
         pubs['js'].publish(joint_state(['joint1', 'joint2'], q, qdot, t))
         count = len(received['cmd'])
         spin_until(lambda: len(received['cmd']) > count)
-    after = adapt(config, est, q, qdot, x, 0.25)
+    after = adapt(config, est, q, qdot, x, 0.05)
     np.testing.assert_allclose(ctrl._reg.estimates.phi_j_hat, after.phi_j_hat, rtol=1e-12)
     assert not np.allclose(after.phi_j_hat, est.phi_j_hat)
 
@@ -165,3 +167,40 @@ def test_setpoint_topic_moves_x_d_and_rejects_bad_points(rig):
         ctrl._on_setpoint(PointStamped(point=Point(x=bad[0], y=bad[1])))
         assert ctrl._reg.config.setpoint.tolist() == [2.0, 0.5]
     probe.destroy_node()
+
+
+def test_bad_inputs_give_zero_effort_and_freeze_the_estimates(rig):
+    ctrl, pubs, received, spin_until = rig
+    q, qdot, x = np.array([0.5, -0.5]), np.array([0.3, -0.2]), np.array([2.39, 0.86])
+    names = ['joint1', 'joint2']
+
+    def answer(msg):
+        count = len(received['cmd'])
+        pubs['js'].publish(msg)
+        spin_until(lambda: len(received['cmd']) > count)
+        return received['cmd'][-1]
+
+    pubs['pose'].publish(pose(x, 1.0))
+    spin_until(lambda: ctrl._x is not None)
+    assert np.any(answer(joint_state(names, q, qdot, 1.0)) != 0)
+    frozen = ctrl._reg.estimates.copy()
+    bad = [joint_state(names, [np.nan, 0.0], qdot, 1.001),          # NaN
+           joint_state(['joint1'], q[:1], qdot[:1], 1.002),          # a joint missing
+           joint_state(['joint1', 'joint1'], q, qdot, 1.003),        # duplicate names
+           joint_state(names, q, qdot[:1], 1.004),                   # wrong length
+           joint_state(names, q, qdot, 0.5),                         # stamp went back
+           joint_state(names, q, qdot, 3.0),                         # jumped 2.5 s ahead
+           joint_state(names, q, qdot, 3.05)]                        # pose 2.05 s old
+    reasons = []
+    for msg in bad:
+        np.testing.assert_array_equal(answer(msg), 0.0)
+        reasons.append(ctrl._guard.reason)
+    np.testing.assert_array_equal(ctrl._reg.estimates.phi_j_hat, frozen.phi_j_hat)
+    for reason, words in zip(reasons, ('NaN', 'map', 'map', 'map', 'went back',
+                                       'jumped forward', 'pose is')):
+        assert words in reason
+    pubs['pose'].publish(pose([np.nan, 0.0], 3.0))                   # NaN pose: ignored
+    pubs['pose'].publish(pose([1.0, 1.0], 3.0, frame='camera'))     # wrong frame: ignored
+    pubs['pose'].publish(pose(x, 3.0))
+    spin_until(lambda: ctrl._x_stamp == 3.0)
+    np.testing.assert_array_equal(ctrl._x, x)
