@@ -31,7 +31,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from . import topics
+from . import estimates_file, topics
 from .bounds import check_effort_limits, torque_bound_per_joint
 from .input_guard import InputGuard
 from .node_main import spin_node
@@ -54,6 +54,14 @@ class RegulatorNode(Node):
         self._values = declare_table(self, CONTROLLER_PARAMS)
         config, estimates = regulator_from_params(self._values)
         self._bound = check_effort_limits(config, self._values['allow_exceeding_limits'])
+        self._estimates_file = self._values['estimates_file']
+        saved = estimates_file.load(self._estimates_file, config) if self._estimates_file \
+            else None
+        if saved is not None:
+            estimates = saved
+            self.get_logger().info(f'estimates loaded from {self._estimates_file}: phi_hat '
+                                   f'{saved.phi_hat.tolist()}, '
+                                   f'phi_j_hat {saved.phi_j_hat.tolist()}')
         self._reg = DixonRegulator(config, estimates)
         self._joints = list(self._values['joints'])
         self._index_cache = {}
@@ -77,6 +85,8 @@ class RegulatorNode(Node):
         self.create_subscription(PointStamped, '~/setpoint', self._on_setpoint, 10)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0, self._publish_diagnostics)
+        if self._estimates_file:
+            self.create_timer(self._values['save_period'], self._save_estimates)
 
         model = config.model
         self._cmd = Float64MultiArray()
@@ -175,6 +185,16 @@ class RegulatorNode(Node):
         self.get_logger().info(f'parameters updated; torque bound '
                                f'{np.round(bound, 2).tolist()} N m')
         return SetParametersResult(successful=True)
+
+    def _save_estimates(self):
+        estimates_file.save(self._estimates_file, self._reg.estimates)
+
+    def destroy_node(self):
+        """Save the estimates (if estimates_file is set), then destroy the node."""
+        if self._estimates_file:
+            self._save_estimates()
+            self.get_logger().info(f'estimates saved to {self._estimates_file}')
+        super().destroy_node()
 
     # --- health -----------------------------------------------------------------------
 

@@ -78,6 +78,11 @@ CONTROLLER_PARAMS = (
           'the safe command [s].', 1e-6, 10.0),
     Param('hold_off', 0.05, 'After invalid inputs, control resumes once they have been valid '
           'this long [s, joint-state time].', 0.0, 10.0),
+    Param('estimates_file', '', 'File that keeps phi_hat and phi_j_hat across restarts: loaded '
+          'at start if it exists, saved atomically every save_period and at shutdown; empty: '
+          'off.', read_only=True),
+    Param('save_period', 1.0, 'Period of saving the estimates to estimates_file [s, wall '
+          'clock].', 0.01, 3600.0, read_only=True),
     Param('max_dt', 0.1, 'A joint-state stamp jumping forward by more than this gives the safe '
           'command instead of one long adaptation step [s].', 1e-6, 10.0),
 )

@@ -1,0 +1,79 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Learned estimates survive a controller restart; a bad file stops the start, loudly."""
+
+from adaptive_regulator import estimates_file
+from adaptive_regulator.controller_node import RegulatorNode
+from adaptive_regulator.reference import load_scenario
+from adaptive_regulator.regulator import ConfigError, Estimates
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+PARAMS = 'config/paper_two_link.yaml'
+
+
+def test_round_trip_is_atomic_and_exact(tmp_path):
+    config, est = load_scenario(PARAMS)[:2]
+    path = tmp_path / 'est.json'
+    assert estimates_file.load(path, config) is None
+    learned = Estimates(np.array([0.3, 0.1]), np.array([1.234567890123, 0.5]))
+    estimates_file.save(path, learned)
+    estimates_file.save(path, learned)                  # replaces, leaves no temporary file
+    assert [p.name for p in tmp_path.iterdir()] == ['est.json']
+    loaded = estimates_file.load(path, config)
+    np.testing.assert_array_equal(loaded.phi_j_hat, learned.phi_j_hat)
+    np.testing.assert_array_equal(loaded.phi_hat, learned.phi_hat)
+
+
+@pytest.mark.parametrize('content', ['{"phi_hat": [0.1, 0.1]', '{"phi_hat": [0.1, 0.1]}',
+                                     '{"phi_hat": [0.1, 0.1], "phi_j_hat": [9.0, 0.5]}',
+                                     '{"phi_hat": [0.1], "phi_j_hat": [1.0, 0.5]}'])
+def test_a_bad_file_names_estimates_file(tmp_path, content):
+    config = load_scenario(PARAMS)[0]
+    path = tmp_path / 'est.json'
+    path.write_text(content)
+    with pytest.raises(ConfigError, match='^estimates_file:'):
+        estimates_file.load(path, config)
+
+
+def test_a_restarted_controller_starts_from_what_the_last_one_learned(ros_env, tmp_path):
+    path = str(tmp_path / 'est.json')
+    args = {'cli_args': ['--ros-args', '--params-file', PARAMS],
+            'parameter_overrides': [Parameter('estimates_file', value=path)]}
+    rclpy.init()
+    try:
+        first = RegulatorNode(**args)
+        pose = PoseStamped()
+        pose.header.frame_id = 'world'
+        pose.pose.position.x, pose.pose.position.y = 2.39, 0.86
+        first._on_pose(pose)
+        for k in range(50):                             # 50 ms of moving, adapting
+            msg = JointState(name=['joint1', 'joint2'], position=[0.5, -0.5],
+                             velocity=[0.3, -0.2])
+            msg.header.stamp.nanosec = k * 1_000_000
+            first._on_joint_state(msg)
+        learned = first._reg.estimates.copy()
+        first.destroy_node()                            # saves
+        second = RegulatorNode(**args)
+        np.testing.assert_array_equal(second._reg.estimates.phi_j_hat, learned.phi_j_hat)
+        initial = load_scenario(PARAMS)[1]
+        assert not np.array_equal(learned.phi_j_hat, initial.phi_j_hat)
+        second.destroy_node()
+    finally:
+        rclpy.try_shutdown()
