@@ -13,11 +13,13 @@
 # limitations under the License.
 
 """
-Process faults with real processes: the controller killed (SIGKILL) and restarted.
+Process faults with real processes: the controller or the plant killed (SIGKILL), restarted.
 
-The plant's watchdog must zero the effort within command_timeout, and the new
-controller must start from the estimates the old one saved.  The measured
-times are printed for the README's fault table.
+A dead controller: the plant's watchdog must zero the effort within
+command_timeout, and the new controller must start from the estimates the old
+one saved.  A dead plant: the controller must treat the new plant's clock as
+a discontinuity, then control again with its estimates.  The measured times
+are printed (pytest -s) for the README's fault table.
 """
 
 import json
@@ -33,6 +35,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 PARAMS = 'config/paper_two_link.yaml'
 COMMAND_TIMEOUT = 0.05
@@ -80,6 +83,47 @@ def test_controller_killed_then_restarted(processes, tmp_path, ros_env):
                  what='the saved estimates to be loaded')
         print(f'\ncontroller SIGKILL: zero effort after {(safe - killed) * 1e3:.1f} ms; '
               f'control again {recovered - restarted:.2f} s after the restart')
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.dds
+def test_plant_killed_then_restarted(processes, ros_env):
+    """A restarted plant: the controller goes safe, then controls again with its estimates."""
+    sim_args = ('-m', 'sim_bridge.sim_node', '--ros-args', '--params-file', PARAMS,
+                '-p', 'mode:=realtime')
+    sim = processes.python(*sim_args)
+    controller = processes.python('-m', 'adaptive_regulator.controller_node', '--ros-args',
+                                  '--params-file', PARAMS)
+    said = []
+    threading.Thread(target=lambda: said.extend(controller.stdout), daemon=True).start()
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('observer', context=context)
+    records = []                                   # (wall time, ~/state record)
+    node.create_subscription(Float64MultiArray, '/regulator/state',
+                             lambda m: records.append((time.monotonic(), list(m.data))), 1000)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    try:
+        wait_for(lambda: len(records) > 500, 60, what='the loop to run')
+        processes.stop(sim, signal.SIGKILL)
+        wait_for(lambda: time.monotonic() - records[-1][0] > 0.5, 10, what='updates to stop')
+        before = records[-1][1]
+        restarted = time.monotonic()
+        processes.python(*sim_args)
+        wait_for(lambda: records[-1][0] > restarted, 60, what='control again')
+        resumed, after = next((t, r) for t, r in records if t > restarted)
+        # The new plant's clock restarts at 0; by the time discovery is done it may be
+        # behind or ahead of the old one: either way a stamp discontinuity, hence safe.
+        wait_for(lambda: any('went back' in line or 'jumped forward' in line for line in said),
+                 10, what='the reason: ' + ''.join(said[-5:]))
+        # The estimates carried over (moved by at most a step or two of adaptation).
+        np.testing.assert_allclose(after[3:7], before[3:7], atol=1e-3)
+        print(f'\nplant SIGKILL: control again {resumed - restarted:.2f} s after the restart')
     finally:
         executor.shutdown()
         node.destroy_node()
