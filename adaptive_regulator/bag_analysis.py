@@ -38,9 +38,7 @@ from .bounds import gain_conditions
 from .params import CONTROLLER_NODE, CONTROLLER_PARAMS, load_sections, resolve
 from .reference import inertia_bounds, load_scenario
 from .regulator import Estimates, lyapunov
-from .topics import COMMANDS, JOINT_STATES, POSE, split_state
-
-STATE = '/regulator/state'
+from .topics import COMMANDS, JOINT_STATES, POSE, split_state, STATE
 STAMP_TOLERANCE = 1e-6  # [s] float t of a ~/state record vs the joint-state stamp
 SEARCH_WINDOW = 100     # commands to look ahead for the one a record answered
 
@@ -153,10 +151,9 @@ def load_trace(bag_path, config, plant=None, joints=None):
         trace[key] = np.array([records[i][key] for i in near[keep]], dtype=float)
     if plant is not None:
         phi, phi_j = plant.true_phi(config.model)
-        trace['V'] = np.array([
-            lyapunov(config, Estimates(ph, pj), qk, qdk, xk, plant.mass_matrix(qk), phi, phi_j)
-            for qk, qdk, xk, ph, pj in zip(trace['q'], trace['qdot'], trace['x'],
-                                           trace['phi_hat'], trace['phi_j_hat'])])
+        mass = np.array([plant.mass_matrix(qk) for qk in trace['q']])
+        trace['V'] = lyapunov(config, Estimates(trace['phi_hat'], trace['phi_j_hat']),
+                              trace['q'], trace['qdot'], trace['x'], mass, phi, phi_j)
         trace['phi_true'], trace['phi_j_true'] = phi, phi_j
     return trace
 

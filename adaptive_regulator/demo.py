@@ -39,11 +39,10 @@ from .bag_analysis import load_trace
 from .reference import load_scenario
 from .runs import new_run_dir
 
-STATE = '/regulator/state'
 RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
             topics.POSE: 'geometry_msgs/msg/PoseStamped',
             topics.COMMANDS: 'std_msgs/msg/Float64MultiArray',
-            STATE: 'std_msgs/msg/Float64MultiArray',
+            topics.STATE: 'std_msgs/msg/Float64MultiArray',
             topics.CLOCK: 'rosgraph_msgs/msg/Clock',
             topics.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray'}
 
@@ -89,7 +88,7 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
         start('controller', ['adaptive_regulator.controller_node', *ros_args])
         # The plant waits for the controller and the recorder on /joint_states; the
         # recorder must also have matched the controller's outputs before time starts.
-        for topic in (topics.COMMANDS, STATE):
+        for topic in (topics.COMMANDS, topics.STATE):
             _wait_for_line(recorder, said, f'{topic}: 1 publisher(s) matched')
         sim, _ = start('sim', ['sim_bridge.sim_node', *ros_args, '-p', f'duration:={duration}',
                                '-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2'])

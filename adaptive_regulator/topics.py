@@ -31,6 +31,7 @@ POSE = '/end_effector/pose'
 COMMANDS = '/effort_controller/commands'
 CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
+STATE = '/regulator/state'   # the controller's ~/state under its default name
 
 # Publishers are reliable (ros2_control's forward_command_controller and rosbag2
 # subscribe reliably); subscribers are best-effort, which matches both kinds.
