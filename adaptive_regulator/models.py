@@ -84,8 +84,8 @@ class RobotModel(ABC):
         """
 
     @abstractmethod
-    def max_reach(self, phi_j_upper):
-        """Upper bound on ||h(q; phi_J)|| over all q and all 0 <= phi_J <= upper."""
+    def max_reach(self, phi_j_abs):
+        """Upper bound on ||h(q; phi_J)|| over all q and all |phi_J| <= phi_j_abs."""
 
     def jacobian(self, q, phi_j):
         """Return J(q) (..., m, n), rebuilt from Y_J: column l of J^T is Y_J(q, e_l) phi_J."""
@@ -154,9 +154,9 @@ class PlanarArm(RobotModel):
         """||(-sin s_j, cos s_j)|| = 1 wherever link j moves with joint i."""
         return self._upper.copy()
 
-    def max_reach(self, phi_j_upper):
-        """Reach of the longest admissible arm: sum of the upper-bound lengths."""
-        return float(np.sum(np.abs(phi_j_upper)))
+    def max_reach(self, phi_j_abs):
+        """Reach of the longest admissible arm: sum of the largest lengths."""
+        return float(np.sum(np.abs(phi_j_abs)))
 
 
 class TwoLinkArm(PlanarArm):
@@ -226,9 +226,9 @@ class RotatedPlanarArm(PlanarArm):
         """Both (-sin s_j, cos s_j) and (-cos s_j, -sin s_j) have unit norm."""
         return np.concatenate([self._upper, self._upper], axis=-1)
 
-    def max_reach(self, phi_j_upper):
-        """Return sum_j hypot(a_j, b_j): the reach for all |phi_J| <= |upper| (b box symmetric)."""
-        upper = np.abs(np.asarray(phi_j_upper, dtype=float))
+    def max_reach(self, phi_j_abs):
+        """Return sum_j hypot(a_j, b_j): the reach for all |phi_J| <= phi_j_abs."""
+        upper = np.abs(np.asarray(phi_j_abs, dtype=float))
         return float(np.hypot(upper[:self.n], upper[self.n:]).sum())
 
 

@@ -91,7 +91,7 @@ def _box(prefix, lower, upper, initial, length):
 
 def _setpoint(model, phi_j_box, value):
     setpoint = _vector('setpoint', value, model.m)
-    reach = model.max_reach(phi_j_box.upper)
+    reach = model.max_reach(phi_j_box.abs_max)
     if np.linalg.norm(setpoint) >= reach:
         raise ConfigError('setpoint', f'|x_d| = {np.linalg.norm(setpoint):.4f} m is outside '
                           f'the reach {reach:.4f} m of the upper-bound lengths')
