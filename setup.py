@@ -41,6 +41,7 @@ setup(
             'controller = adaptive_regulator.controller_node:main',
             'sim = sim_bridge.sim_node:main',
             'record = adaptive_regulator.recorder:main',
+            'bag_recover = adaptive_regulator.bag_recover:main',
             'analyze = adaptive_regulator.bag_analysis:main',
             'reference = adaptive_regulator.reference:main',
             'compare = adaptive_regulator.compare:main',

@@ -15,7 +15,8 @@
 """
 Record topics into a rosbag2 bag, for installs without rosbag2_py (`ros2 bag record`).
 
-    record [-o BAG_DIR] [--storage mcap|sqlite3] [--wait S] TOPIC[:pkg/msg/Type] ...
+    record [-o BAG_DIR] [--storage mcap|sqlite3] [--commit-period S] [--wait S]
+           TOPIC[:pkg/msg/Type] ...
 
 A topic is subscribed once it has a publisher, with the type, reliability and
 durability its publishers offer; a topic given with its type is subscribed at
@@ -24,6 +25,8 @@ are stored as received, stamped with the receive time (system clock, ns), and
 the publishers' QoS goes into the bag as offered_qos_profiles.  It logs
 'recording N topics' once every topic is subscribed and 'TOPIC: N publisher(s)
 matched' as matches change.  SIGINT or SIGTERM closes the bag (metadata.yaml).
+A sqlite3 bag is committed every commit period, so after SIGKILL what was
+committed stays readable through ``bag_recover``; an mcap bag is not.
 """
 
 import argparse
@@ -94,7 +97,8 @@ def reader_qos(offers):
 class Recorder(Node):
     """Subscribe raw to topics as they appear and write every message into a bag."""
 
-    def __init__(self, topics, bag_path, storage='mcap', wait=None, **kwargs):
+    def __init__(self, topics, bag_path, storage='mcap', wait=None, commit_period=0.5,
+                 **kwargs):
         """Open the bag; ``topics`` are names, optionally 'name:pkg/msg/Type'."""
         super().__init__('recorder', **kwargs)
         self.pending = {}
@@ -106,6 +110,9 @@ class Recorder(Node):
         self.bag_path = bag_path
         self.writer = Writer(bag_path, version=9, storage_plugin=StoragePlugin[storage.upper()])
         self.writer.open()
+        if storage == 'sqlite3':
+            # rosbags commits only at close; committing here bounds what a SIGKILL loses.
+            self.create_timer(commit_period, self.writer.storage.conn.commit)
         self.deadline = None if wait is None else time.monotonic() + wait
         self.next_report = 0.0
         self.matched = {}   # topic: [subscription, connection, publishers matched, type]
@@ -195,10 +202,15 @@ def parse_args(argv):
     parser.add_argument('-o', '--output', help='bag folder to create (default: a new run '
                         'folder + /bag)')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--commit-period', type=float, default=0.5, metavar='S',
+                        help='sqlite3: commit every S seconds, so that a killed recorder '
+                        'loses at most the last S seconds (default: 0.5)')
     parser.add_argument('--wait', type=float, metavar='S',
                         help='exit with an error if a topic has no publisher after S seconds '
                         '(default: wait for ever)')
     args = parser.parse_args(argv)
+    if not args.commit_period > 0:
+        parser.error('--commit-period must be > 0')
     if args.output and os.path.exists(args.output):
         parser.error(f'{args.output} exists already')
     return args
@@ -211,8 +223,9 @@ def main(args=None):
     print(f'bag: {os.path.abspath(bag)}', flush=True)
     # The drain writes what already arrived when the signal came, so nothing acknowledged
     # by the recorder's reader is lost.
-    return spin_node(lambda: Recorder(opts.topics, bag, opts.storage, opts.wait), 'recorder',
-                     args, drain=DRAIN)
+    return spin_node(
+        lambda: Recorder(opts.topics, bag, opts.storage, opts.wait, opts.commit_period),
+        'recorder', args, drain=DRAIN)
 
 
 if __name__ == '__main__':

@@ -14,13 +14,15 @@
 
 """The recorder against messages sent from the test, and load_trace on a hand-made bag."""
 
+import contextlib
 import os
 import pathlib
 import signal
+import sqlite3
 import threading
 import time
 
-from adaptive_regulator import bag_analysis, topics
+from adaptive_regulator import bag_analysis, bag_recover, topics
 from adaptive_regulator.analysis import summarize
 from adaptive_regulator.bag_analysis import load_trace
 from adaptive_regulator.reference import load_scenario
@@ -35,7 +37,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosReliability
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -67,9 +69,9 @@ def publishers(node):
                                                topics.SENSOR_QOS)}
 
 
-def publish_all(pubs):
-    """Publish COUNT messages per topic, message k carrying k; wait until they are acked."""
-    for k in range(COUNT):
+def publish_all(pubs, ks=range(COUNT), acked=True):
+    """Publish one message per topic for each k, carrying k; wait until they are acked."""
+    for k in ks:
         state = JointState(name=['joint1', 'joint2'], position=[k, -k], velocity=[0.5 * k, 0.0])
         state.header.stamp.sec, state.header.stamp.nanosec = divmod(k * 10 ** 6, 10 ** 9)
         pose = PoseStamped(header=state.header)
@@ -80,7 +82,7 @@ def publish_all(pubs):
         pubs[BEST_EFFORT].publish(Float64MultiArray(data=[float(k)]))
         time.sleep(0.001)
     for pub in pubs.values():
-        assert pub.wait_for_all_acked(Duration(seconds=10))
+        assert not acked or pub.wait_for_all_acked(Duration(seconds=10))
 
 
 def decoded(reader, conn, raw):
@@ -97,16 +99,18 @@ def decoded(reader, conn, raw):
     return msg.data[0]
 
 
-@pytest.mark.dds
-@pytest.mark.parametrize('storage, sig', [('mcap', signal.SIGINT), ('sqlite3', signal.SIGINT),
-                                          ('mcap', signal.SIGTERM)])
-def test_records_every_message_in_order(processes, tmp_path, storage, sig):
-    bag = tmp_path / 'bag'
+def start_recorder(processes, bag, *options):
+    """Start the recorder on the four test topics (one given with its type); return its output."""
     recorder = processes.python(
-        '-m', 'adaptive_regulator.recorder', '-o', str(bag), '--storage', storage,
+        '-m', 'adaptive_regulator.recorder', '-o', str(bag), *options,
         topics.JOINT_STATES, topics.POSE, f'{topics.COMMANDS}:std_msgs/msg/Float64MultiArray',
         BEST_EFFORT, '--ros-args', '--log-level', 'info')
-    out = Output(recorder)
+    return recorder, Output(recorder)
+
+
+@contextlib.contextmanager
+def sender(out):
+    """Yield the publishers of a node in this process, once the recorder subscribes to all."""
     context = Context()
     rclpy.init(context=context, domain_id=int(os.environ['ROS_DOMAIN_ID']),
                signal_handler_options=SignalHandlerOptions.NO)
@@ -118,21 +122,35 @@ def test_records_every_message_in_order(processes, tmp_path, storage, sig):
         wait_for(lambda: out.has('recording 4 topics') and
                  all(p.get_subscription_count() > 0 for p in pubs.values()), 30,
                  what='the recorder to subscribe')
-        publish_all(pubs)
+        yield pubs
     finally:
         rclpy.try_shutdown(context=context)
-    assert processes.stop(recorder, sig) == 0
-    assert out.has('closed')
 
+
+def read_back(bag):
+    """Return ({topic: offered reliabilities}, {topic: [(receive stamp, k)]}) of a bag."""
     with AnyReader([bag]) as reader:
         assert reader.connections[0].ext.serialization_format == 'cdr'
-        assert {c.topic for c in reader.connections} == {
-            topics.JOINT_STATES, topics.POSE, topics.COMMANDS, BEST_EFFORT}
         qos = {c.topic: [q.reliability for q in c.ext.offered_qos_profiles]
                for c in reader.connections}
         sent = {}
         for conn, stamp, raw in reader.messages():
             sent.setdefault(conn.topic, []).append((stamp, decoded(reader, conn, raw)))
+    return qos, sent
+
+
+@pytest.mark.dds
+@pytest.mark.parametrize('storage, sig', [('mcap', signal.SIGINT), ('sqlite3', signal.SIGINT),
+                                          ('mcap', signal.SIGTERM)])
+def test_records_every_message_in_order(processes, tmp_path, storage, sig):
+    bag = tmp_path / 'bag'
+    recorder, out = start_recorder(processes, bag, '--storage', storage)
+    with sender(out) as pubs:
+        publish_all(pubs)
+    assert processes.stop(recorder, sig) == 0
+    assert out.has('closed')
+    qos, sent = read_back(bag)
+    assert set(qos) == {topics.JOINT_STATES, topics.POSE, topics.COMMANDS, BEST_EFFORT}
     assert qos[topics.JOINT_STATES] == [QosReliability.RELIABLE]
     assert qos[BEST_EFFORT] == [QosReliability.BEST_EFFORT]
     # Subscribed before its publisher existed, yet the publisher's QoS is in the bag.
@@ -144,6 +162,48 @@ def test_records_every_message_in_order(processes, tmp_path, storage, sig):
             assert len(ks) >= 0.9 * COUNT and set(ks) <= set(range(COUNT))
         else:
             assert ks.tolist() == list(range(COUNT)), topic
+
+
+def committed(bag, topic):
+    """Return how many messages of ``topic`` the recorder's sqlite3 bag has committed."""
+    with contextlib.closing(sqlite3.connect(f'file:{bag / "bag.db3"}?mode=ro', uri=True,
+                                            timeout=5)) as db:
+        return db.execute('SELECT count(*) FROM messages JOIN topics ON topic_id = topics.id '
+                          'WHERE topics.name = ?', (topic,)).fetchone()[0]
+
+
+@pytest.mark.dds
+def test_sqlite3_bag_survives_sigkill(processes, tmp_path):
+    bag = tmp_path / 'bag'
+    recorder, out = start_recorder(processes, bag, '--storage', 'sqlite3',
+                                   '--commit-period', '0.1')
+    with sender(out) as pubs:
+        publish_all(pubs)
+        wait_for(lambda: committed(bag, topics.JOINT_STATES) == COUNT, 10,
+                 what='the first batch to be committed')
+        publish_all(pubs, range(COUNT, 2 * COUNT), acked=False)
+        assert processes.stop(recorder, signal.SIGKILL) == -signal.SIGKILL
+    with pytest.raises(FileNotFoundError):
+        Reader(bag)                          # no metadata.yaml: unreadable as it is
+    assert bag_recover.main([str(bag), '-o', str(tmp_path / 'fixed')]) == 0
+    qos, sent = read_back(tmp_path / 'fixed')
+    assert qos[topics.JOINT_STATES] == [QosReliability.RELIABLE]
+    for topic, records in sent.items():
+        ks = np.array(records)[:, 1]
+        if topic == BEST_EFFORT:
+            assert np.all(np.diff(ks) > 0)
+        else:                                # everything committed, in order, no gaps
+            assert len(ks) >= COUNT and ks.tolist() == list(range(len(ks))), topic
+    print(f'recorder SIGKILL: {len(sent[topics.JOINT_STATES])} of {2 * COUNT} joint states '
+          f'recovered, {COUNT} of them acknowledged and committed before the kill')
+    assert bag_recover.main([str(tmp_path / 'fixed')]) == 2      # complete already
+
+
+def test_recover_refuses_mcap(tmp_path, capsys):
+    (tmp_path / 'bag').mkdir()
+    (tmp_path / 'bag' / 'bag.mcap').write_bytes(b'\x89MCAP0\r\n')
+    assert bag_recover.main([str(tmp_path / 'bag')]) == 2
+    assert 'only sqlite3 bags' in capsys.readouterr().err
 
 
 @pytest.mark.dds
