@@ -36,6 +36,7 @@ from rosbags.typesys import get_typestore, Stores
 from .analysis import headline, summarize, write_outputs
 from .bounds import gain_conditions
 from .params import CONTROLLER_NODE, CONTROLLER_PARAMS, load_sections, resolve
+from .plant import PlanarPlant
 from .reference import inertia_bounds, load_scenario
 from .regulator import Estimates, lyapunov
 from .topics import COMMANDS, JOINT_STATES, POSE, split_state, STATE
@@ -170,6 +171,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         config, _, plant, *_ = load_scenario(*args.params)
+        plant = plant if isinstance(plant, PlanarPlant) else None   # V needs M(q)
         joints = resolve(CONTROLLER_PARAMS, load_sections(*args.params)[CONTROLLER_NODE],
                          CONTROLLER_NODE)['joints']
         trace = load_trace(args.bag, config, plant, joints)
@@ -182,7 +184,7 @@ def main(argv=None):
                                                ('summary.json', 'trace.csv', 'plot.png'))
     summary = summarize(trace, config)
     summary['samples_dropped'] = trace['samples_dropped']
-    summary['gain_conditions'] = gain_conditions(config, inertia_bounds(plant))
+    summary['gain_conditions'] = gain_conditions(config, plant and inertia_bounds(plant))
     write_outputs(trace, summary, f'recorded run: {args.bag}', args.summary, args.trace,
                   args.plot)
     print(f'{headline(summary)}, {summary["samples_dropped"]} samples dropped', file=sys.stderr)

@@ -98,6 +98,7 @@ class RegulatorNode(Node):
             f'joints {self._joints}, setpoint {config.setpoint.tolist()} m; a-priori per-joint '
             f'torque bound {np.round(self._bound, 2).tolist()} N m (effort_limits '
             f'{self._values["effort_limits"]})')
+        self.get_logger().info(f'phi_J = {list(model.phi_j_names)}, phi = {list(model.phi_names)}')
 
     # --- measurements -----------------------------------------------------------------
 

@@ -36,6 +36,7 @@ import time
 from . import topics
 from .analysis import headline, summarize, write_outputs
 from .bag_analysis import load_trace
+from .plant import PlanarPlant
 from .reference import load_scenario
 from .runs import new_run_dir
 
@@ -132,7 +133,7 @@ def main(argv=None):
         print(f'error: {err}', file=sys.stderr)
         return 1
     wall = time.perf_counter() - start
-    trace = load_trace(bag, config, plant)
+    trace = load_trace(bag, config, plant if isinstance(plant, PlanarPlant) else None)
     summary = summarize(trace, config)
     summary.update(wall_time_s=wall, samples_dropped=trace['samples_dropped'], bag=str(bag))
     write_outputs(trace, summary, 'DDS loop: ' + ' + '.join(args.config), run / 'summary.json',

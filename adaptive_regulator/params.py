@@ -21,13 +21,15 @@ simulation reads the same YAML sections through ``load_sections``.
 """
 
 from dataclasses import dataclass
+import os
 
 import numpy as np
 import yaml
 
 from .models import build_model
-from .plant import FRICTION_MODELS, PlanarPlant
+from .plant import FRICTION_MODELS, JointFriction, PlanarPlant
 from .regulator import ConfigError, RegulatorConfig
+from .urdf_model import rpy_matrix, urdf_file, UrdfArm
 
 
 @dataclass(frozen=True)
@@ -48,18 +50,43 @@ PLANT_NODE = 'sim'
 CONTROLLER_PARAMS = (
     Param('joints', ['joint1', 'joint2'], 'Joint names, in the order of q, tau and the command.',
           read_only=True),
-    Param('model', 'two_link', "Robot model: 'two_link' (Sec. V, eq. 50) or 'planar' (n links).",
+    Param('model', 'two_link', "Robot model: 'two_link' (Sec. V, eq. 50), 'planar' (n links) "
+          "or 'urdf' (any serial revolute arm, from urdf_path).", read_only=True),
+    Param('urdf_path', '', "model 'urdf': the arm's URDF file.", read_only=True),
+    Param('base_link', '', "model 'urdf': the link the task space is fixed to.",
           read_only=True),
-    Param('gravity', 0.0, 'g [m/s^2] in the model regressor, acting along -y in the arm plane; '
-          '0 for a horizontal arm (no gravity columns in Y).', 0.0, 100.0, read_only=True),
+    Param('tip_link', '', "model 'urdf': the link whose frame carries the end effector.",
+          read_only=True),
+    Param('tool_offset', [0.0, 0.0, 0.0], "model 'urdf': nominal end-effector point in the "
+          'tip_link frame [m] (its components can be uncertain: tool.x, tool.y, tool.z).',
+          read_only=True),
+    Param('camera_rpy', [0.0, 0.0, 0.0], "model 'urdf': known rotation of the camera frame "
+          'from the base frame, roll-pitch-yaw [rad].', read_only=True),
+    Param('kinematic_parameters', ['default'], "model 'urdf': the uncertain translation "
+          "components that form phi_J ('<joint>.x', 'tool.z', ...); 'default' takes every "
+          "nonzero one that moves. The other moving ones are lumped into a last entry 'known' "
+          '(value 1, box [1, 1]).', read_only=True),
+    Param('mass_scale_initial', 1.0, "model 'urdf': initial link-mass estimates as a multiple "
+          "of the URDF's masses; phi_initial is derived from it and phi_j_initial.", 0.0, 100.0,
+          read_only=True),
+    Param('mass_scale_lower', 0.5, "model 'urdf': lower end of the link-mass box, times the "
+          "URDF's masses; phi_lower and phi_upper are derived from the mass and phi_J boxes "
+          '(eq. 7, interval arithmetic).', 0.0, 100.0),
+    Param('mass_scale_upper', 1.5, "model 'urdf': upper end of the link-mass box, times the "
+          "URDF's masses.", 0.0, 100.0),
+    Param('gravity', 0.0, 'g [m/s^2] in the model regressor: along -y in the plane of a planar '
+          "arm, along -z of base_link for model 'urdf'; 0: no gravity columns in Y.", 0.0, 100.0,
+          read_only=True),
     Param('setpoint', [2.6, -0.08], 'Task-space setpoint x_d [m], eq. (10).'),
     Param('kp', [120.0, 80.0], 'Diagonal of Kp [N], one per task axis, eq. (11).'),
     Param('kv', [1.0, 1.0], 'Diagonal of Kv [N m], one per joint, eq. (11).'),
     Param('epsilon', 0.005, 'Adaptation weighting gain eps [1/s], eq. (15).', 1e-12, 1e3),
-    Param('gamma_dynamic', [0.35, 0.025], 'Diagonal of Gamma0, one per entry of phi, eq. (15).'),
-    Param('gamma_kinematic', [0.015, 0.0015], 'Diagonal of Gamma1, one per entry of phi_J.'),
-    Param('phi_initial', [0.0, 0.0], 'Initial phi_hat: [theta_1..n (if gravity), Fs_1..n].',
-          read_only=True),
+    Param('gamma_dynamic', [0.35, 0.025], 'Diagonal of Gamma0, one per entry of phi (or one '
+          'for all), eq. (15).'),
+    Param('gamma_kinematic', [0.015, 0.0015], 'Diagonal of Gamma1, one per entry of phi_J (or '
+          'one for all).'),
+    Param('phi_initial', [0.0, 0.0], 'Initial phi_hat: [theta_1..n (if gravity), Fs_1..n] '
+          "(model 'urdf': derived, see mass_scale_initial).", read_only=True),
     Param('phi_lower', [0.0, 0.0], 'Lower bounds of the phi box, eq. (7).'),
     Param('phi_upper', [1.0, 1.0], 'Upper bounds of the phi box, eq. (7).'),
     Param('phi_j_initial', [1.0, 1.0], 'Initial phi_J_hat [m] (link lengths for planar arms).',
@@ -88,17 +115,25 @@ CONTROLLER_PARAMS = (
 )
 
 PLANT_PARAMS = (
-    Param('joint_names', ['joint1', 'joint2'], 'Joint names published in /joint_states.'),
-    Param('link_lengths', [1.8, 0.81], 'True link lengths [m] (uniform rods).'),
-    Param('link_masses', [3.0, 1.5], 'True link masses [kg].'),
+    Param('urdf_path', '', 'URDF of the arm; empty: the built-in planar arm of uniform rods '
+          'made from joint_names, link_lengths and link_masses.'),
+    Param('tip_link', '', 'urdf_path: the link whose frame carries the end effector.'),
+    Param('tool_offset', [0.0, 0.0, 0.0], 'urdf_path: the end-effector point in the tip_link '
+          'frame [m].'),
+    Param('camera_rpy', [0.0, 0.0, 0.0], 'Rotation of the camera (pose) frame from the base '
+          'frame, roll-pitch-yaw [rad]; the pose is published in the camera frame.'),
+    Param('joint_names', ['joint1', 'joint2'], 'Built-in arm: the joint names published in '
+          '/joint_states (a URDF arm publishes the names of its URDF joints).'),
+    Param('link_lengths', [1.8, 0.81], 'Built-in arm: true link lengths [m] (uniform rods).'),
+    Param('link_masses', [3.0, 1.5], 'Built-in arm: true link masses [kg].'),
     Param('coulomb_friction', [0.0, 0.0], 'Static (Coulomb) friction F_s per joint [N m].'),
     Param('viscous_friction', [0.0, 0.0], 'Viscous friction per joint [N m s/rad].'),
     Param('friction_model', 'sign', "Coulomb model: 'sign' (F_s sgn(qdot)), 'tanh' "
           "(F_s tanh(qdot / friction_smoothing)) or 'stiction' (can hold a joint at rest)."),
     Param('friction_smoothing', 0.01, 'Velocity scale of the tanh friction model [rad/s].',
           1e-9, 10.0),
-    Param('gravity', 0.0, 'g [m/s^2] acting along -y in the arm plane; 0 for a horizontal arm.',
-          0.0, 100.0),
+    Param('gravity', 0.0, "g [m/s^2]: along -y in the built-in arm's plane (0 for a horizontal "
+          'arm), along -z of the base frame of a URDF arm.', 0.0, 100.0),
     Param('initial_positions', [0.5, -0.5], 'q(0) [rad].'),
     Param('initial_velocities', [0.0, 0.0], 'qdot(0) [rad/s].'),
     Param('time_step', 0.001, 'Fixed integration step [s].', 1e-6, 0.1),
@@ -175,28 +210,84 @@ def regulator_from_params(values):
     if len(set(joints)) != len(joints) or not joints:
         raise ConfigError('joints', f'need distinct joint names, got {joints}')
     try:
-        model = build_model(values['model'], len(joints), values['gravity'])
-    except ValueError as err:
-        raise ConfigError('model', str(err)) from err
-    keys = ('setpoint', 'kp', 'kv', 'epsilon', 'gamma_dynamic', 'gamma_kinematic',
-            'phi_initial', 'phi_lower', 'phi_upper', 'phi_j_initial', 'phi_j_lower',
-            'phi_j_upper', 'sign_smoothing', 'effort_limits')
-    return RegulatorConfig.create(model, **{k: values[k] for k in keys})
+        model = _model(values, len(joints))
+    except (ValueError, OSError) as err:
+        name, _, reason = str(err).partition(': ')
+        name = _URDF_ARGUMENTS.get(name, name)
+        raise ConfigError(name if name in values else 'model', reason or name) from err
+    if values['model'] == 'urdf' and joints != list(model.joint_names):
+        raise ConfigError('joints', f'must be the URDF chain joints in order: '
+                          f'{list(model.joint_names)}')
+    keys = ('setpoint', 'kp', 'kv', 'epsilon', 'phi_initial', 'phi_lower', 'phi_upper',
+            'phi_j_initial', 'phi_j_lower', 'phi_j_upper', 'sign_smoothing', 'effort_limits')
+    given = {k: values[k] for k in keys}
+    for key, size in (('gamma_dynamic', model.p), ('gamma_kinematic', model.p2)):
+        given[key] = values[key] * size if len(values[key]) == 1 else values[key]
+    if values['model'] == 'urdf':
+        given.update(_derived_phi_box(model, values))
+    return RegulatorConfig.create(model, **given)
+
+
+# UrdfArm's argument names, as the parameters that set them (for error messages).
+_URDF_ARGUMENTS = {'uncertain': 'kinematic_parameters', 'camera_rotation': 'camera_rpy'}
+
+
+def _model(values, n):
+    """Build the RobotModel that ``values['model']`` names."""
+    if values['model'] != 'urdf':
+        return build_model(values['model'], n, values['gravity'])
+    names = list(values['kinematic_parameters'])
+    if not os.path.isfile(urdf_file(values['urdf_path'])):
+        raise ConfigError('urdf_path', f"no URDF file at '{values['urdf_path']}'")
+    if len(values['camera_rpy']) != 3:
+        raise ConfigError('camera_rpy', f"expected roll, pitch and yaw, got {values['camera_rpy']}")
+    return UrdfArm(urdf_path=values['urdf_path'], base_link=values['base_link'],
+                   tip_link=values['tip_link'], tool_offset=values['tool_offset'],
+                   uncertain=None if names == ['default'] else names,
+                   camera_rotation=rpy_matrix(values['camera_rpy']), gravity=values['gravity'])
+
+
+def _derived_phi_box(model, values):
+    """Return phi_initial, phi_lower and phi_upper of a URDF model from the mass scales."""
+    if not values['mass_scale_lower'] <= values['mass_scale_initial'] <= \
+            values['mass_scale_upper']:
+        raise ConfigError('mass_scale_initial', 'must lie in [mass_scale_lower, '
+                          'mass_scale_upper]')
+    for key in ('phi_j_initial', 'phi_j_lower', 'phi_j_upper'):
+        if len(values[key]) != model.p2:
+            raise ConfigError(key, f'expected {model.p2} values, one per phi_J entry '
+                              f'{list(model.phi_j_names)}')
+    lower, upper = model.phi_bounds(model.masses * values['mass_scale_lower'],
+                                    model.masses * values['mass_scale_upper'],
+                                    values['phi_j_lower'], values['phi_j_upper'])
+    initial = model.phi_values(masses=model.masses * values['mass_scale_initial'],
+                               phi_j=values['phi_j_initial'])
+    return {'phi_initial': initial, 'phi_lower': lower, 'phi_upper': upper}
 
 
 def plant_from_params(values):
-    """Build (PlanarPlant, q0, qdot0, dt) from plant parameter values."""
-    n = len(values['joint_names'])
+    """
+    Build (plant, q0, qdot0, dt) from plant parameter values.
+
+    plant is a PlanarPlant for the built-in arm and a JointFriction (the URDF
+    holds the rest) for a urdf_path arm, whose joint count PyBulletArm checks.
+    """
+    urdf = bool(values['urdf_path'])
+    n = len(values['initial_positions'] if urdf else values['joint_names'])
     arrays = {}
     for key in ('link_lengths', 'link_masses', 'coulomb_friction', 'viscous_friction',
-                'initial_positions', 'initial_velocities'):
+                'initial_positions', 'initial_velocities', 'tool_offset', 'camera_rpy'):
         arr = np.asarray(values[key], dtype=float)
-        if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-            raise ConfigError(key, f'expected {n} finite values (one per joint), '
-                              f'got {values[key]}')
+        size = 3 if key in ('tool_offset', 'camera_rpy') else n
+        if urdf and key.startswith('link_'):
+            continue
+        if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+            raise ConfigError(key, f'expected {size} finite values, got {values[key]}')
         arrays[key] = arr
+    if urdf and not values['tip_link']:
+        raise ConfigError('tip_link', 'a urdf_path arm needs the link of its end effector')
     for key in ('link_lengths', 'link_masses'):
-        if np.any(arrays[key] <= 0):
+        if key in arrays and np.any(arrays[key] <= 0):
             raise ConfigError(key, 'values must be > 0')
     for key in ('coulomb_friction', 'viscous_friction'):
         if np.any(arrays[key] < 0):
@@ -204,8 +295,11 @@ def plant_from_params(values):
     if values['friction_model'] not in FRICTION_MODELS:
         raise ConfigError('friction_model', f"'{values['friction_model']}' is not one of "
                           f'{FRICTION_MODELS}')
-    plant = PlanarPlant(arrays['link_lengths'], arrays['link_masses'],
-                        arrays['coulomb_friction'], arrays['viscous_friction'],
-                        float(values['gravity']), values['friction_model'],
-                        float(values['friction_smoothing']))
+    friction = (arrays['coulomb_friction'], arrays['viscous_friction'])
+    options = (values['friction_model'], float(values['friction_smoothing']))
+    if urdf:
+        plant = JointFriction(*friction, *options)
+    else:
+        plant = PlanarPlant(arrays['link_lengths'], arrays['link_masses'], *friction,
+                            float(values['gravity']), *options)
     return plant, arrays['initial_positions'], arrays['initial_velocities'], values['time_step']

@@ -13,17 +13,19 @@
 # limitations under the License.
 
 """
-PyBullet model of a PlanarPlant under joint torque control (no ROS here).
+PyBullet model of a fixed-base serial arm under joint torque control (no ROS here).
 
-Friction: 'sign' and 'tanh' Coulomb friction and the viscous term are explicit
-joint torques.  'stiction' keeps each joint's VELOCITY_CONTROL motor at target
-velocity 0 with maximum force F_s: the constraint solver applies the impulse
-(at most F_s dt) that stops the joint, as PlanarPlant._stick does, so a joint
-held by less than F_s stays at rest.  Torque and motor combine on one joint:
-TORQUE_CONTROL adds a joint torque to the next step's forward dynamics only
-(hence re-sent every step), while the motor is a constraint that keeps its
-settings until changed (hence set once); the solver sees the velocity the
-torque produced.  test_pybullet_arm checks this against PlanarPlant.
+Any URDF serves; the built-in planar arm of the reference simulation is the URDF
+of arm_urdf.py (``PyBulletArm.planar``).  Friction: 'sign' and 'tanh' Coulomb
+friction and the viscous term are explicit joint torques.  'stiction' keeps each
+joint's VELOCITY_CONTROL motor at target velocity 0 with maximum force F_s: the
+constraint solver applies the impulse (at most F_s dt) that stops the joint, as
+PlanarPlant._stick does, so a joint held by less than F_s stays at rest.  Torque
+and motor combine on one joint: TORQUE_CONTROL adds a joint torque to the next
+step's forward dynamics only (hence re-sent every step), while the motor is a
+constraint that keeps its settings until changed (hence set once); the solver
+sees the velocity the torque produced.  test_pybullet_arm checks this against
+PlanarPlant.
 """
 
 import os
@@ -35,48 +37,94 @@ import pybullet
 from .arm_urdf import planar_arm_urdf
 
 
-class PyBulletArm:
-    """A planar arm in its own PyBullet client, stepped with a fixed time step."""
+def quaternion_matrix(quaternion):
+    """Return the rotation matrix of a PyBullet quaternion (x, y, z, w), in double precision."""
+    x, y, z, w = quaternion
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
-    def __init__(self, plant, joint_names, q0, qdot0, time_step, gui=False):
-        self.plant = plant
-        self.n = plant.n
+
+class PyBulletArm:
+    """
+    A fixed-base arm loaded from a URDF into its own PyBullet client, with a fixed time step.
+
+    The movable joints on the chain from the base to ``tip_link`` are the arm's
+    joints, in chain order (``joint_names``); the end effector is the point
+    ``tool_offset`` of the tip link's frame.  ``friction`` is a PlanarPlant or a
+    JointFriction; ``gravity`` the 3-vector in the base frame.
+    """
+
+    def __init__(self, urdf_path, tip_link, tool_offset, gravity, friction, q0, qdot0,
+                 time_step, gui=False):
+        self.friction = friction
+        self.tool_offset = np.asarray(tool_offset, dtype=float)
         self.client = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
         self._call = {'physicsClientId': self.client}
         pybullet.setTimeStep(time_step, **self._call)
-        pybullet.setGravity(0, -plant.gravity, 0, **self._call)
+        pybullet.setGravity(*gravity, **self._call)
         # Stiction is solved by Gauss-Seidel sweeps over coupled joints: the default
         # early stop (residual 1e-7) and 50 sweeps let a held joint creep at 1e-4 and
         # 1e-8 rad/s; 200 full sweeps reach rounding level (about 20 us more per step).
         pybullet.setPhysicsEngineParameter(solverResidualThreshold=0, numSolverIterations=200,
                                            **self._call)
+        self.body = pybullet.loadURDF(urdf_path, useFixedBase=True,
+                                      flags=pybullet.URDF_USE_INERTIA_FROM_FILE, **self._call)
+        self.tip, self.joints = self._chain(tip_link)
+        self.n = len(self.joints)
+        self.joint_names = [pybullet.getJointInfo(self.body, j, **self._call)[1].decode()
+                            for j in self.joints]
+        if len(q0) != self.n or len(qdot0) != self.n:
+            self.close()
+            raise ValueError(f'initial_positions: the arm has {self.n} joints '
+                             f'({", ".join(self.joint_names)}), got {len(q0)} positions')
+        for j in range(pybullet.getNumJoints(self.body, **self._call)):
+            # PyBullet's defaults add link damping 0.04 and clamp joint speeds to 100 rad/s.
+            pybullet.changeDynamics(self.body, j, linearDamping=0, angularDamping=0,
+                                    jointDamping=0, maxJointVelocity=1e9, **self._call)
+        for j, q, qdot in zip(self.joints, q0, qdot0):
+            pybullet.resetJointState(self.body, j, q, qdot, **self._call)
+        self._stiction = friction.friction_model == 'stiction'
+        # The default velocity motors hold the joints: disable them (force 0), or
+        # keep them at target velocity 0 with force F_s as the stiction model.
+        holding = friction.coulomb_friction if self._stiction else np.zeros(self.n)
+        pybullet.setJointMotorControlArray(self.body, self.joints, pybullet.VELOCITY_CONTROL,
+                                           targetVelocities=[0.0] * self.n,
+                                           forces=list(holding), **self._call)
+
+    @classmethod
+    def planar(cls, plant, joint_names, q0, qdot0, time_step, gui=False):
+        """Return the arm of a PlanarPlant (gravity along -y, tool at the last rod's end)."""
         with tempfile.TemporaryDirectory() as tmp:
             path = os.path.join(tmp, 'arm.urdf')
             with open(path, 'w', encoding='utf-8') as stream:
                 stream.write(planar_arm_urdf(plant.link_lengths, plant.link_masses, joint_names))
-            self.body = pybullet.loadURDF(path, useFixedBase=True,
-                                          flags=pybullet.URDF_USE_INERTIA_FROM_FILE, **self._call)
-        self.joints = list(range(self.n))
-        for j in self.joints:
-            # PyBullet's defaults add link damping 0.04 and clamp joint speeds to 100 rad/s.
-            pybullet.changeDynamics(self.body, j, linearDamping=0, angularDamping=0,
-                                    jointDamping=0, maxJointVelocity=1e9, **self._call)
-            pybullet.resetJointState(self.body, j, q0[j], qdot0[j], **self._call)
-        self._stiction = plant.friction_model == 'stiction'
-        # The default velocity motors hold the joints: disable them (force 0), or
-        # keep them at target velocity 0 with force F_s as the stiction model.
-        holding = plant.coulomb_friction if self._stiction else np.zeros(self.n)
-        pybullet.setJointMotorControlArray(self.body, self.joints, pybullet.VELOCITY_CONTROL,
-                                           targetVelocities=[0.0] * self.n,
-                                           forces=list(holding), **self._call)
+            return cls(path, f'link{plant.n}', [plant.link_lengths[-1], 0.0, 0.0],
+                       [0.0, -plant.gravity, 0.0], plant, q0, qdot0, time_step, gui)
+
+    def _chain(self, tip_link):
+        """Return (tip link index, movable joint indices from the base to it)."""
+        infos = [pybullet.getJointInfo(self.body, j, **self._call)
+                 for j in range(pybullet.getNumJoints(self.body, **self._call))]
+        names = [info[12].decode() for info in infos]     # joint j's child is link j
+        if tip_link not in names:
+            self.close()
+            raise ValueError(f"tip_link: no link '{tip_link}' in the URDF "
+                             f'(links: {", ".join(names)})')
+        chain, link = [], names.index(tip_link)
+        while link >= 0:
+            if infos[link][2] != pybullet.JOINT_FIXED:
+                chain.append(link)
+            link = infos[link][16]                       # the parent link's index
+        return names.index(tip_link), chain[::-1]
 
     def step(self, tau):
         """Apply the joint torques ``tau`` plus friction for one time step, then step."""
         _, qdot = self.state()
         if self._stiction:
-            friction = self.plant.viscous_friction * qdot
+            friction = self.friction.viscous_friction * qdot
         else:
-            friction = self.plant.friction_torque(qdot)
+            friction = self.friction.friction_torque(qdot)
         pybullet.setJointMotorControlArray(self.body, self.joints, pybullet.TORQUE_CONTROL,
                                            forces=list(np.asarray(tau) - friction), **self._call)
         pybullet.stepSimulation(**self._call)
@@ -87,15 +135,13 @@ class PyBulletArm:
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
     def end_effector_position(self):
-        """Return the (x, y) of the last link's tip in the base frame."""
-        link = pybullet.getLinkState(self.body, self.n - 1, computeForwardKinematics=True,
-                                     **self._call)
-        # Half a rod beyond the centre of mass, in numpy: PyBullet's link-frame
-        # position and multiplyTransforms are single precision (errors ~1e-7 m).
-        com, (_, _, qz, qw) = link[0], link[1]
-        angle = 2 * np.arctan2(qz, qw)
-        half = self.plant.link_lengths[-1] / 2
-        return np.array([com[0] + half * np.cos(angle), com[1] + half * np.sin(angle)])
+        """Return the position of the tool point in the base frame."""
+        com, com_quat, inertial_pos, inertial_quat, *_ = pybullet.getLinkState(
+            self.body, self.tip, computeForwardKinematics=True, **self._call)
+        # Through the centre of mass, in numpy: PyBullet's link-frame position and
+        # multiplyTransforms are single precision (errors ~1e-7 m).
+        rotation = quaternion_matrix(com_quat) @ quaternion_matrix(inertial_quat).T
+        return np.asarray(com) + rotation @ (self.tool_offset - np.asarray(inertial_pos))
 
     def close(self):
         """Disconnect the PyBullet client."""

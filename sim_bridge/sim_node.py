@@ -34,9 +34,11 @@ from adaptive_regulator.node_main import spin_node
 from adaptive_regulator.params import plant_from_params, PLANT_NODE, PLANT_PARAMS
 from adaptive_regulator.regulator import ConfigError
 from adaptive_regulator.ros_params import declare_table
+from adaptive_regulator.urdf_model import rpy_matrix, urdf_file
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 import numpy as np
+import pybullet
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
@@ -69,7 +71,6 @@ class SimNode(Node):
         self.pose_every = round(1.0 / (values['pose_rate'] * self.dt))
         if self.pose_every < 1:
             raise ConfigError('pose_rate', f"{values['pose_rate']} Hz exceeds 1 / time_step")
-        self.joint_names = list(values['joint_names'])
         self.command_timeout = values['command_timeout']
         self.lockstep_timeout = values['lockstep_timeout']
         self.wait_for_subscribers = values['wait_for_subscribers']
@@ -80,10 +81,24 @@ class SimNode(Node):
         self.pose_frame_id = values['pose_frame_id']
         self.rng = np.random.default_rng(values['noise_seed'])
         self.poses = deque(maxlen=values['pose_latency_steps'] + 1)
-        self.arm = PyBulletArm(plant, self.joint_names, q0, qdot0, self.dt, values['gui'])
+        try:
+            if values['urdf_path']:
+                self.arm = PyBulletArm(urdf_file(values['urdf_path']), values['tip_link'],
+                                       values['tool_offset'], [0.0, 0.0, -values['gravity']],
+                                       plant, q0, qdot0, self.dt, values['gui'])
+            else:
+                self.arm = PyBulletArm.planar(plant, values['joint_names'], q0, qdot0, self.dt,
+                                              values['gui'])
+        except pybullet.error as err:
+            raise ConfigError('urdf_path', f"cannot load '{values['urdf_path']}': {err}") from err
+        except ValueError as err:
+            name, _, reason = str(err).partition(': ')
+            raise ConfigError(name, reason) from err
+        self.joint_names = self.arm.joint_names
+        self.camera_rotation = rpy_matrix(values['camera_rpy'])
         self.finished = Future()
 
-        n = plant.n
+        n = self.arm.n
         self.k = 0
         self.effort = np.zeros(n)       # applied during the step that led to state k
         self.command = np.zeros(n)
@@ -181,19 +196,20 @@ class SimNode(Node):
 
     def measure(self):
         """Record the (noisy) tip position of state k for the delayed pose."""
-        noise = self.rng.normal(0.0, self.pose_noise_std, 2)
-        self.poses.append((self.k, self.arm.end_effector_position() + noise))
+        noise = self.rng.normal(0.0, self.pose_noise_std, 3)
+        position = self.camera_rotation @ self.arm.end_effector_position()
+        self.poses.append((self.k, position + noise))
 
     def publish(self):
         """Publish /clock, the pose (on its steps) and then the joint state of step k."""
         now = stamp(round(self.k * self.dt * 1e9))
         self.clock_pub.publish(Clock(clock=now))
         if self.k % self.pose_every == 0:
-            measured_k, (x, y) = self.poses[0]  # pose_latency_steps ago (or state 0)
+            measured_k, (x, y, z) = self.poses[0]  # pose_latency_steps ago (or state 0)
             pose = PoseStamped()
             pose.header.stamp = stamp(round(measured_k * self.dt * 1e9))
             pose.header.frame_id = self.pose_frame_id
-            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x, y, z
             self.pose_pub.publish(pose)
         q, qdot = self.arm.state()
         state = JointState(name=self.joint_names, position=q.tolist(), velocity=qdot.tolist(),

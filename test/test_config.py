@@ -55,6 +55,28 @@ def test_bad_controller_parameter_is_named(overrides, name):
     assert str(err.value).startswith(name + ':')
 
 
+IIWA = 'config/kuka_iiwa.yaml'
+IIWA_JOINTS = load_sections(IIWA)['regulator']['joints']
+
+
+@pytest.mark.parametrize('overrides, name', [
+    ({'urdf_path': '/no/such/arm.urdf'}, 'urdf_path'),
+    ({'tip_link': 'no_such_link'}, 'tip_link'),
+    ({'kinematic_parameters': ['lbr_iiwa_joint_9.x']}, 'kinematic_parameters'),
+    ({'camera_rpy': [0.0, 0.1]}, 'camera_rpy'),
+    ({'joints': IIWA_JOINTS[::-1]}, 'joints'),                # not in chain order
+    ({'mass_scale_initial': 1.4}, 'mass_scale_initial'),      # outside the mass box
+    ({'phi_j_lower': [0.15, 0.16]}, 'phi_j_lower'),           # one per phi_J entry
+    ({'gamma_dynamic': [1.0, 2.0]}, 'gamma_dynamic'),         # one for all, or 12
+])
+def test_bad_urdf_parameter_is_named(overrides, name):
+    section = load_sections(IIWA)['regulator']
+    values = resolve(CONTROLLER_PARAMS, {**section, **overrides}, 'regulator')
+    with pytest.raises(ConfigError) as err:
+        regulator_from_params(values)
+    assert err.value.parameter == name, str(err.value)
+
+
 def test_out_of_range_scalar_and_unknown_name_are_named():
     with pytest.raises(ConfigError, match='^sign_smoothing:'):
         controller_values(sign_smoothing=-1.0)

@@ -12,10 +12,11 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The PyBullet arm against the analytic plant: dynamics, tip, gravity, stiction."""
+"""The PyBullet arm against the analytic plant (dynamics, tip, gravity, stiction) and a URDF."""
 
 from adaptive_regulator.models import PlanarArm
-from adaptive_regulator.plant import PlanarPlant
+from adaptive_regulator.plant import JointFriction, PlanarPlant
+from adaptive_regulator.urdf_model import urdf_file, UrdfArm
 import numpy as np
 import pybullet
 import pytest
@@ -40,7 +41,7 @@ def make_arm():
     arms = []
 
     def build(plant, q0=Q0):
-        arms.append(PyBulletArm(plant, JOINTS, q0, np.zeros(3), DT))
+        arms.append(PyBulletArm.planar(plant, JOINTS, q0, np.zeros(3), DT))
         return arms[-1]
     yield build
     for arm in arms:
@@ -68,7 +69,7 @@ def test_follows_analytic_plant(make_arm, gravity):
         q_sim, _ = arm.state()
         joint_error = max(joint_error, np.abs(q_sim - q).max())
         tip = PlanarArm(3).forward_kinematics(q_sim, LENGTHS)
-        tip_error = max(tip_error, np.abs(arm.end_effector_position() - tip).max())
+        tip_error = max(tip_error, np.abs(arm.end_effector_position() - [*tip, 0.0]).max())
     assert np.abs(q - Q0).max() > 0.5  # the arm really moved
     # Both are semi-implicit Euler on the same model, so they differ by rounding
     # only: measured 3e-14 rad here (2e-12 rad over other seeds at up to 190 rad/s).
@@ -113,3 +114,29 @@ def test_stiction_holds_below_and_slips_above(make_arm):
     assert np.abs(qdot_sim[[0, 2]]).min() > 1e-2
     # The same impulse-based stiction as PlanarPlant._stick (measured 1e-15 rad apart).
     np.testing.assert_allclose(q_sim, q, atol=1e-9)
+
+
+def test_urdf_arm_chain_pose_and_gravity():
+    """A URDF arm: joints from the URDF chain, the tool point in double precision, gravity."""
+    urdf, tool = urdf_file('pybullet_data/kuka_iiwa/model.urdf'), [0.01, -0.02, 0.1]
+    model = UrdfArm(urdf_path=urdf, base_link='lbr_iiwa_link_0', tip_link='lbr_iiwa_link_7',
+                    tool_offset=tool)
+    rng = np.random.default_rng(3)
+    q0 = rng.uniform(-1.5, 1.5, 7)
+    arm = PyBulletArm(urdf, 'lbr_iiwa_link_7', tool, [0.0, 0.0, -9.81],
+                      JointFriction(np.zeros(7), np.zeros(7)), q0, np.zeros(7), DT)
+    try:
+        assert arm.joint_names == list(model.joint_names)
+        # Through the centre of mass: rounding level, not PyBullet's 1e-7 m link frame.
+        np.testing.assert_allclose(arm.end_effector_position(),
+                                   model.forward_kinematics(q0, model.phi_j_values()),
+                                   atol=1e-12)
+        hold = model.Y(q0, np.zeros(7)) @ model.phi_values()
+        for _ in range(200):
+            arm.step(hold)
+        np.testing.assert_allclose(arm.state()[0], q0, atol=1e-8)
+    finally:
+        arm.close()
+    with pytest.raises(ValueError, match='tip_link'):
+        PyBulletArm(urdf, 'no_such_link', tool, [0.0, 0.0, -9.81],
+                    JointFriction(np.zeros(7), np.zeros(7)), q0, np.zeros(7), DT)

@@ -1,0 +1,61 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The KUKA iiwa of pybullet_data (7 joints, gravity) regulated to a 3-D point over DDS."""
+
+import os
+
+from adaptive_regulator.analysis import headline, summarize
+from adaptive_regulator.bag_analysis import load_trace
+from adaptive_regulator.bounds import torque_bound_per_joint
+from adaptive_regulator.demo import run_demo
+from adaptive_regulator.reference import load_scenario
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+IIWA = 'config/kuka_iiwa.yaml'
+
+
+def test_iiwa_config_starts_20_percent_off_with_the_truth_in_the_boxes():
+    config, est, *_ = load_scenario(IIWA)
+    model = config.model
+    assert (model.n, model.m, model.p, model.p2) == (7, 3, 12, 6)
+    truth_j = model.phi_j_values()
+    np.testing.assert_allclose(est.phi_j_hat, 1.2 * truth_j, rtol=1e-3)
+    np.testing.assert_allclose(est.phi_hat, model.phi_values(0.8 * model.masses,
+                                                             phi_j=est.phi_j_hat))
+    assert config.phi_j_box.contains(truth_j) and config.phi_box.contains(model.phi_values())
+    # The a-priori bound is inside the URDF's effort limits, with the gains of the file.
+    assert np.all(torque_bound_per_joint(config) <= model.effort_limits)
+
+
+@pytest.mark.dds
+def test_iiwa_reaches_a_3d_setpoint_over_dds(ros_env, tmp_path):
+    bag = run_demo([IIWA], 8.0, tmp_path, int(os.environ['ROS_DOMAIN_ID']), timeout=240)
+    config, *_ = load_scenario(IIWA)
+    trace = load_trace(bag, config)
+    summary = summarize(trace, config)
+    print(f'iiwa over DDS: {headline(summary)}')
+    assert trace['samples_dropped'] == 0
+    assert summary['initial_error_norm'] > 0.5
+    assert summary['final_error_norm'] < 1e-3
+    assert summary['estimates_in_bounds']
+    bound = torque_bound_per_joint(config)
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/effort_controller/commands']
+        commands = np.array([reader.deserialize(raw, c.msgtype).data
+                             for c, _, raw in reader.messages(connections=conns)])
+    assert len(commands) >= 8000
+    assert np.all(np.abs(commands) <= bound)
