@@ -16,6 +16,7 @@
 Benchmarks, one after another in one run: the latency figures are ratios to a bare echo.
 
     python -m adaptive_regulator.bench [--seconds S]      (make bench)
+    python -m adaptive_regulator.bench --core             (3a and 5 only, no DDS)
     python -m adaptive_regulator.bench echo --ros-args ...  (the echo peer)
 
 1. Bare echo: the plant node (realtime, 1 kHz) against a process that answers
@@ -23,10 +24,10 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
 2. The real loop: the same plant node against the real controller.
    Both round trips are measured at the plant: from publishing a joint state
    to the arrival of the first command after it.
-3. Controller compute per update: the core step alone, and the whole
+3. Controller compute per update: (a) the core step alone, (b) the whole
    joint-state callback (conversion, law, both publications).
 4. The lockstep real-time factor at 1 ms steps.
-5. Reference-simulation steps per second.
+5. Reference-simulation steps per second (law and plant each step, V after).
 """
 
 import argparse
@@ -57,6 +58,7 @@ from .runs import new_run_dir
 
 PARAMS = 'config/paper_two_link.yaml'
 PERCENTILES = (50, 90, 99, 99.9)
+SAMPLE = (np.array([0.5, -0.5]), np.array([0.1, -0.2]), np.array([2.39, 0.86]))  # q, qdot, x
 
 
 class EchoNode(Node):
@@ -145,16 +147,22 @@ def latency_figures(rtt, unanswered):
     return figures
 
 
-def compute_times(updates=20000):
-    """Return per-update times [us] of the core step and of the whole callback."""
+def core_times(updates=20000):
+    """Return per-update times [us] of the core step alone (regulator step, one sample)."""
     config, est, *_ = load_scenario(PARAMS)
     reg = DixonRegulator(config, est)
-    q, qdot, x = np.array([0.5, -0.5]), np.array([0.1, -0.2]), np.array([2.39, 0.86])
+    q, qdot, x = SAMPLE
     core = np.empty(updates)
     for i in range(updates):
         start = time.perf_counter()
         reg.step(q, qdot, x, 0.001)
         core[i] = time.perf_counter() - start
+    return core * 1e6
+
+
+def callback_times(updates=20000):
+    """Return per-update times [us] of the whole joint-state callback."""
+    q, qdot, x = SAMPLE
     node = RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS])
     node.get_logger().set_level(LoggingSeverity.WARN)    # no progress lines from fake data
     node._x = x
@@ -168,7 +176,7 @@ def compute_times(updates=20000):
         node._on_joint_state(msg)
         callback[i] = time.perf_counter() - start
     node.destroy_node()
-    return core * 1e6, callback * 1e6
+    return callback * 1e6
 
 
 def lockstep_rtf(seconds, env):
@@ -190,7 +198,7 @@ def lockstep_rtf(seconds, env):
 
 
 def reference_rate(seconds=5.0):
-    """Return reference-simulation steps per second (law, plant and V each step)."""
+    """Return reference-simulation steps per second (law and plant each step, then V)."""
     config, est, plant, q0, qdot0, dt, _ = load_scenario(PARAMS)
     start = time.perf_counter()
     trace = simulate(config, est, plant, q0, qdot0, dt, seconds)
@@ -211,7 +219,7 @@ def run(seconds):
         loop = latency_figures(*round_trips(['adaptive_regulator.controller_node'], seconds,
                                             env))
         print('3/5 controller compute ...', flush=True)
-        core, callback = compute_times()
+        core, callback = core_times(), callback_times()
         print(f'4/5 lockstep, {seconds} s simulated ...', flush=True)
         rtf = lockstep_rtf(seconds, env)
     finally:
@@ -219,31 +227,40 @@ def run(seconds):
     print('5/5 reference simulation ...', flush=True)
     for key in ('rtt_p50_us', 'rtt_p99_us'):
         loop[key.replace('rtt', 'ratio').replace('_us', '')] = loop[key] / echo[key]
+    return {**core_figures(core), 'echo': echo, 'loop': loop,
+            'callback_p50_us': float(np.percentile(callback, 50)),
+            'callback_p99_us': float(np.percentile(callback, 99)), 'lockstep_rtf': rtf}
+
+
+def core_figures(core):
+    """Return the machine, the core step times ``core`` [us] and a reference-simulation rate."""
     return {'machine': {'cpus': os.cpu_count(), 'processor': platform.processor(),
                         'python': platform.python_version(), 'load_1min': os.getloadavg()[0]},
-            'echo': echo, 'loop': loop,
             'core_compute_p50_us': float(np.percentile(core, 50)),
             'core_compute_p99_us': float(np.percentile(core, 99)),
-            'callback_p50_us': float(np.percentile(callback, 50)),
-            'callback_p99_us': float(np.percentile(callback, 99)),
-            'lockstep_rtf': rtf, 'reference_steps_per_s': reference_rate()}
+            'reference_steps_per_s': reference_rate()}
 
 
 def table(result):
-    """Return the Markdown table of a bench result."""
-    echo, loop = result['echo'], result['loop']
-    rows = ['| round trip [us] | p50 | p90 | p99 | p99.9 | max |', '|---|---|---|---|---|---|']
-    keys = ('rtt_p50_us', 'rtt_p90_us', 'rtt_p99_us', 'rtt_p99_9_us', 'rtt_max_us')
-    for name, fig in (('bare echo', echo), ('real loop', loop)):
-        rows.append(f'| {name} | ' + ' | '.join(f'{fig[k]:.0f}' for k in keys) + ' |')
-    rows.append(f'| loop / echo | {loop["ratio_p50"]:.2f} | | {loop["ratio_p99"]:.2f} | | |')
-    rows += ['', '| figure | value |', '|---|---|',
+    """Return the Markdown table of a bench result (of a --core result: its two rows)."""
+    full = 'echo' in result
+    rows = []
+    if full:
+        echo, loop = result['echo'], result['loop']
+        keys = ('rtt_p50_us', 'rtt_p90_us', 'rtt_p99_us', 'rtt_p99_9_us', 'rtt_max_us')
+        rows += ['| round trip [us] | p50 | p90 | p99 | p99.9 | max |',
+                 '|---|---|---|---|---|---|']
+        rows += [f'| {name} | ' + ' | '.join(f'{fig[k]:.0f}' for k in keys) + ' |'
+                 for name, fig in (('bare echo', echo), ('real loop', loop))]
+        rows += [f'| loop / echo | {loop["ratio_p50"]:.2f} | | {loop["ratio_p99"]:.2f} | | |', '']
+    rows += ['| figure | value |', '|---|---|',
              f'| core compute p50 / p99 [us] | {result["core_compute_p50_us"]:.1f} / '
-             f'{result["core_compute_p99_us"]:.1f} |',
-             f'| whole callback p50 / p99 [us] | {result["callback_p50_us"]:.1f} / '
-             f'{result["callback_p99_us"]:.1f} |',
-             f'| lockstep real-time factor (1 ms steps) | {result["lockstep_rtf"]:.2f} |',
-             f'| reference simulation [steps/s] | {result["reference_steps_per_s"]:.0f} |']
+             f'{result["core_compute_p99_us"]:.1f} |']
+    if full:
+        rows += [f'| whole callback p50 / p99 [us] | {result["callback_p50_us"]:.1f} / '
+                 f'{result["callback_p99_us"]:.1f} |',
+                 f'| lockstep real-time factor (1 ms steps) | {result["lockstep_rtf"]:.2f} |']
+    rows.append(f'| reference simulation [steps/s] | {result["reference_steps_per_s"]:.0f} |')
     return '\n'.join(rows)
 
 
@@ -256,9 +273,12 @@ def main(argv=None):
                                      description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--seconds', type=float, default=10.0,
                         help='length of each latency and lockstep run [s]')
+    parser.add_argument('--core', action='store_true',
+                        help='only the figures without DDS, in seconds: core_compute_p50_us, '
+                        'core_compute_p99_us (3a) and reference_steps_per_s (5)')
     args = parser.parse_args(argv)
     folder = new_run_dir('bench')
-    result = run(args.seconds)
+    result = core_figures(core_times()) if args.core else run(args.seconds)
     (folder / 'bench.json').write_text(json.dumps(result, indent=2) + '\n')
     text = table(result)
     (folder / 'bench.md').write_text(text + '\n')

@@ -174,16 +174,21 @@ class TwoLinkArm(PlanarArm):
         """Return x = [L1 c1 + L2 c12, L1 s1 + L2 s12]."""
         q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
         l1, l2 = phi_j[..., 0], phi_j[..., 1]
-        return np.stack([l1 * np.cos(q1) + l2 * np.cos(q12),
-                         l1 * np.sin(q1) + l2 * np.sin(q12)], axis=-1)
+        x1 = l1 * np.cos(q1) + l2 * np.cos(q12)
+        x = np.empty(x1.shape + (2,))
+        x[..., 0] = x1
+        x[..., 1] = l1 * np.sin(q1) + l2 * np.sin(q12)
+        return x
 
     def Y_J(self, q, xi):  # noqa: N802
-        """J^T xi from eq. (50), split into the L1 and L2 columns."""
+        """J^T xi from eq. (50), split into the L1 and L2 columns: [[a, b], [0, b]]."""
         xi = np.asarray(xi, dtype=float)
         q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
-        out = np.zeros(np.broadcast_shapes(q.shape[:-1], xi.shape[:-1]) + (2, 2))
-        out[..., 0, 0] = -np.sin(q1) * xi[..., 0] + np.cos(q1) * xi[..., 1]
-        out[..., 0, 1] = out[..., 1, 1] = -np.sin(q12) * xi[..., 0] + np.cos(q12) * xi[..., 1]
+        a = np.cos(q1) * xi[..., 1] - np.sin(q1) * xi[..., 0]
+        b = np.cos(q12) * xi[..., 1] - np.sin(q12) * xi[..., 0]
+        out = np.zeros(b.shape + (2, 2))
+        out[..., 0, 0] = a
+        out[..., 0, 1] = out[..., 1, 1] = b
         return out
 
 

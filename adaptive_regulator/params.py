@@ -240,7 +240,8 @@ def _model(values, n):
     if not os.path.isfile(urdf_file(values['urdf_path'])):
         raise ConfigError('urdf_path', f"no URDF file at '{values['urdf_path']}'")
     if len(values['camera_rpy']) != 3:
-        raise ConfigError('camera_rpy', f"expected roll, pitch and yaw, got {values['camera_rpy']}")
+        raise ConfigError('camera_rpy', 'expected roll, pitch and yaw, got '
+                          f"{values['camera_rpy']}")
     return UrdfArm(urdf_path=values['urdf_path'], base_link=values['base_link'],
                    tip_link=values['tip_link'], tool_offset=values['tool_offset'],
                    uncertain=None if names == ['default'] else names,

@@ -17,8 +17,9 @@ Analytic planar-arm plant for the reference simulation, eq. (2).
 
 Links are uniform rods: centre of mass at mid-length, inertia m L^2 / 12
 about it.  Gravity g acts along -y in the arm's plane (0 for a horizontal
-arm).  The model is written from the links' centre-of-mass Jacobians, not
-from the controller's regressors, so tests can compare the two.
+arm).  The model is written from the links' energies (Lagrange's equations
+in the absolute link angles), not from the controller's regressors, so tests
+can compare the two.
 """
 
 from dataclasses import dataclass
@@ -26,6 +27,34 @@ from dataclasses import dataclass
 import numpy as np
 
 FRICTION_MODELS = ('sign', 'tanh', 'stiction')
+
+
+@dataclass(frozen=True)
+class JointFriction:
+    """The friction of a plant's joints alone, for arms whose body is not a PlanarPlant."""
+
+    coulomb_friction: np.ndarray
+    viscous_friction: np.ndarray
+    friction_model: str = 'sign'
+    friction_smoothing: float = 0.0
+
+    @property
+    def n(self):
+        """Return the number of joints."""
+        return len(self.coulomb_friction)
+
+    def friction_torque(self, qdot):
+        """Return the smooth or exact-sign friction torque (not used by 'stiction')."""
+        return friction_torque(self, qdot)
+
+
+def friction_torque(plant, qdot):
+    """Return F_s sgn(qdot) (or F_s tanh(qdot / v_s)) + F_v qdot for ``plant``'s friction."""
+    if plant.friction_model == 'tanh':
+        sgn = np.tanh(qdot / plant.friction_smoothing)
+    else:
+        sgn = np.sign(qdot)
+    return plant.coulomb_friction * sgn + plant.viscous_friction * qdot
 
 
 @dataclass(frozen=True)
@@ -48,15 +77,16 @@ class PlanarPlant:
     friction_smoothing: float = 0.0
 
     def __post_init__(self):
-        """Precompute the constant lever and chain matrices."""
+        """Precompute the constant matrices of the chain's energies (see ``terms``)."""
         n = len(self.link_lengths)
         # lever[j, k]: lever arm of link k in the centre of mass of link j (k <= j).
         lever = np.tril(np.ones((n, n)), -1) * self.link_lengths + np.diag(self.link_lengths / 2)
         chain = np.tril(np.ones((n, n)))             # chain[j, i] = 1 for i <= j
         inertia = self.link_masses * self.link_lengths ** 2 / 12.0
-        object.__setattr__(self, '_lever', lever)
         object.__setattr__(self, '_moves', chain.T)  # moves[i, k] = 1 for k >= i
         object.__setattr__(self, '_rot_inertia', (chain.T * inertia) @ chain)
+        object.__setattr__(self, '_mass_lever', lever.T @ (self.link_masses[:, None] * lever))
+        object.__setattr__(self, '_gravity_lever', self.gravity * (self.link_masses @ lever))
 
     @property
     def n(self):
@@ -65,22 +95,22 @@ class PlanarPlant:
 
     def terms(self, q, qdot):
         """
-        Return (M(q), V_m(q, qdot) qdot + G(q)) from the links' centre-of-mass Jacobians.
+        Return (M(q), V_m(q, qdot) qdot + G(q)) from the links' energies in absolute angles.
 
-        J_v,j[:, i] = sum_{i <= k <= j} lever[j, k] du(s_k), with s the absolute
-        link angles and du(s) = [-sin s, cos s]; the rotational part of M is
-        constant for a planar chain.  V_m qdot = sum_j m_j J_v,j^T (J_v,j-dot qdot)
-        with J_v,j-dot qdot = -sum_k lever[j, k] u(s_k) sdot_k^2.
+        With s = cumsum(q) the absolute link angles, the centre of mass of link j
+        is at sum_k lever[j, k] [cos s_k, sin s_k], so the kinetic energy of the
+        translations is 1/2 sum_kl A[k, l] cos(s_k - s_l) sdot_k sdot_l with
+        A = lever^T diag(m) lever.  Lagrange's equations in s give the torques
+        (A * C) sddot + (A * S) sdot^2 + g (lever^T m) * cos(s), with C[k, l] =
+        cos(s_k - s_l), S[k, l] = sin(s_k - s_l) and * element-wise; joint i
+        carries those of the links k >= i (moves).  The rotational part of M is
+        constant for a planar chain.
         """
-        s = np.cumsum(q)
-        cos, sin = np.cos(s), np.sin(s)
-        du = np.stack([-sin, cos])
-        jv = np.einsum('jk,ak,ik->jai', self._lever, du, self._moves)
-        weighted = self.link_masses[:, None, None] * jv
-        mass = np.einsum('jai,jak->ik', weighted, jv) + self._rot_inertia
-        acc = -np.einsum('jk,ak,k->ja', self._lever, np.stack([cos, sin]), np.cumsum(qdot) ** 2)
-        bias = np.einsum('jai,ja->i', weighted, acc) + self.gravity * weighted[:, 1, :].sum(0)
-        return mass, bias
+        s, sdot = np.add.accumulate(q), np.add.accumulate(qdot)   # np.cumsum, cheaper
+        diff = s[:, None] - s                        # diff[k, l] = s_k - s_l
+        torque = (self._mass_lever * np.sin(diff)) @ sdot ** 2 + self._gravity_lever * np.cos(s)
+        mass = self._moves @ (self._mass_lever * np.cos(diff)) @ self._moves.T
+        return mass + self._rot_inertia, self._moves @ torque
 
     def mass_matrix(self, q):
         """Return M(q)."""
@@ -92,11 +122,7 @@ class PlanarPlant:
 
     def friction_torque(self, qdot):
         """Return the smooth or exact-sign friction torque (not used by 'stiction')."""
-        if self.friction_model == 'tanh':
-            sgn = np.tanh(qdot / self.friction_smoothing)
-        else:
-            sgn = np.sign(qdot)
-        return self.coulomb_friction * sgn + self.viscous_friction * qdot
+        return friction_torque(self, qdot)
 
     def true_phi(self, model):
         """Return the true (phi, phi_J) in the layout of a PlanarArm ``model``."""

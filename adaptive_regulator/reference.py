@@ -34,7 +34,8 @@ from .analysis import headline, summarize, write_outputs
 from .bounds import check_effort_limits, gain_conditions
 from .params import (CONTROLLER_NODE, CONTROLLER_PARAMS, load_sections, plant_from_params,
                      PLANT_NODE, PLANT_PARAMS, regulator_from_params, resolve)
-from .regulator import ConfigError, DixonRegulator, lyapunov
+from .plant import PlanarPlant
+from .regulator import ConfigError, DixonRegulator, Estimates, lyapunov
 from .runs import new_run_dir
 
 
@@ -71,8 +72,8 @@ def simulate(config, estimates, plant, q0, qdot0, dt, duration, progress=None, c
     out = {'t': np.arange(steps) * dt, 'q': np.empty((steps, n)), 'qdot': np.empty((steps, n)),
            'x': np.empty((steps, m)), 'e': np.empty((steps, m)), 'tau': np.empty((steps, n))}
     if adaptive:
-        out.update(phi_hat=np.empty((steps, model.p)), phi_j_hat=np.empty((steps, model.p2)),
-                   V=np.empty(steps))
+        out.update(phi_hat=np.empty((steps, model.p)), phi_j_hat=np.empty((steps, model.p2)))
+        mass = np.empty((steps, n, n))              # M(q) at each step, for V below
     q, qdot = np.array(q0, dtype=float), np.array(qdot0, dtype=float)
     report_every = max(1, int(round(5.0 / dt)))
     for k in range(steps):
@@ -82,11 +83,13 @@ def simulate(config, estimates, plant, q0, qdot0, dt, duration, progress=None, c
         terms = plant.terms(q, qdot)
         if adaptive:
             est = reg.estimates
-            out['phi_hat'][k], out['phi_j_hat'][k] = est.phi_hat, est.phi_j_hat
-            out['V'][k] = lyapunov(config, est, q, qdot, x, terms[0], phi, phi_j)
+            out['phi_hat'][k], out['phi_j_hat'][k], mass[k] = est.phi_hat, est.phi_j_hat, terms[0]
         if progress and k % report_every == 0:
             progress(k * dt, float(np.linalg.norm(e)), float(np.abs(out['tau'][:k + 1]).max()))
         q, qdot = plant.step(q, qdot, tau, dt, terms)
+    if adaptive:                                    # V at every step, in one batched call
+        out['V'] = lyapunov(config, Estimates(out['phi_hat'], out['phi_j_hat']), out['q'],
+                            out['qdot'], out['x'], mass, phi, phi_j)
     out['phi_true'], out['phi_j_true'] = phi, phi_j
     return out
 
@@ -114,6 +117,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         config, estimates, plant, q0, qdot0, dt, allow = load_scenario(*args.params)
+        if not isinstance(plant, PlanarPlant):
+            raise ConfigError('urdf_path', 'the reference simulation has only the analytic '
+                              'planar plant; run a URDF arm with the PyBullet plant '
+                              '(python -m adaptive_regulator.demo --config ...)')
         bound = check_effort_limits(config, allow)
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)

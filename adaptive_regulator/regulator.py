@@ -46,7 +46,7 @@ class Box:
 
     def clip(self, value):
         """Return ``value`` clipped into the box."""
-        return np.clip(value, self.lower, self.upper)
+        return np.minimum(np.maximum(value, self.lower), self.upper)   # np.clip, at half the cost
 
     def contains(self, value):
         """Whether every component of ``value`` lies in the box."""
@@ -56,12 +56,6 @@ class Box:
     def abs_max(self):
         """Component-wise max |phi| over the box."""
         return np.maximum(np.abs(self.lower), np.abs(self.upper))
-
-    def project(self, estimate, omega):
-        """Corrected proj{Omega} (notes section 1): stop only motion that leaves the box."""
-        blocked = (((estimate >= self.upper) & (omega > 0))
-                   | ((estimate <= self.lower) & (omega < 0)))
-        return np.where(blocked, 0.0, omega)
 
 
 def _vector(name, value, length=None, positive=False):
@@ -119,6 +113,10 @@ class RegulatorConfig:
     phi_j_box: Box
     sign_smoothing: float = 0.0
     effort_limits: np.ndarray = field(default=None)
+
+    def __post_init__(self):
+        """Precompute the rows [1, kp] that turn Tanh(e) into both xi of the law."""
+        object.__setattr__(self, '_xi_gains', np.stack([np.ones_like(self.kp), self.kp]))
 
     @classmethod
     def create(cls, model, *, setpoint, kp, kv, epsilon, gamma_dynamic, gamma_kinematic,
@@ -184,8 +182,7 @@ def _regressors(config, q, qdot, x):
     Both Y_J come from one call, with the two xi stacked on a leading axis.
     """
     e = x - config.setpoint
-    tanh_e = np.tanh(e)
-    y_j = config.model.Y_J(q[..., None, :], np.stack([tanh_e, config.kp * tanh_e], axis=-2))
+    y_j = config.model.Y_J(q[..., None, :], np.tanh(e)[..., None, :] * config._xi_gains)
     return e, config.model.Y(q, qdot, config.sign_smoothing), y_j[..., 0, :, :], y_j[..., 1, :, :]
 
 
@@ -203,11 +200,16 @@ def _rates(config, est, qdot, y, y_j_tanh, y_j_kp):
 
 
 def _integrate(config, est, omega_o, omega_1, dt):
-    """Eq. (14) with the corrected projection (16), one Euler step of dt, then clip."""
-    phi = config.phi_box.clip(est.phi_hat + dt * config.phi_box.project(est.phi_hat, omega_o))
-    phi_j = config.phi_j_box.clip(
-        est.phi_j_hat + dt * config.phi_j_box.project(est.phi_j_hat, omega_1))
-    return Estimates(phi, phi_j)
+    """
+    Eq. (14) with the corrected projection (16): one Euler step of dt, clipped into the box.
+
+    The clip alone gives, bit for bit, the projection of notes section 1 followed
+    by the clip (for dt >= 0): a component that (16) stops sits on a face with
+    Omega pointing out, so the unprojected step leaves the box there and the clip
+    puts it back on that face (test_regulator checks it against the table).
+    """
+    return Estimates(config.phi_box.clip(est.phi_hat + dt * omega_o),
+                     config.phi_j_box.clip(est.phi_j_hat + dt * omega_1))
 
 
 def control(config, est, q, qdot, x):

@@ -17,7 +17,7 @@
 from adaptive_regulator.bounds import (check_effort_limits, EffortLimitError, gain_conditions,
                                        torque_bound_eq29, torque_bound_per_joint)
 from adaptive_regulator.models import PlanarArm, TwoLinkArm
-from adaptive_regulator.regulator import (adapt, adaptation_rates, Box, control, Estimates,
+from adaptive_regulator.regulator import (adapt, adaptation_rates, control, Estimates,
                                           RegulatorConfig, step)
 import numpy as np
 import pytest
@@ -37,17 +37,35 @@ def make_config(model, rng):
         phi_j_initial=lower_j, phi_j_lower=lower_j, phi_j_upper=upper_j)
 
 
-def test_projection_passes_omega_inside_the_box():
-    box = Box(np.array([0.0, -1.0]), np.array([1.0, 1.0]))
-    omega = np.array([3.0, -2.0])
-    np.testing.assert_array_equal(box.project(np.array([0.5, 0.0]), omega), omega)
+def projection_16(box, estimate, omega):
+    """Return proj{Omega} as corrected in notes section 1: stop only motion leaving the box."""
+    blocked = (((estimate >= box.upper) & (omega > 0))
+               | ((estimate <= box.lower) & (omega < 0)))
+    return np.where(blocked, 0.0, omega)
 
 
-def test_projection_stops_only_outward_motion_at_the_faces():
-    box = Box(np.zeros(4), np.ones(4))
-    estimate = np.array([1.0, 1.0, 0.0, 0.0])
-    omega = np.array([2.0, -2.0, -2.0, 2.0])
-    np.testing.assert_array_equal(box.project(estimate, omega), [0.0, -2.0, 0.0, 2.0])
+def test_adapt_is_the_projected_euler_step_then_clip():
+    """Adapt's clip alone equals Euler with proj (16), then clip, bit for bit, faces included."""
+    rng = np.random.default_rng(10)
+    model = PlanarArm(3, gravity=9.81)
+    config, _ = make_config(model, rng)
+    on_face = 0
+    for _ in range(2000):
+        est = Estimates(*(np.where(rng.random(box.lower.size) < 0.3,
+                                   rng.choice([box.lower, box.upper]),
+                                   rng.uniform(box.lower, box.upper))
+                          for box in (config.phi_box, config.phi_j_box)))
+        q, qdot = rng.uniform(-np.pi, np.pi, 3), rng.normal(scale=5.0, size=3)
+        x, dt = rng.normal(size=2), rng.choice([0.0, rng.uniform(0, 0.5)])
+        omega_o, omega_1 = adaptation_rates(config, est, q, qdot, x)
+        new = adapt(config, est, q, qdot, x, dt)
+        for box, old, omega, value in ((config.phi_box, est.phi_hat, omega_o, new.phi_hat),
+                                       (config.phi_j_box, est.phi_j_hat, omega_1,
+                                        new.phi_j_hat)):
+            projected = projection_16(box, old, omega)
+            np.testing.assert_array_equal(value, box.clip(old + dt * projected))
+            on_face += int(np.any(projected != omega))
+    assert on_face > 100     # the projection did stop components in many of the cases
 
 
 def test_no_sequence_of_omega_leaves_the_box():

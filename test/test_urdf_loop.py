@@ -16,6 +16,7 @@
 
 import os
 
+from adaptive_regulator import reference
 from adaptive_regulator.analysis import headline, summarize
 from adaptive_regulator.bag_analysis import load_trace
 from adaptive_regulator.bounds import torque_bound_per_joint
@@ -59,3 +60,9 @@ def test_iiwa_reaches_a_3d_setpoint_over_dds(ros_env, tmp_path):
                              for c, _, raw in reader.messages(connections=conns)])
     assert len(commands) >= 8000
     assert np.all(np.abs(commands) <= bound)
+
+
+def test_reference_simulation_refuses_a_urdf_arm(capsys):
+    assert reference.main([IIWA]) == 2
+    assert 'urdf_path: the reference simulation has only the analytic planar plant' in \
+        capsys.readouterr().err
