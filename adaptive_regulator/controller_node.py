@@ -22,6 +22,7 @@ Run: ``ros2 run adaptive_regulator controller --ros-args --params-file F.yaml``
 """
 
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
@@ -40,6 +41,7 @@ from .regulator import ConfigError, DixonRegulator
 from .ros_params import declare_table, plain
 
 PROGRESS_EVERY = 5.0  # [s of joint-state time] between progress log lines
+WATCH_PERIOD = 0.05   # [s, wall clock] between checks that joint states still come
 
 
 def _stamp(msg):
@@ -68,7 +70,8 @@ class RegulatorNode(Node):
         self._x = self._x_stamp = None
         self._safe = np.zeros(len(self._joints))
         self._guard = InputGuard(self._values['pose_timeout'], self._values['hold_off'],
-                                 self._values['max_dt'])
+                                 self._values['max_dt'], self._values['joint_state_timeout'])
+        self._state_time = time.monotonic()     # wall-clock arrival of the last joint state
         self._peak = np.zeros(len(self._joints))
         self._next_progress = 0.0
         self._updates = 0
@@ -85,6 +88,7 @@ class RegulatorNode(Node):
         self.create_subscription(PointStamped, '~/setpoint', self._on_setpoint, 10)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(WATCH_PERIOD, self._watch_joint_states)
         if self._estimates_file:
             self.create_timer(self._values['save_period'], self._save_estimates)
 
@@ -125,7 +129,15 @@ class RegulatorNode(Node):
             self._index_cache[key] = np.array([where[j] for j in self._joints]) if ok else None
         return self._index_cache[key]
 
+    def _watch_joint_states(self):
+        # No command of its own: in lockstep it would count as the answer to a state, and
+        # the plant's watchdog already applies zero effort when commands stop.
+        if self._guard.stale(time.monotonic() - self._state_time):
+            self.get_logger().warning(f'safe: {self._guard.reason}')
+            self._publish_diagnostics()
+
     def _on_joint_state(self, msg):
+        self._state_time = time.monotonic()
         idx = self._indices(msg)
         t = _stamp(msg)
         q = qdot = None

@@ -28,8 +28,10 @@ import numpy as np
 class InputGuard:
     """Judge each joint state with the newest pose; return whether and how far to adapt."""
 
-    def __init__(self, pose_timeout, hold_off, max_dt):
+    def __init__(self, pose_timeout, hold_off, max_dt, state_timeout=np.inf):
         self.pose_timeout, self.hold_off, self.max_dt = pose_timeout, hold_off, max_dt
+        self.state_timeout = state_timeout
+        self.silent = False         # no joint state for longer than state_timeout
         self.last_t = None          # stamp of the last joint state judged
         self.valid_since = None     # since when valid after a fault (-inf: no hold-off due)
         self.started = False        # whether the law has ever run
@@ -43,7 +45,7 @@ class InputGuard:
         x, x_stamp the newest valid pose (None before the first).  dt is the
         time to adapt over: 0 for a repeated stamp.
         """
-        last, self.last_t = self.last_t, t
+        last, self.last_t, self.silent = self.last_t, t, False
         reason = self._fault(t, last, q, qdot, x, x_stamp)
         if reason:
             self.reason, self.valid_since = reason, None
@@ -57,6 +59,22 @@ class InputGuard:
         dt = 0.0 if last is None or not self.started else t - last
         self.started, self.reason, self.valid_since = True, '', -np.inf
         return True, dt
+
+    def stale(self, age):
+        """
+        Report the inputs lost once no joint state has come for ``age`` > state_timeout.
+
+        ``age`` is wall-clock time: joint-state time stops with the joint states.
+        Return True when this happens (once per silence), so that the caller can
+        report it.  The next joint state is judged by the usual rules: after a cut
+        in real time its stamp jumps (max_dt, then the hold-off); a lockstep plant
+        that only paused goes on where it stopped, and so does the law.
+        """
+        if self.silent or self.last_t is None or age <= self.state_timeout:
+            return False
+        self.silent = True
+        self.reason = f'no joint state for {age:.3f} s (> joint_state_timeout)'
+        return True
 
     def _fault(self, t, last, q, qdot, x, x_stamp):
         """Return why these inputs cannot drive the law, or ''."""

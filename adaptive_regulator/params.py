@@ -110,6 +110,9 @@ CONTROLLER_PARAMS = (
           'off.', read_only=True),
     Param('save_period', 1.0, 'Period of saving the estimates to estimates_file [s, wall '
           'clock].', 0.01, 3600.0, read_only=True),
+    Param('joint_state_timeout', 0.1, 'No joint state for this long (a dead plant or a cut '
+          'link) is reported: WARN in /diagnostics; the zero effort comes from the plant '
+          'watchdog [s, wall clock].', 1e-3, 60.0, read_only=True),
     Param('max_dt', 0.1, 'A joint-state stamp jumping forward by more than this gives the safe '
           'command instead of one long adaptation step [s].', 1e-6, 10.0),
 )

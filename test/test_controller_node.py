@@ -16,12 +16,14 @@
 
 import subprocess
 import sys
+import time
 
 from adaptive_regulator.bounds import EffortLimitError
 from adaptive_regulator.controller_node import RegulatorNode
 from adaptive_regulator.reference import load_scenario
 from adaptive_regulator.regulator import adapt, ConfigError, control
 from conftest import wait_for
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point, PointStamped, PoseStamped
 import numpy as np
 import pytest
@@ -204,3 +206,24 @@ def test_bad_inputs_give_zero_effort_and_freeze_the_estimates(rig):
     pubs['pose'].publish(pose(x, 3.0))
     spin_until(lambda: ctrl._x_stamp == 3.0)
     np.testing.assert_array_equal(ctrl._x, x)
+
+
+def test_joint_states_that_stop_make_the_controller_safe(rig):
+    ctrl, pubs, received, spin_until = rig
+    diagnostics = []
+    ctrl.create_subscription(DiagnosticArray, '/diagnostics',
+                             lambda m: diagnostics.append(m.status[0]), 10)
+    pubs['pose'].publish(pose(np.array([2.39, 0.86]), 1.0))
+    spin_until(lambda: ctrl._x is not None)
+    pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.0, 0.0], 1.0))
+    spin_until(lambda: len(received['cmd']) == 1)
+    start = time.monotonic()
+    spin_until(lambda: any('no joint state' in d.message for d in diagnostics))
+    waited = time.monotonic() - start          # joint_state_timeout is 0.1 s
+    assert 0.08 <= waited < 0.5
+    assert [d.level for d in diagnostics if 'no joint state' in d.message][0] == \
+        DiagnosticStatus.WARN
+    assert len(received['cmd']) == 1           # it says so; the plant's watchdog zeroes
+    pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.0, 0.0], 1.001))
+    spin_until(lambda: len(received['cmd']) == 2)
+    assert np.any(received['cmd'][1] != 0) and ctrl._guard.reason == ''   # contiguous: on

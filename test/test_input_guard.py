@@ -61,3 +61,18 @@ def test_control_resumes_after_hold_off_of_valid_inputs(guard):
     assert first == 52                       # valid from t = 0.002, plus 0.05 s
     assert acted[first - 2][1] == pytest.approx(0.001)   # one step of adaptation, no catch-up
     assert guard.reason == ''
+
+
+def test_joint_states_that_stop_are_flagged_once_per_silence():
+    guard = InputGuard(pose_timeout=0.1, hold_off=0.05, max_dt=0.1, state_timeout=0.25)
+    assert not guard.stale(10.0)                  # nothing came yet: still waiting
+    assert guard.check(0.0, Q, QD, X, 0.0) == (True, 0.0)
+    assert not guard.stale(0.2)
+    assert guard.stale(0.3) and 'no joint state for 0.300 s' in guard.reason
+    assert not guard.stale(0.4)                   # once per silence
+    # Contiguous stamps again (a lockstep plant that paused): the law goes on.
+    assert guard.check(0.001, Q, QD, X, 0.001) == (True, pytest.approx(0.001))
+    assert guard.reason == '' and guard.stale(0.3)   # a new silence is flagged again
+    # After a cut in real time the stamps jump: the safe command, then the hold-off.
+    assert guard.check(2.0, Q, QD, X, 2.0) == (False, 0.0) and 'jumped' in guard.reason
+    assert guard.check(2.001, Q, QD, X, 2.001) == (False, 0.0)
