@@ -22,8 +22,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- pip dependencies, with no rosdep key named here (an unknown key would make
-       `rosdep install` fail): pybullet==3.2.7 and rosbags==0.11.9, pinned in
-       requirements.txt; `pip install pybullet==3.2.7 rosbags==0.11.9` on a ROS install. -->
+       `rosdep install` fail): pybullet==3.2.7, rosbags==0.11.9 and yourdfpy==0.0.60,
+       pinned in requirements.txt; `pip install pybullet==3.2.7 rosbags==0.11.9
+       yourdfpy==0.0.60` on a ROS install. -->
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
