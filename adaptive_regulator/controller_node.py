@@ -132,8 +132,9 @@ class RegulatorNode(Node):
     def _watch_joint_states(self):
         # No command of its own: in lockstep it would count as the answer to a state, and
         # the plant's watchdog already applies zero effort when commands stop.
-        if self._guard.stale(time.monotonic() - self._state_time):
-            self.get_logger().warning(f'safe: {self._guard.reason}')
+        lost = self._guard.stale(time.monotonic() - self._state_time)
+        if lost:
+            self.get_logger().warning(f'safe: {lost}')
             self._publish_diagnostics()
 
     def _on_joint_state(self, msg):

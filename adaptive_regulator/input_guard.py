@@ -65,16 +65,17 @@ class InputGuard:
         Report the inputs lost once no joint state has come for ``age`` > state_timeout.
 
         ``age`` is wall-clock time: joint-state time stops with the joint states.
-        Return True when this happens (once per silence), so that the caller can
-        report it.  The next joint state is judged by the usual rules: after a cut
-        in real time its stamp jumps (max_dt, then the hold-off); a lockstep plant
-        that only paused goes on where it stopped, and so does the law.
+        Return the message once per silence ('' otherwise); it becomes the reason
+        unless one is already given.  The next joint state is judged by the usual
+        rules: after a cut in real time its stamp jumps (max_dt, then the
+        hold-off); a lockstep plant that only paused goes on where it stopped.
         """
         if self.silent or self.last_t is None or age <= self.state_timeout:
-            return False
+            return ''
         self.silent = True
-        self.reason = f'no joint state for {age:.3f} s (> joint_state_timeout)'
-        return True
+        message = f'no joint state for {age:.3f} s (> joint_state_timeout)'
+        self.reason = self.reason or message
+        return message
 
     def _fault(self, t, last, q, qdot, x, x_stamp):
         """Return why these inputs cannot drive the law, or ''."""

@@ -16,13 +16,13 @@
 
 import os
 
+from adaptive_regulator import topics
 from adaptive_regulator.analysis import summarize
-from adaptive_regulator.bag_analysis import load_trace
+from adaptive_regulator.bag_analysis import load_trace, read_topics
 from adaptive_regulator.demo import run_demo
 from adaptive_regulator.reference import load_scenario, simulate
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
 
 BASE = 'config/paper_two_link.yaml'
 TOOL = 'config/unknown_tool_length.yaml'
@@ -51,10 +51,7 @@ def test_paper_scenario_over_dds_matches_the_reference(ros_env, tmp_path):
     assert dds['estimates_in_bounds']
     # Every command published, not only the ones matched to a sample, is within the bound.
     bound = np.array(dds['torque_bound_per_joint'])
-    with AnyReader([bag]) as reader:
-        conns = [c for c in reader.connections if c.topic == '/effort_controller/commands']
-        commands = np.array([reader.deserialize(raw, c.msgtype).data
-                             for c, _, raw in reader.messages(connections=conns)])
+    commands = np.array([m.data for _, m in read_topics(bag)[topics.COMMANDS]])
     assert len(commands) >= 40_000
     assert np.all(np.abs(commands) <= bound)
 

@@ -68,11 +68,13 @@ def test_joint_states_that_stop_are_flagged_once_per_silence():
     assert not guard.stale(10.0)                  # nothing came yet: still waiting
     assert guard.check(0.0, Q, QD, X, 0.0) == (True, 0.0)
     assert not guard.stale(0.2)
-    assert guard.stale(0.3) and 'no joint state for 0.300 s' in guard.reason
+    message = guard.stale(0.3)
+    assert 'no joint state for 0.300 s' in message and guard.reason == message
     assert not guard.stale(0.4)                   # once per silence
     # Contiguous stamps again (a lockstep plant that paused): the law goes on.
     assert guard.check(0.001, Q, QD, X, 0.001) == (True, pytest.approx(0.001))
     assert guard.reason == '' and guard.stale(0.3)   # a new silence is flagged again
     # After a cut in real time the stamps jump: the safe command, then the hold-off.
     assert guard.check(2.0, Q, QD, X, 2.0) == (False, 0.0) and 'jumped' in guard.reason
+    assert guard.stale(0.3) and 'jumped' in guard.reason   # a given reason stays
     assert guard.check(2.001, Q, QD, X, 2.001) == (False, 0.0)

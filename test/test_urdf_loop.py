@@ -16,15 +16,14 @@
 
 import os
 
-from adaptive_regulator import reference
+from adaptive_regulator import reference, topics
 from adaptive_regulator.analysis import headline, summarize
-from adaptive_regulator.bag_analysis import load_trace
+from adaptive_regulator.bag_analysis import load_trace, read_topics
 from adaptive_regulator.bounds import torque_bound_per_joint
 from adaptive_regulator.demo import run_demo
 from adaptive_regulator.reference import load_scenario
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
 
 IIWA = 'config/kuka_iiwa.yaml'
 
@@ -54,10 +53,7 @@ def test_iiwa_reaches_a_3d_setpoint_over_dds(ros_env, tmp_path):
     assert summary['final_error_norm'] < 1e-3
     assert summary['estimates_in_bounds']
     bound = torque_bound_per_joint(config)
-    with AnyReader([bag]) as reader:
-        conns = [c for c in reader.connections if c.topic == '/effort_controller/commands']
-        commands = np.array([reader.deserialize(raw, c.msgtype).data
-                             for c, _, raw in reader.messages(connections=conns)])
+    commands = np.array([m.data for _, m in read_topics(bag)[topics.COMMANDS]])
     assert len(commands) >= 8000
     assert np.all(np.abs(commands) <= bound)
 
