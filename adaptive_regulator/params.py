@@ -279,19 +279,18 @@ def plant_from_params(values):
     urdf = bool(values['urdf_path'])
     n = len(values['initial_positions'] if urdf else values['joint_names'])
     arrays = {}
-    for key in ('link_lengths', 'link_masses', 'coulomb_friction', 'viscous_friction',
-                'initial_positions', 'initial_velocities', 'tool_offset', 'camera_rpy'):
+    body = () if urdf else ('link_lengths', 'link_masses')    # a URDF holds its own
+    for key in body + ('coulomb_friction', 'viscous_friction', 'initial_positions',
+                       'initial_velocities', 'tool_offset', 'camera_rpy'):
         arr = np.asarray(values[key], dtype=float)
         size = 3 if key in ('tool_offset', 'camera_rpy') else n
-        if urdf and key.startswith('link_'):
-            continue
         if arr.shape != (size,) or not np.all(np.isfinite(arr)):
             raise ConfigError(key, f'expected {size} finite values, got {values[key]}')
         arrays[key] = arr
     if urdf and not values['tip_link']:
         raise ConfigError('tip_link', 'a urdf_path arm needs the link of its end effector')
-    for key in ('link_lengths', 'link_masses'):
-        if key in arrays and np.any(arrays[key] <= 0):
+    for key in body:
+        if np.any(arrays[key] <= 0):
             raise ConfigError(key, 'values must be > 0')
     for key in ('coulomb_friction', 'viscous_friction'):
         if np.any(arrays[key] < 0):
