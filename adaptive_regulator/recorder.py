@@ -83,13 +83,13 @@ def reader_qos(offers):
 
     Reliable only if every publisher is: a reliable reader does not match a
     best-effort writer, and a best-effort reader drops samples under load.  The
-    depth absorbs one second at 1 kHz before a reliable reader loses samples.
+    depth absorbs ten seconds at 1 kHz before a reliable reader loses samples.
     """
     reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
     latched = bool(offers) and all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL
                                    for o in offers)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=1000,
+        history=HistoryPolicy.KEEP_LAST, depth=10000,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 

@@ -35,9 +35,9 @@ STATE = '/regulator/state'   # the controller's ~/state under its default name
 
 # Publishers are reliable (ros2_control's forward_command_controller and rosbag2
 # subscribe reliably); subscribers are best-effort, which matches both kinds.
-# Deep history: a reliable reader (recorder, ros2 bag) that stalls up to ~1 s at 1 kHz gets
+# Deep history: a reliable reader (recorder, ros2 bag) that stalls up to ~10 s at 1 kHz gets
 # the samples re-sent instead of losing them; best-effort readers are unaffected.
-PUBLISH_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+PUBLISH_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST)
