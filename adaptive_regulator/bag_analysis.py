@@ -107,9 +107,10 @@ def load_trace(bag_path, config, plant=None, joints=None):
     """
     Return the trace of a bag as the reference simulation builds it.
 
-    ``joints`` orders q and qdot by name; with the true ``plant`` the trace
-    also holds V, phi_true and phi_j_true.  A joint state re-published with the
-    same stamp (the lockstep plant's state 0) counts once, as its last copy.
+    ``joints`` orders q and qdot by name; with the true analytic ``plant`` (a
+    PlanarPlant) the trace also holds V, phi_true and phi_j_true.  A joint state
+    re-published with the same stamp (the lockstep plant's state 0) counts once,
+    as its last copy.
     'samples_dropped' counts the joint states left out for lack of a command,
     pose or state record.
     """
@@ -150,7 +151,7 @@ def load_trace(bag_path, config, plant=None, joints=None):
     }
     for key in ('e', 'phi_hat', 'phi_j_hat'):
         trace[key] = np.array([records[i][key] for i in near[keep]], dtype=float)
-    if plant is not None:
+    if isinstance(plant, PlanarPlant):      # V needs the analytic M(q)
         phi, phi_j = plant.true_phi(config.model)
         mass = np.array([plant.mass_matrix(qk) for qk in trace['q']])
         trace['V'] = lyapunov(config, Estimates(trace['phi_hat'], trace['phi_j_hat']),
@@ -171,7 +172,6 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         config, _, plant, *_ = load_scenario(*args.params)
-        plant = plant if isinstance(plant, PlanarPlant) else None   # V needs M(q)
         joints = resolve(CONTROLLER_PARAMS, load_sections(*args.params)[CONTROLLER_NODE],
                          CONTROLLER_NODE)['joints']
         trace = load_trace(args.bag, config, plant, joints)
@@ -184,7 +184,7 @@ def main(argv=None):
                                                ('summary.json', 'trace.csv', 'plot.png'))
     summary = summarize(trace, config)
     summary['samples_dropped'] = trace['samples_dropped']
-    summary['gain_conditions'] = gain_conditions(config, plant and inertia_bounds(plant))
+    summary['gain_conditions'] = gain_conditions(config, inertia_bounds(plant))
     write_outputs(trace, summary, f'recorded run: {args.bag}', args.summary, args.trace,
                   args.plot)
     print(f'{headline(summary)}, {summary["samples_dropped"]} samples dropped', file=sys.stderr)

@@ -36,7 +36,6 @@ import time
 from . import topics
 from .analysis import headline, summarize, write_outputs
 from .bag_analysis import load_trace
-from .plant import PlanarPlant
 from .reference import load_scenario
 from .runs import new_run_dir
 
@@ -133,7 +132,7 @@ def main(argv=None):
         print(f'error: {err}', file=sys.stderr)
         return 1
     wall = time.perf_counter() - start
-    trace = load_trace(bag, config, plant if isinstance(plant, PlanarPlant) else None)
+    trace = load_trace(bag, config, plant)
     summary = summarize(trace, config)
     summary.update(wall_time_s=wall, samples_dropped=trace['samples_dropped'], bag=str(bag))
     write_outputs(trace, summary, 'DDS loop: ' + ' + '.join(args.config), run / 'summary.json',

@@ -95,7 +95,9 @@ def simulate(config, estimates, plant, q0, qdot0, dt, duration, progress=None, c
 
 
 def inertia_bounds(plant, samples=256, seed=0):
-    """Return sampled (m1, m2) of eq. (4): extreme eigenvalues of M(q) over q."""
+    """Return sampled (m1, m2) of eq. (4), extreme eigenvalues of M(q); None without M(q)."""
+    if not isinstance(plant, PlanarPlant):
+        return None
     rng = np.random.default_rng(seed)
     eig = [np.linalg.eigvalsh(plant.mass_matrix(q))
            for q in rng.uniform(-np.pi, np.pi, (samples, plant.n))]
