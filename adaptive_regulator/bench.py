@@ -17,6 +17,7 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
 
     python -m adaptive_regulator.bench [--seconds S]      (make bench)
     python -m adaptive_regulator.bench --core             (3a and 5 only, no DDS)
+    python -m adaptive_regulator.bench --profile          (py-spy profiles instead)
     python -m adaptive_regulator.bench echo --ros-args ...  (the echo peer)
 
 1. Bare echo: the plant node (realtime, 1 kHz) against a process that answers
@@ -31,8 +32,10 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
 """
 
 import argparse
+from contextlib import contextmanager
 import json
 import os
+from pathlib import Path
 import platform
 import random
 import subprocess
@@ -45,11 +48,12 @@ from rclpy.experimental import EventsExecutor
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from sim_bridge.sim_node import SimNode
 from std_msgs.msg import Float64MultiArray
 
-from . import topics
+from . import bench_profile, topics
 from .controller_node import RegulatorNode
 from .node_main import spin_node
 from .reference import load_scenario, simulate
@@ -58,6 +62,8 @@ from .runs import new_run_dir
 
 PARAMS = 'config/paper_two_link.yaml'
 PERCENTILES = (50, 90, 99, 99.9)
+IDLE = 1e-3         # [s] sleep before each step of the cold core figure: as at 1 kHz
+ECHO, CONTROLLER = ['adaptive_regulator.bench', 'echo'], ['adaptive_regulator.controller_node']
 SAMPLE = (np.array([0.5, -0.5]), np.array([0.1, -0.2]), np.array([2.39, 0.86]))  # q, qdot, x
 
 
@@ -84,13 +90,13 @@ class TimedSim(SimNode):
         super().__init__(**kwargs)
 
     def publish(self):
-        """Publish as the plant does, then note the time."""
+        """Publish as the plant does, then note when its joint state went out."""
         super().publish()
-        self.sent.append(time.perf_counter())
+        self.sent.append(self.published_at)
 
     def on_command(self, msg):
         """Note the arrival time, then handle the command as the plant does."""
-        self.arrived.append(time.perf_counter())
+        self.arrived.append(time.monotonic())
         super().on_command(msg)
 
 
@@ -101,13 +107,38 @@ def timed_sim(**overrides):
 
 
 def spin_for(node, seconds, until=None):
-    """Spin ``node`` with an EventsExecutor for ``seconds`` (or until ``until()``)."""
+    """Spin ``node`` as spin_node does, for ``seconds`` or until ``until()`` (polled at 100 Hz)."""
     executor = EventsExecutor()
     executor.add_node(node)
-    end = time.monotonic() + seconds
-    while time.monotonic() < end and not (until and until()):
-        executor.spin_once(timeout_sec=0.05)
+    done = Future()
+
+    def check_until():
+        if until and until() and not done.done():
+            done.set_result(True)
+
+    check = node.create_timer(0.01, check_until)
+    executor.spin_until_future_complete(done, timeout_sec=seconds)
+    node.destroy_timer(check)
     executor.remove_node(node)
+
+
+@contextmanager
+def peer_process(peer, env):
+    """Run ``python -m *peer`` on the paper scenario for the duration of the block."""
+    process = subprocess.Popen([sys.executable, '-m', *peer, '--ros-args', '--params-file',
+                                PARAMS], env=env, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    try:
+        yield process
+    finally:
+        process.terminate()
+        process.wait(10)
+
+
+def cpu_seconds(pid):
+    """Return the user + system CPU time of process ``pid`` so far [s] (Linux /proc)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rpartition(')')[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def round_trips(peer, seconds, env):
@@ -119,19 +150,13 @@ def round_trips(peer, seconds, env):
     later than one period is thus charged to the next state: the tail beyond
     1 ms shows as the unanswered count).
     """
-    peer = subprocess.Popen([sys.executable, '-m', *peer, '--ros-args', '--params-file',
-                             PARAMS], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    try:
+    with peer_process(peer, env):
         node = timed_sim(mode='realtime')
         spin_for(node, 30.0, until=lambda: len(node.arrived) > 100)
         start = len(node.sent)
         spin_for(node, seconds)
         sent, arrived = np.array(node.sent[start:]), np.array(node.arrived)
         node.destroy_node()
-    finally:
-        peer.terminate()
-        peer.wait(10)
     first = np.searchsorted(arrived, sent[:-1])       # first arrival after each state
     answered = (first < len(arrived)) & (arrived[np.minimum(first, len(arrived) - 1)]
                                          < sent[1:])
@@ -147,13 +172,20 @@ def latency_figures(rtt, unanswered):
     return figures
 
 
-def core_times(updates=20000):
-    """Return per-update times [us] of the core step alone (regulator step, one sample)."""
+def core_times(updates=20000, idle=0.0):
+    """
+    Return per-update times [us] of the core step alone (regulator step, one sample).
+
+    With ``idle`` [s] the process sleeps that long before each timed step, as a
+    node waits between messages: the caches and branch predictors go cold.
+    """
     config, est, *_ = load_scenario(PARAMS)
     reg = DixonRegulator(config, est)
     q, qdot, x = SAMPLE
     core = np.empty(updates)
     for i in range(updates):
+        if idle:
+            time.sleep(idle)
         start = time.perf_counter()
         reg.step(q, qdot, x, 0.001)
         core[i] = time.perf_counter() - start
@@ -179,57 +211,71 @@ def callback_times(updates=20000):
     return callback * 1e6
 
 
-def lockstep_rtf(seconds, env):
-    """Run the lockstep plant against the controller; return simulated s per wall s."""
-    peer = subprocess.Popen([sys.executable, '-m', 'adaptive_regulator.controller_node',
-                             '--ros-args', '--params-file', PARAMS], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
+def lockstep(peer, seconds, env):
+    """
+    Run the lockstep plant against a peer process; return its real-time factor and costs.
+
+    The CPU time of each process over the run, per step, shows how the wall time
+    of a step divides: the plant and its peer take turns.
+    """
+    with peer_process(peer, env) as process:
         node = timed_sim(mode='lockstep', duration=seconds + 1.0)
         spin_for(node, 30.0, until=lambda: node.k > 0)
-        k0, t0 = node.k, time.perf_counter()
+        k0, timeouts0, t0 = node.k, node.lockstep_timeouts, time.monotonic()
+        cpu0 = time.process_time(), cpu_seconds(process.pid)
         spin_for(node, 600.0, until=lambda: node.k - k0 >= round(seconds / node.dt))
-        rtf = (node.k - k0) * node.dt / (time.perf_counter() - t0)
+        wall, steps = time.monotonic() - t0, node.k - k0
+        plant_cpu = time.process_time() - cpu0[0]
+        peer_cpu = cpu_seconds(process.pid) - cpu0[1]
+        figures = {'rtf': steps * node.dt / wall,
+                   'timeouts': node.lockstep_timeouts - timeouts0,
+                   'wall_us_per_step': wall / steps * 1e6,
+                   'plant_cpu_us_per_step': plant_cpu / steps * 1e6,
+                   'peer_cpu_us_per_step': peer_cpu / steps * 1e6}
         node.destroy_node()
-    finally:
-        peer.terminate()
-        peer.wait(10)
-    return rtf
+    return figures
 
 
-def reference_rate(seconds=5.0):
-    """Return reference-simulation steps per second (law and plant each step, then V)."""
+def reference_rate(seconds=5.0, repeats=5):
+    """Return the median reference-simulation steps per second over ``repeats`` runs."""
     config, est, plant, q0, qdot0, dt, _ = load_scenario(PARAMS)
-    start = time.perf_counter()
-    trace = simulate(config, est, plant, q0, qdot0, dt, seconds)
-    return len(trace['t']) / (time.perf_counter() - start)
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        trace = simulate(config, est, plant, q0, qdot0, dt, seconds)
+        rates.append(len(trace['t']) / (time.perf_counter() - start))
+    return float(np.median(rates))
 
 
-def run(seconds):
-    """Run all five benchmarks; return the bench.json dictionary."""
-    domain = random.randint(1, 101)
+def run(seconds, domain):
+    """Run all five benchmarks on ROS_DOMAIN_ID ``domain``; return the bench.json dictionary."""
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     os.environ.update(env)
     rclpy.init()
     try:
         print(f'1/5 bare echo, {seconds} s at 1 kHz ...', flush=True)
-        echo = latency_figures(*round_trips(['adaptive_regulator.bench', 'echo'], seconds, env))
+        echo = latency_figures(*round_trips(ECHO, seconds, env))
         print(f'2/5 real loop, {seconds} s at 1 kHz ...', flush=True)
-        loop = latency_figures(*round_trips(['adaptive_regulator.controller_node'], seconds,
-                                            env))
+        loop = latency_figures(*round_trips(CONTROLLER, seconds, env))
         print('3/5 controller compute ...', flush=True)
         core, callback = core_times(), callback_times()
-        print(f'4/5 lockstep, {seconds} s simulated ...', flush=True)
-        rtf = lockstep_rtf(seconds, env)
+        after_idle = core_times(2000, idle=IDLE)
+        print(f'4/5 lockstep against the echo, then the controller, {seconds} s simulated '
+              'each ...', flush=True)
+        steps = {'echo': lockstep(ECHO, seconds, env),
+                 'controller': lockstep(CONTROLLER, seconds, env)}
     finally:
         rclpy.try_shutdown()
     print('5/5 reference simulation ...', flush=True)
     for key in ('rtt_p50_us', 'rtt_p99_us'):
         loop[key.replace('rtt', 'ratio').replace('_us', '')] = loop[key] / echo[key]
     return {**core_figures(core), 'echo': echo, 'loop': loop,
+            'core_compute_after_idle_p50_us': float(np.percentile(after_idle, 50)),
             'callback_p50_us': float(np.percentile(callback, 50)),
-            'callback_p99_us': float(np.percentile(callback, 99)), 'lockstep_rtf': rtf}
+            'callback_p99_us': float(np.percentile(callback, 99)),
+            'lockstep_rtf': steps['controller']['rtf'], 'lockstep': steps,
+            'lockstep_ratio_to_echo': steps['controller']['rtf'] / steps['echo']['rtf']}
 
 
 def core_figures(core):
@@ -253,13 +299,25 @@ def table(result):
         rows += [f'| {name} | ' + ' | '.join(f'{fig[k]:.0f}' for k in keys) + ' |'
                  for name, fig in (('bare echo', echo), ('real loop', loop))]
         rows += [f'| loop / echo | {loop["ratio_p50"]:.2f} | | {loop["ratio_p99"]:.2f} | | |', '']
+        rows += ['| lockstep at 1 ms against | real-time factor | wall / step [us] | '
+                 'plant CPU / step [us] | peer CPU / step [us] | timeouts |',
+                 '|---|---|---|---|---|---|']
+        rows += [f'| {name} | {fig["rtf"]:.2f} | {fig["wall_us_per_step"]:.0f} | '
+                 f'{fig["plant_cpu_us_per_step"]:.0f} | {fig["peer_cpu_us_per_step"]:.0f} | '
+                 f'{fig["timeouts"]} |'
+                 for name, fig in (('bare echo', result['lockstep']['echo']),
+                                   ('controller', result['lockstep']['controller']))]
+        rows.append('')
     rows += ['| figure | value |', '|---|---|',
              f'| core compute p50 / p99 [us] | {result["core_compute_p50_us"]:.1f} / '
              f'{result["core_compute_p99_us"]:.1f} |']
     if full:
-        rows += [f'| whole callback p50 / p99 [us] | {result["callback_p50_us"]:.1f} / '
+        rows += [f'| core compute p50 after {IDLE * 1e3:g} ms idle [us] | '
+                 f'{result["core_compute_after_idle_p50_us"]:.1f} |',
+                 f'| whole callback p50 / p99 [us] | {result["callback_p50_us"]:.1f} / '
                  f'{result["callback_p99_us"]:.1f} |',
-                 f'| lockstep real-time factor (1 ms steps) | {result["lockstep_rtf"]:.2f} |']
+                 f'| lockstep real-time factor (1 ms steps) | {result["lockstep_rtf"]:.2f} |',
+                 f'| lockstep, controller / echo | {result["lockstep_ratio_to_echo"]:.2f} |']
     rows.append(f'| reference simulation [steps/s] | {result["reference_steps_per_s"]:.0f} |')
     return '\n'.join(rows)
 
@@ -273,12 +331,26 @@ def main(argv=None):
                                      description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--seconds', type=float, default=10.0,
                         help='length of each latency and lockstep run [s]')
-    parser.add_argument('--core', action='store_true',
-                        help='only the figures without DDS, in seconds: core_compute_p50_us, '
-                        'core_compute_p99_us (3a) and reference_steps_per_s (5)')
+    parser.add_argument('--domain-id', type=int, default=random.randint(1, 101),
+                        help='ROS_DOMAIN_ID to use (default: a random one)')
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument('--core', action='store_true',
+                      help='only the figures without DDS, in seconds: core_compute_p50_us, '
+                      'core_compute_p99_us (3a) and reference_steps_per_s (5)')
+    mode.add_argument('--profile', action='store_true',
+                      help='instead of the figures, py-spy profiles of the plant and the '
+                      'controller in lockstep for --seconds (whole seconds): profile.json, '
+                      'profile.png and collapsed stacks')
     args = parser.parse_args(argv)
-    folder = new_run_dir('bench')
-    result = core_figures(core_times()) if args.core else run(args.seconds)
+    folder = new_run_dir('profile' if args.profile else 'bench')
+    if args.profile:
+        figures = bench_profile.profile(PARAMS, max(1, round(args.seconds)), folder,
+                                        args.domain_id)
+        (folder / 'profile.json').write_text(json.dumps(figures, indent=2) + '\n')
+        print(bench_profile.table(figures))
+        print(f'wrote {folder.resolve() / "profile.png"}')
+        return 0
+    result = core_figures(core_times()) if args.core else run(args.seconds, args.domain_id)
     (folder / 'bench.json').write_text(json.dumps(result, indent=2) + '\n')
     text = table(result)
     (folder / 'bench.md').write_text(text + '\n')

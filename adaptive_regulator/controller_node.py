@@ -21,6 +21,7 @@ Run: ``ros2 run adaptive_regulator controller --ros-args --params-file F.yaml``
 (or the ``controller`` console script on a pip install).
 """
 
+import math
 import sys
 import time
 
@@ -113,11 +114,11 @@ class RegulatorNode(Node):
                                       throttle_duration_sec=2.0)
             return
         p = msg.pose.position
-        x = np.array([p.x, p.y, p.z][:self._reg.config.model.m])
-        if not np.all(np.isfinite(x)):
+        x = [p.x, p.y, p.z][:self._reg.config.model.m]
+        if not all(map(math.isfinite, x)):
             self.get_logger().warning('pose ignored: NaN or Inf values', throttle_duration_sec=2.0)
             return
-        self._x, self._x_stamp = x, _stamp(msg)
+        self._x, self._x_stamp = np.array(x), _stamp(msg)
 
     def _indices(self, msg):
         """Return the indices of the configured joints in ``msg``, or None if they do not map."""

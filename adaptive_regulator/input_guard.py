@@ -81,7 +81,7 @@ class InputGuard:
         """Return why these inputs cannot drive the law, or ''."""
         if q is None:
             return 'joint state does not map onto the configured joints'
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qdot))):
+        if not (np.isfinite(q).all() and np.isfinite(qdot).all()):
             return 'joint state has NaN or Inf values'
         if last is not None and t < last:
             return f'joint-state stamp went back by {last - t:.6f} s (plant restarted?)'

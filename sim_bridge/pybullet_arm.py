@@ -84,6 +84,7 @@ class PyBulletArm:
                                     jointDamping=0, maxJointVelocity=1e9, **self._call)
         for j, q, qdot in zip(self.joints, q0, qdot0):
             pybullet.resetJointState(self.body, j, q, qdot, **self._call)
+        self._read_state()
         self._stiction = friction.friction_model == 'stiction'
         # The default velocity motors hold the joints: disable them (force 0), or
         # keep them at target velocity 0 with force F_s as the stiction model.
@@ -120,7 +121,7 @@ class PyBulletArm:
 
     def step(self, tau):
         """Apply the joint torques ``tau`` plus friction for one time step, then step."""
-        _, qdot = self.state()
+        qdot = self._qdot
         if self._stiction:
             friction = self.friction.viscous_friction * qdot
         else:
@@ -128,11 +129,18 @@ class PyBulletArm:
         pybullet.setJointMotorControlArray(self.body, self.joints, pybullet.TORQUE_CONTROL,
                                            forces=list(np.asarray(tau) - friction), **self._call)
         pybullet.stepSimulation(**self._call)
+        self._read_state()
+
+    def _read_state(self):
+        # Once per step: the plant node reads the state after each step and the next
+        # step's friction needs it again.
+        states = pybullet.getJointStates(self.body, self.joints, **self._call)
+        self._q = np.array([s[0] for s in states])
+        self._qdot = np.array([s[1] for s in states])
 
     def state(self):
-        """Return (q, qdot) as arrays."""
-        states = pybullet.getJointStates(self.body, self.joints, **self._call)
-        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        """Return (q, qdot) as arrays (copies)."""
+        return self._q.copy(), self._qdot.copy()
 
     def end_effector_position(self):
         """Return the position of the tool point in the base frame."""

@@ -26,6 +26,7 @@ older than command_timeout is replaced by zero effort.
 """
 
 from collections import deque
+import math
 import sys
 import time
 
@@ -105,8 +106,13 @@ class SimNode(Node):
         self.command_time = -np.inf     # monotonic time of the newest valid command
         self.published_at = time.monotonic()
         self.started = self.mode == 'realtime'
+        self.lockstep_timeouts = 0      # steps taken without an answer
         self.progress_mark = (0, time.monotonic())
 
+        # One message object per topic, refilled every step.
+        self.clock_msg, self.pose_msg, self.state_msg = Clock(), PoseStamped(), JointState()
+        self.pose_msg.header.frame_id = self.pose_frame_id
+        self.state_msg.name = self.joint_names
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, topics.POSE, topics.PUBLISH_QOS)
         self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, topics.PUBLISH_QOS)
@@ -129,11 +135,12 @@ class SimNode(Node):
 
     def on_command(self, msg):
         """Keep the newest valid command; in lockstep it answers the last state: step."""
-        command = np.asarray(msg.data, dtype=float)
-        if command.shape != self.effort.shape or not np.all(np.isfinite(command)):
+        # math.isfinite over the message's array: a NumPy call costs more at this size.
+        if len(msg.data) != len(self.effort) or not all(map(math.isfinite, msg.data)):
             self.get_logger().warn(f'ignoring a command of {len(msg.data)} values (need '
                                    f'{len(self.effort)} finite ones)', throttle_duration_sec=2.0)
             return
+        command = np.asarray(msg.data, dtype=float)
         self.command, self.command_time = command, time.monotonic()
         if self.mode == 'lockstep' and not self.finished.done():
             if not self.started:
@@ -151,6 +158,7 @@ class SimNode(Node):
         if not self.started:
             self.publish()
         elif time.monotonic() - self.published_at > self.lockstep_timeout:
+            self.lockstep_timeouts += 1
             self.get_logger().warn(f'no command within lockstep_timeout '
                                    f'({self.lockstep_timeout} s); stepping on the watchdog',
                                    throttle_duration_sec=2.0)
@@ -201,22 +209,23 @@ class SimNode(Node):
         self.poses.append((self.k, position + noise))
 
     def publish(self):
-        """Publish /clock, the pose (on its steps) and then the joint state of step k."""
+        """Publish the pose (on its steps), the joint state of step k, then /clock."""
         now = stamp(round(self.k * self.dt * 1e9))
-        self.clock_pub.publish(Clock(clock=now))
         if self.k % self.pose_every == 0:
             measured_k, (x, y, z) = self.poses[0]  # pose_latency_steps ago (or state 0)
-            pose = PoseStamped()
-            pose.header.stamp = stamp(round(measured_k * self.dt * 1e9))
-            pose.header.frame_id = self.pose_frame_id
-            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x, y, z
-            self.pose_pub.publish(pose)
+            self.pose_msg.header.stamp = stamp(round(measured_k * self.dt * 1e9))
+            position = self.pose_msg.pose.position
+            position.x, position.y, position.z = x, y, z
+            self.pose_pub.publish(self.pose_msg)
         q, qdot = self.arm.state()
-        state = JointState(name=self.joint_names, position=q.tolist(), velocity=qdot.tolist(),
-                           effort=self.effort.tolist())
-        state.header.stamp = now
-        self.state_pub.publish(state)
+        self.state_msg.header.stamp = now
+        self.state_msg.position, self.state_msg.velocity = q.tolist(), qdot.tolist()
+        self.state_msg.effort = self.effort.tolist()
+        self.state_pub.publish(self.state_msg)
         self.published_at = time.monotonic()
+        # Last: no node here waits on /clock, and the controller waits on the state.
+        self.clock_msg.clock = now
+        self.clock_pub.publish(self.clock_msg)
 
     def destroy_node(self):
         """Close the PyBullet client, then destroy the node."""

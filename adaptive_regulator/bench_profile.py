@@ -1,0 +1,161 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Where the time of a lockstep step goes: py-spy profiles of the real plant and controller.
+
+    python -m adaptive_regulator.bench --profile [--seconds S]
+
+The plant (sim_bridge.sim_node in lockstep) and the controller run as their own
+processes, as in ``make demo``.  Once simulated time has started, py-spy samples
+the Python stacks of both for S seconds.  Written into the run folder:
+<node>.folded (collapsed stacks; speedscope.app and flamegraph.pl open them),
+<node>.log and profile.png, where each node's busy time goes.  py-spy keeps only
+the samples of busy threads, and of those ``where`` sets aside the ones in a
+blocking call, so ``busy_share`` (the rest, against all samples py-spy could
+have taken) is approximate.
+"""
+
+from collections import Counter
+import os
+from pathlib import Path
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import matplotlib
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+
+RATE = 200      # [Hz] py-spy samples per second
+TOP = 12        # frames shown per node
+NODES = {'plant': ['sim_bridge.sim_node', '-p', 'mode:=lockstep', '-p', 'duration:=1000.0'],
+         'controller': ['adaptive_regulator.controller_node']}
+
+
+def py_spy():
+    """Return the path of the py-spy executable (beside this Python, else on PATH)."""
+    beside = Path(sys.executable).parent / 'py-spy'
+    found = str(beside) if beside.exists() else shutil.which('py-spy')
+    if not found:
+        raise RuntimeError('py-spy not found: it is pinned in requirements.txt '
+                           '(pip install -r requirements.txt)')
+    return found
+
+
+PYTHON_FRAME = re.compile(r'^(.*) \((.+\.py|<[^>]+>):\d+\)$')
+WAITS = ('pthread_cond_wait', 'pthread_cond_timedwait', 'sem_wait', 'sem_timedwait',
+         'epoll_wait', 'poll ', 'select ', 'nanosleep', 'futex')
+
+
+def where(folded, top=TOP):
+    """
+    Return (samples, waiting, [(function, share of busy samples), ...]) of a profile.
+
+    ``folded`` is py-spy's raw --native output, one 'frame;...;leaf count' line
+    per stack.  A sample counts for its innermost Python function, native code
+    below it included (rclpy's executor runs in C++ under spin_node); it is
+    waiting if that native code is in a blocking call.
+    """
+    counts, samples, waiting = Counter(), 0, 0
+    for line in folded.splitlines():
+        stack, _, count = line.rpartition(' ')
+        if not stack:
+            continue
+        frames, count = stack.split(';'), int(count)
+        samples += count
+        python = [i for i, frame in enumerate(frames) if PYTHON_FRAME.match(frame)]
+        native = frames[python[-1] + 1:] if python else frames
+        if any(wait in frame for frame in native for wait in WAITS):
+            waiting += count
+            continue
+        match = PYTHON_FRAME.match(frames[python[-1]]) if python else None
+        counts[f'{match[1]} ({match[2]})' if match else '(native only)'] += count
+    busy = samples - waiting
+    return samples, waiting, [(name, n / busy) for name, n in counts.most_common(top)]
+
+
+def _wait_for_text(path, text, process, timeout=60.0):
+    """Wait until the log at ``path`` holds ``text``; raise if ``process`` exits or time is up."""
+    deadline = time.monotonic() + timeout
+    while text not in path.read_text():
+        if process.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"no '{text}' in {path}")
+        time.sleep(0.1)
+
+
+def profile(params, seconds, folder, domain):
+    """Profile the lockstep loop on ``params`` for ``seconds`` in ``domain``; return figures."""
+    spy = py_spy()
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
+           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
+    nodes = {}
+    try:
+        for name in ('controller', 'plant'):
+            module, *extra = NODES[name]
+            with open(folder / f'{name}.log', 'w') as log:
+                nodes[name] = subprocess.Popen(
+                    [sys.executable, '-m', module, '--ros-args', '--params-file', params,
+                     *extra], env=env, stdout=log, stderr=subprocess.STDOUT)
+        _wait_for_text(folder / 'plant.log', 'simulated time starts', nodes['plant'])
+        print(f'sampling both nodes for {seconds:g} s at {RATE} Hz ...', flush=True)
+        spies = {name: subprocess.Popen(
+            [spy, 'record', '--pid', str(proc.pid), '--duration', str(seconds), '--rate',
+             str(RATE), '--native', '--format', 'raw', '--output',
+             str(folder / f'{name}.folded')],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            for name, proc in nodes.items()}
+        for name, proc in spies.items():
+            _, err = proc.communicate(timeout=seconds + 60)
+            if proc.returncode:
+                raise RuntimeError(f'py-spy could not sample the {name}: {err.strip()}')
+    finally:
+        for proc in nodes.values():
+            proc.send_signal(signal.SIGINT)
+            proc.wait(20)
+    figures = {}
+    for name in nodes:
+        samples, waiting, top = where((folder / f'{name}.folded').read_text())
+        figures[name] = {'samples': samples, 'waiting': waiting,
+                         'busy_share': (samples - waiting) / (RATE * seconds), 'top': top}
+    plot(figures, folder / 'profile.png')
+    return figures
+
+
+def plot(figures, path):
+    """Draw each node's busy time by innermost Python function as bars into ``path``."""
+    fig, axes = plt.subplots(len(figures), 1, figsize=(10, 2 + 0.35 * TOP * len(figures)))
+    for ax, (name, fig_) in zip(axes, figures.items()):
+        frames = [frame[:70] for frame, _ in fig_['top']][::-1]
+        ax.barh(frames, [share * 100 for _, share in fig_['top']][::-1])
+        ax.set_title(f'{name}: busy {fig_["busy_share"]:.0%} of the time; % of its busy '
+                     'samples by innermost Python function')
+        ax.tick_params(axis='y', labelsize=7)
+    axes[-1].set_xlabel('% of busy samples')
+    fig.tight_layout()
+    fig.subplots_adjust(left=0.4)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def table(figures):
+    """Return the Markdown table of each node's busy time by innermost Python function."""
+    rows = ['| node | innermost Python function | share of busy samples |', '|---|---|---|']
+    for name, fig in figures.items():
+        rows += [f'| {name} (busy {fig["busy_share"]:.0%}) | `{frame}` | {share:.1%} |'
+                 for frame, share in fig['top'][:8]]
+    return '\n'.join(rows)

@@ -1,0 +1,120 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The bench command writes every figure the issue names; its profile reader is exact."""
+
+import json
+import os
+from pathlib import Path
+
+from adaptive_regulator.bench_profile import py_spy, where
+import pytest
+
+# The keys bench.json must hold (dotted: nested).
+REQUIRED = ('echo.rtt_p50_us', 'echo.rtt_p99_us', 'loop.rtt_p50_us', 'loop.rtt_p99_us',
+            'loop.ratio_p50', 'loop.ratio_p99', 'core_compute_p50_us', 'callback_p50_us',
+            'lockstep_rtf', 'reference_steps_per_s')
+
+
+def _run_bench(processes, tmp_path, *args, timeout=300):
+    """Run the bench command in its own session; return (exit code, output, run folder)."""
+    env = {**processes.env, 'ADAPTIVE_REGULATOR_RUNS': str(tmp_path)}
+    proc = processes.python('-m', 'adaptive_regulator.bench', *args, '--domain-id',
+                            processes.env['ROS_DOMAIN_ID'], env=env)
+    out, _ = proc.communicate(timeout=timeout)
+    folders = list(tmp_path.iterdir())
+    return proc.returncode, out, folders[0] if len(folders) == 1 else None
+
+
+def _get(result, dotted):
+    for key in dotted.split('.'):
+        result = result[key]
+    return result
+
+
+def test_bench_writes_every_figure(processes, tmp_path):
+    code, out, folder = _run_bench(processes, tmp_path, '--seconds', '1')
+    assert code == 0, out
+    result = json.loads((folder / 'bench.json').read_text())
+    for key in REQUIRED:
+        assert _get(result, key) > 0, key
+    loop, echo = result['loop'], result['echo']
+    assert loop['ratio_p50'] == pytest.approx(loop['rtt_p50_us'] / echo['rtt_p50_us'])
+    assert loop['ratio_p99'] == pytest.approx(loop['rtt_p99_us'] / echo['rtt_p99_us'])
+    assert echo['samples'] > 100 and loop['samples'] > 100   # about 1000 states each
+    for peer in ('echo', 'controller'):
+        steps = result['lockstep'][peer]
+        assert steps['rtf'] == pytest.approx(1e3 / steps['wall_us_per_step'])   # dt = 1 ms
+        assert steps['plant_cpu_us_per_step'] > 0 and steps['peer_cpu_us_per_step'] > 0
+    assert result['lockstep_rtf'] == result['lockstep']['controller']['rtf']
+    assert (folder / 'bench.md').read_text() in out                # the table is printed
+
+
+FOLDED = '\n'.join([
+    # 6 samples in spin_node's native code, 4 of them blocked in a wait.
+    'main (a.py:1);spin_node (node_main.py:54);0x1 (_rclpy.so);take (librcl.so) 2',
+    'main (a.py:1);spin_node (node_main.py:54);0x1 (_rclpy.so);pthread_cond_timedwait '
+    '(libc.so.6);0x2 (libc.so.6) 4',
+    # 3 samples in publish (two lines: line numbers do not split a function) ...
+    'main (a.py:1);spin_node (node_main.py:54);Publisher.publish (rclpy/publisher.py:70) 1',
+    'main (a.py:1);spin_node (node_main.py:54);Publisher.publish (rclpy/publisher.py:68);'
+    'rmw_publish (librmw.so) 2',
+    # ... and 1 in a frozen module, 1 with no Python frame at all.
+    'main (a.py:1);_find_and_load (<frozen importlib._bootstrap>:1176) 1',
+    'start_thread (libc.so.6);worker (libfastrtps.so) 1',
+    ''])
+
+
+def test_where_attributes_native_time_to_its_python_caller():
+    samples, waiting, top = where(FOLDED)
+    assert (samples, waiting) == (11, 4)
+    assert dict(top) == pytest.approx({
+        'Publisher.publish (rclpy/publisher.py)': 3 / 7,
+        'spin_node (node_main.py)': 2 / 7,
+        '_find_and_load (<frozen importlib._bootstrap>)': 1 / 7,
+        '(native only)': 1 / 7})
+    assert top[0][0] == 'Publisher.publish (rclpy/publisher.py)'
+
+
+def _can_profile():
+    try:
+        py_spy()
+    except RuntimeError:
+        return False
+    scope = Path('/proc/sys/kernel/yama/ptrace_scope')
+    return os.geteuid() == 0 or not scope.exists() or scope.read_text().strip() == '0'
+
+
+@pytest.mark.skipif(not _can_profile(), reason='py-spy needs the right to ptrace the nodes')
+def test_profile_samples_both_nodes(processes, tmp_path):
+    code, out, folder = _run_bench(processes, tmp_path, '--profile', '--seconds', '2')
+    assert code == 0, out
+    figures = json.loads((folder / 'profile.json').read_text())
+    for name in ('plant', 'controller'):
+        assert figures[name]['samples'] > 50, name          # 2 s at 200 Hz, half busy
+        assert 0 < figures[name]['busy_share'] <= 1.2, name
+        assert sum(share for _, share in figures[name]['top']) <= 1 + 1e-9
+        assert (folder / f'{name}.folded').stat().st_size > 0
+    functions = {frame for name in figures for frame, _ in figures[name]['top']}
+    assert any('publish' in frame for frame in functions)
+    assert (folder / 'profile.png').read_bytes()[:4] == b'\x89PNG'
+    for name in ('plant', 'controller'):
+        assert 'Traceback' not in (folder / f'{name}.log').read_text()
+
+
+def test_profile_without_py_spy_says_how_to_get_it(monkeypatch, tmp_path):
+    monkeypatch.setattr('sys.executable', str(tmp_path / 'python'))
+    monkeypatch.setenv('PATH', str(tmp_path))
+    with pytest.raises(RuntimeError, match='requirements.txt'):
+        py_spy()
