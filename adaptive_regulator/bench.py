@@ -25,10 +25,13 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
 2. The real loop: the same plant node against the real controller.
    Both round trips are measured at the plant: from publishing a joint state
    to the arrival of the first command after it.
-3. Controller compute per update: (a) the core step alone, (b) the whole
-   joint-state callback (conversion, law, both publications).
-4. The lockstep real-time factor at 1 ms steps.
-5. Reference-simulation steps per second (law and plant each step, V after).
+3. Controller compute per update: (a) the core step alone, hot and after 1 ms
+   of sleep (as between the states of a 1 kHz loop), (b) the whole joint-state
+   callback (conversion, law, both publications).
+4. The lockstep real-time factor at 1 ms steps, against the bare echo (the
+   floor) and against the controller; the CPU time per step of each process.
+5. Reference-simulation steps per second (law and plant each step, V after):
+   the median of 5 runs.
 """
 
 import argparse
