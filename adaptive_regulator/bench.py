@@ -345,10 +345,19 @@ def main(argv=None):
                       'controller in lockstep for --seconds (whole seconds): profile.json, '
                       'profile.png and collapsed stacks')
     args = parser.parse_args(argv)
+    if args.profile:
+        try:
+            spy = bench_profile.py_spy()
+        except RuntimeError as err:
+            parser.error(str(err))
     folder = new_run_dir('profile' if args.profile else 'bench')
     if args.profile:
-        figures = bench_profile.profile(PARAMS, max(1, round(args.seconds)), folder,
-                                        args.domain_id)
+        try:
+            figures = bench_profile.profile(spy, PARAMS, max(1, round(args.seconds)), folder,
+                                            args.domain_id)
+        except RuntimeError as err:
+            print(f'error: {err}', file=sys.stderr)
+            return 1
         (folder / 'profile.json').write_text(json.dumps(figures, indent=2) + '\n')
         print(bench_profile.table(figures))
         print(f'wrote {folder.resolve() / "profile.png"}')

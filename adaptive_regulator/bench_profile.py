@@ -98,9 +98,8 @@ def _wait_for_text(path, text, process, timeout=60.0):
         time.sleep(0.1)
 
 
-def profile(params, seconds, folder, domain):
-    """Profile the lockstep loop on ``params`` for ``seconds`` in ``domain``; return figures."""
-    spy = py_spy()
+def profile(spy, params, seconds, folder, domain):
+    """Profile the lockstep loop on ``params`` for ``seconds`` with py-spy at ``spy``."""
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
     nodes = {}

@@ -18,6 +18,7 @@ import json
 import os
 from pathlib import Path
 
+from adaptive_regulator import bench
 from adaptive_regulator.bench_profile import py_spy, where
 import pytest
 
@@ -113,8 +114,14 @@ def test_profile_samples_both_nodes(processes, tmp_path):
         assert 'Traceback' not in (folder / f'{name}.log').read_text()
 
 
-def test_profile_without_py_spy_says_how_to_get_it(monkeypatch, tmp_path):
+def test_profile_without_py_spy_says_how_to_get_it(monkeypatch, tmp_path, capsys):
     monkeypatch.setattr('sys.executable', str(tmp_path / 'python'))
     monkeypatch.setenv('PATH', str(tmp_path))
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path / 'runs'))
     with pytest.raises(RuntimeError, match='requirements.txt'):
         py_spy()
+    with pytest.raises(SystemExit) as exit_:
+        bench.main(['--profile'])
+    assert exit_.value.code == 2
+    assert 'py-spy not found' in capsys.readouterr().err
+    assert not (tmp_path / 'runs').exists()          # no empty run folder left behind
