@@ -21,10 +21,10 @@ The plant (sim_bridge.sim_node in lockstep) and the controller run as their own
 processes, as in ``make demo``.  Once simulated time has started, py-spy samples
 the Python stacks of both for S seconds.  Written into the run folder:
 <node>.folded (collapsed stacks; speedscope.app and flamegraph.pl open them),
-<node>.log and profile.png, where each node's busy time goes.  py-spy keeps only
-the samples of busy threads, and of those ``where`` sets aside the ones in a
-blocking call, so ``busy_share`` (the rest, against all samples py-spy could
-have taken) is approximate.
+<node>.log and profile.png, where each node's busy time goes.  py-spy samples
+without pausing the nodes (--nonblocking: its --native mode would pause them
+while it unwinds, and the lockstep loop then stalls) and keeps only samples of
+busy threads, so ``busy_share`` is about the share of one CPU each node uses.
 """
 
 from collections import Counter
@@ -57,36 +57,22 @@ def py_spy():
     return found
 
 
-PYTHON_FRAME = re.compile(r'^(.*) \((.+\.py|<[^>]+>):\d+\)$')
-WAITS = ('pthread_cond_wait', 'pthread_cond_timedwait', 'sem_wait', 'sem_timedwait',
-         'epoll_wait', 'poll ', 'select ', 'nanosleep', 'futex')
-
-
-def where(folded, top=TOP):
+def self_time(folded, top=TOP):
     """
-    Return (samples, waiting, [(function, share of busy samples), ...]) of a profile.
+    Return (samples, [(function, share of samples), ...]): the ``top`` functions by self time.
 
-    ``folded`` is py-spy's raw --native output, one 'frame;...;leaf count' line
-    per stack.  A sample counts for its innermost Python function, native code
-    below it included (rclpy's executor runs in C++ under spin_node); it is
-    waiting if that native code is in a blocking call.
+    ``folded`` is py-spy's raw output, one 'frame;...;leaf count' line per stack.
+    Frames are grouped by function and file, line numbers dropped.  Native code
+    counts for the Python function that called it: rclpy's executor (taking
+    messages and converting them) runs in C++ under spin_node.
     """
-    counts, samples, waiting = Counter(), 0, 0
+    counts = Counter()
     for line in folded.splitlines():
         stack, _, count = line.rpartition(' ')
-        if not stack:
-            continue
-        frames, count = stack.split(';'), int(count)
-        samples += count
-        python = [i for i, frame in enumerate(frames) if PYTHON_FRAME.match(frame)]
-        native = frames[python[-1] + 1:] if python else frames
-        if any(wait in frame for frame in native for wait in WAITS):
-            waiting += count
-            continue
-        match = PYTHON_FRAME.match(frames[python[-1]]) if python else None
-        counts[f'{match[1]} ({match[2]})' if match else '(native only)'] += count
-    busy = samples - waiting
-    return samples, waiting, [(name, n / busy) for name, n in counts.most_common(top)]
+        if stack:
+            counts[re.sub(r':\d+\)$', ')', stack.rsplit(';', 1)[-1])] += int(count)
+    samples = sum(counts.values())
+    return samples, [(name, n / samples) for name, n in counts.most_common(top)]
 
 
 def _wait_for_text(path, text, process, timeout=60.0):
@@ -114,7 +100,7 @@ def profile(spy, params, seconds, folder, domain):
         print(f'sampling both nodes for {seconds:g} s at {RATE} Hz ...', flush=True)
         spies = {name: subprocess.Popen(
             [spy, 'record', '--pid', str(proc.pid), '--duration', str(seconds), '--rate',
-             str(RATE), '--native', '--format', 'raw', '--output',
+             str(RATE), '--nonblocking', '--format', 'raw', '--output',
              str(folder / f'{name}.folded')],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
             for name, proc in nodes.items()}
@@ -128,21 +114,20 @@ def profile(spy, params, seconds, folder, domain):
             proc.wait(20)
     figures = {}
     for name in nodes:
-        samples, waiting, top = where((folder / f'{name}.folded').read_text())
-        figures[name] = {'samples': samples, 'waiting': waiting,
-                         'busy_share': (samples - waiting) / (RATE * seconds), 'top': top}
+        samples, top = self_time((folder / f'{name}.folded').read_text())
+        figures[name] = {'samples': samples, 'busy_share': samples / (RATE * seconds),
+                         'top': top}
     plot(figures, folder / 'profile.png')
     return figures
 
 
 def plot(figures, path):
-    """Draw each node's busy time by innermost Python function as bars into ``path``."""
+    """Draw each node's self time by Python function as horizontal bars into ``path``."""
     fig, axes = plt.subplots(len(figures), 1, figsize=(10, 2 + 0.35 * TOP * len(figures)))
     for ax, (name, fig_) in zip(axes, figures.items()):
         frames = [frame[:70] for frame, _ in fig_['top']][::-1]
         ax.barh(frames, [share * 100 for _, share in fig_['top']][::-1])
-        ax.set_title(f'{name}: busy {fig_["busy_share"]:.0%} of the time; % of its busy '
-                     'samples by innermost Python function')
+        ax.set_title(f'{name} (busy {fig_["busy_share"]:.0%} of the time): self time')
         ax.tick_params(axis='y', labelsize=7)
     axes[-1].set_xlabel('% of busy samples')
     fig.tight_layout()
@@ -152,8 +137,8 @@ def plot(figures, path):
 
 
 def table(figures):
-    """Return the Markdown table of each node's busy time by innermost Python function."""
-    rows = ['| node | innermost Python function | share of busy samples |', '|---|---|---|']
+    """Return the Markdown table of each node's self time by Python function."""
+    rows = ['| node | Python function (self time) | share of busy samples |', '|---|---|---|']
     for name, fig in figures.items():
         rows += [f'| {name} (busy {fig["busy_share"]:.0%}) | `{frame}` | {share:.1%} |'
                  for frame, share in fig['top'][:8]]

@@ -19,7 +19,7 @@ import os
 from pathlib import Path
 
 from adaptive_regulator import bench
-from adaptive_regulator.bench_profile import py_spy, where
+from adaptive_regulator.bench_profile import py_spy, self_time
 import pytest
 
 # The keys bench.json must hold (dotted: nested).
@@ -63,29 +63,22 @@ def test_bench_writes_every_figure(processes, tmp_path):
 
 
 FOLDED = '\n'.join([
-    # 6 samples in spin_node's native code, 4 of them blocked in a wait.
-    'main (a.py:1);spin_node (node_main.py:54);0x1 (_rclpy.so);take (librcl.so) 2',
-    'main (a.py:1);spin_node (node_main.py:54);0x1 (_rclpy.so);pthread_cond_timedwait '
-    '(libc.so.6);0x2 (libc.so.6) 4',
-    # 3 samples in publish (two lines: line numbers do not split a function) ...
+    # 3 samples in spin_node itself (rclpy's executor in C++), 2 in publish on two lines
+    # (line numbers do not split a function), 1 in a frozen module.
+    'main (a.py:1);spin_node (node_main.py:54) 3',
     'main (a.py:1);spin_node (node_main.py:54);Publisher.publish (rclpy/publisher.py:70) 1',
-    'main (a.py:1);spin_node (node_main.py:54);Publisher.publish (rclpy/publisher.py:68);'
-    'rmw_publish (librmw.so) 2',
-    # ... and 1 in a frozen module, 1 with no Python frame at all.
+    'main (a.py:1);spin_node (node_main.py:54);Publisher.publish (rclpy/publisher.py:68) 1',
     'main (a.py:1);_find_and_load (<frozen importlib._bootstrap>:1176) 1',
-    'start_thread (libc.so.6);worker (libfastrtps.so) 1',
     ''])
 
 
-def test_where_attributes_native_time_to_its_python_caller():
-    samples, waiting, top = where(FOLDED)
-    assert (samples, waiting) == (11, 4)
-    assert dict(top) == pytest.approx({
-        'Publisher.publish (rclpy/publisher.py)': 3 / 7,
-        'spin_node (node_main.py)': 2 / 7,
-        '_find_and_load (<frozen importlib._bootstrap>)': 1 / 7,
-        '(native only)': 1 / 7})
-    assert top[0][0] == 'Publisher.publish (rclpy/publisher.py)'
+def test_self_time_groups_samples_by_function():
+    samples, top = self_time(FOLDED)
+    assert samples == 6
+    assert top == [('spin_node (node_main.py)', 0.5),
+                   ('Publisher.publish (rclpy/publisher.py)', 2 / 6),
+                   ('_find_and_load (<frozen importlib._bootstrap>)', 1 / 6)]
+    assert self_time(FOLDED, top=1)[1] == [('spin_node (node_main.py)', 0.5)]
 
 
 def _can_profile():
@@ -103,7 +96,7 @@ def test_profile_samples_both_nodes(processes, tmp_path):
     assert code == 0, out
     figures = json.loads((folder / 'profile.json').read_text())
     for name in ('plant', 'controller'):
-        assert figures[name]['samples'] > 50, name          # 2 s at 200 Hz, half busy
+        assert figures[name]['samples'] > 40, name          # 2 s at 200 Hz, 40 % busy
         assert 0 < figures[name]['busy_share'] <= 1.2, name
         assert sum(share for _, share in figures[name]['top']) <= 1 + 1e-9
         assert (folder / f'{name}.folded').stat().st_size > 0
