@@ -27,7 +27,7 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
    to the arrival of the first command after it.
 3. Controller compute per update: (a) the core step alone, hot and after 1 ms
    of sleep (as between the states of a 1 kHz loop), (b) the whole joint-state
-   callback (conversion, law, both publications).
+   callback (decoding the raw message, the law, both publications).
 4. The lockstep real-time factor at 1 ms steps, against the bare echo (the
    floor) and against the controller; the CPU time per step of each process.
 5. Reference-simulation steps per second (law and plant each step, V after):
@@ -71,13 +71,17 @@ SAMPLE = (np.array([0.5, -0.5]), np.array([0.1, -0.2]), np.array([2.39, 0.86])) 
 
 
 class EchoNode(Node):
-    """Answer every joint state with a command of the same length: the middleware's floor."""
+    """
+    Answer every joint state with a command of the same length: the middleware's floor.
+
+    It receives as the nodes do (a raw subscription decoded by rosbags).
+    """
 
     def __init__(self, **kwargs):
         super().__init__('echo', **kwargs)
         self._pub = self.create_publisher(Float64MultiArray, topics.COMMANDS, topics.PUBLISH_QOS)
         self._msg = Float64MultiArray()
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state,
+        topics.subscribe_decoded(self, JointState, topics.JOINT_STATES, self._on_state,
                                  topics.SENSOR_QOS)
 
     def _on_state(self, msg):
@@ -196,19 +200,24 @@ def core_times(updates=20000, idle=0.0):
 
 
 def callback_times(updates=20000):
-    """Return per-update times [us] of the whole joint-state callback."""
+    """Return per-update times [us] of the whole joint-state callback, from the raw message."""
     q, qdot, x = SAMPLE
     node = RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS])
     node.get_logger().set_level(LoggingSeverity.WARN)    # no progress lines from fake data
     node._x = x
-    msg = JointState(name=['joint1', 'joint2'], position=q.tolist(), velocity=qdot.tolist())
+    on_raw = node.joint_state_subscription.callback
+    types = topics.TYPESTORE.types
+    header, stamp = types['std_msgs/msg/Header'], types['builtin_interfaces/msg/Time']
+    state = types['sensor_msgs/msg/JointState']
     callback = np.empty(updates)
     for i in range(updates):
-        msg.header.stamp.nanosec = (i * 1_000_000) % 1_000_000_000
-        msg.header.stamp.sec = i // 1000
+        msg = state(header=header(stamp=stamp(sec=i // 1000, nanosec=i % 1000 * 1_000_000),
+                                  frame_id=''),
+                    name=['joint1', 'joint2'], position=q, velocity=qdot, effort=np.zeros(0))
+        raw = topics.TYPESTORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
         node._x_stamp = i * 1e-3            # a fresh pose for every state
         start = time.perf_counter()
-        node._on_joint_state(msg)
+        on_raw(raw)
         callback[i] = time.perf_counter() - start
     node.destroy_node()
     return callback * 1e6

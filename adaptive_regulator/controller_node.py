@@ -83,9 +83,10 @@ class RegulatorNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         # The pose first: when both are ready, executors take them in creation order,
         # and the plant publishes the pose of step k before its joint state.
-        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, topics.SENSOR_QOS)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_state,
+        topics.subscribe_decoded(self, PoseStamped, topics.POSE, self._on_pose,
                                  topics.SENSOR_QOS)
+        self.joint_state_subscription = topics.subscribe_decoded(
+            self, JointState, topics.JOINT_STATES, self._on_joint_state, topics.SENSOR_QOS)
         self.create_subscription(PointStamped, '~/setpoint', self._on_setpoint, 10)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0, self._publish_diagnostics)

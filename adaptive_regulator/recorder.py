@@ -41,12 +41,11 @@ from rclpy.utilities import remove_ros_args
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import get_typestore, Stores
 
 from .node_main import spin_node
 from .runs import new_run_dir
+from .topics import TYPESTORE
 
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 REPORT_EVERY = 5.0  # [s] between "still waiting" lines
 DRAIN = 0.25        # [s] of writing on after SIGINT/SIGTERM
 

@@ -25,6 +25,8 @@ the comma-separated component names, so a reader needs no other schema.
 """
 
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.serde import SerdeError
+from rosbags.typesys import get_typestore, Stores
 
 JOINT_STATES = '/joint_states'
 POSE = '/end_effector/pose'
@@ -41,6 +43,33 @@ PUBLISH_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST)
+
+# The CDR codec of the Jazzy message types (rosbags): the recorder writes bags with it, and
+# the nodes decode their raw subscriptions with it.  It builds a message several times
+# faster than rclpy builds its own message objects (PoseStamped 3.8 against 17.8 us).
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def subscribe_decoded(node, msg_type, topic, callback, qos):
+    """
+    Subscribe ``node`` raw to ``topic``; return the subscription.
+
+    ``callback`` gets each message as rosbags decodes it: the fields of
+    ``msg_type``, with sequences of numbers as NumPy arrays.  A message that does
+    not decode (a foreign publisher's bad CDR) is logged and dropped.
+    """
+    typename = '/'.join(msg_type.__module__.split('.')[:2] + [msg_type.__name__])
+
+    def on_raw(raw):
+        try:
+            message = TYPESTORE.deserialize_cdr(raw, typename)
+        except SerdeError as err:
+            node.get_logger().warning(f'{topic}: dropped a message that does not decode: '
+                                      f'{err}', throttle_duration_sec=2.0)
+            return
+        callback(message)
+
+    return node.create_subscription(msg_type, topic, on_raw, qos, raw=True)
 
 
 def state_labels(m, p, p2, n):

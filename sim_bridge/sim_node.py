@@ -116,7 +116,7 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, topics.POSE, topics.PUBLISH_QOS)
         self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, topics.PUBLISH_QOS)
-        self.create_subscription(Float64MultiArray, topics.COMMANDS, self.on_command,
+        topics.subscribe_decoded(self, Float64MultiArray, topics.COMMANDS, self.on_command,
                                  topics.SENSOR_QOS)
         self.anchor = None              # realtime: wall time of state 0, set on the first tick
         if self.mode == 'realtime':
@@ -135,12 +135,12 @@ class SimNode(Node):
 
     def on_command(self, msg):
         """Keep the newest valid command; in lockstep it answers the last state: step."""
-        # math.isfinite over the message's array: a NumPy call costs more at this size.
+        # math.isfinite over the values: a NumPy call costs more at this size.
         if len(msg.data) != len(self.effort) or not all(map(math.isfinite, msg.data)):
             self.get_logger().warn(f'ignoring a command of {len(msg.data)} values (need '
                                    f'{len(self.effort)} finite ones)', throttle_duration_sec=2.0)
             return
-        command = np.asarray(msg.data, dtype=float)
+        command = np.array(msg.data, dtype=float)     # a copy: rosbags may share its buffer
         self.command, self.command_time = command, time.monotonic()
         if self.mode == 'lockstep' and not self.finished.done():
             if not self.started:

@@ -208,6 +208,24 @@ def test_bad_inputs_give_zero_effort_and_freeze_the_estimates(rig):
     np.testing.assert_array_equal(ctrl._x, x)
 
 
+def test_messages_that_do_not_decode_are_dropped_with_a_warning(rig, capfd):
+    ctrl, pubs, received, spin_until = rig
+    garbage = b'\x00\x01\x00\x00' + b'\xff' * 12     # CDR header, then no valid string
+    pubs['pose'].publish(garbage)                       # publish() sends bytes as they are
+    pubs['js'].publish(garbage)
+    said = []
+    spin_until(lambda: said.append(capfd.readouterr().err) or 'does not decode' in ''.join(said))
+    assert ctrl._x is None and not received['cmd']
+    q, qdot, x = np.array([0.5, -0.5]), np.array([0.3, -0.2]), np.array([2.39, 0.86])
+    pubs['pose'].publish(pose(x, 1.0))
+    spin_until(lambda: ctrl._x is not None)
+    pubs['js'].publish(joint_state(['joint1', 'joint2'], q, qdot, 1.0))
+    spin_until(lambda: received['cmd'])
+    config, est = load_scenario(PARAMS)[:2]
+    np.testing.assert_allclose(received['cmd'][0], control(config, est, q, qdot, x)[0],
+                               rtol=1e-12)
+
+
 def test_joint_states_that_stop_make_the_controller_safe(rig):
     ctrl, pubs, received, spin_until = rig
     diagnostics = []
