@@ -31,7 +31,6 @@ import sys
 
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
-from rosbags.typesys import get_typestore, Stores
 
 from .analysis import headline, summarize, write_outputs
 from .bounds import gain_conditions
@@ -39,7 +38,8 @@ from .params import CONTROLLER_NODE, CONTROLLER_PARAMS, load_sections, resolve
 from .plant import PlanarPlant
 from .reference import inertia_bounds, load_scenario
 from .regulator import Estimates, lyapunov
-from .topics import COMMANDS, JOINT_STATES, POSE, split_state, STATE
+from .topics import COMMANDS, JOINT_STATES, POSE, split_state, STATE, TYPESTORE
+
 STAMP_TOLERANCE = 1e-6  # [s] float t of a ~/state record vs the joint-state stamp
 SEARCH_WINDOW = 100     # commands to look ahead for the one a record answered
 
@@ -52,7 +52,7 @@ def read_topics(bag_path):
     """Return {topic: [(receive time [ns], message), ...]} for the four topics of a trace."""
     topics = (JOINT_STATES, COMMANDS, POSE, STATE)
     out = {t: [] for t in topics}
-    with AnyReader([Path(bag_path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as bag:
+    with AnyReader([Path(bag_path)], default_typestore=TYPESTORE) as bag:
         conns = [c for c in bag.connections if c.topic in out]
         for conn, recv, raw in bag.messages(connections=conns):
             out[conn.topic].append((recv, bag.deserialize(raw, conn.msgtype)))
