@@ -58,7 +58,7 @@ from std_msgs.msg import Float64MultiArray
 
 from . import bench_profile, topics
 from .controller_node import RegulatorNode
-from .node_main import spin_node
+from .node_main import private_env, spin_node
 from .reference import load_scenario, simulate
 from .regulator import DixonRegulator
 from .runs import new_run_dir
@@ -261,9 +261,8 @@ def reference_rate(seconds=5.0, repeats=5):
 
 def run(seconds, domain):
     """Run all five benchmarks on ROS_DOMAIN_ID ``domain``; return the bench.json dictionary."""
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
-           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
-    os.environ.update(env)
+    env = private_env(domain)
+    os.environ.update(env)          # the in-process plant too
     rclpy.init()
     try:
         print(f'1/5 bare echo, {seconds} s at 1 kHz ...', flush=True)

@@ -28,7 +28,6 @@ busy threads, so ``busy_share`` is about the share of one CPU each node uses.
 """
 
 from collections import Counter
-import os
 from pathlib import Path
 import re
 import shutil
@@ -37,9 +36,7 @@ import subprocess
 import sys
 import time
 
-import matplotlib
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+from .node_main import private_env
 
 RATE = 200      # [Hz] py-spy samples per second
 TOP = 12        # frames shown per node
@@ -86,8 +83,7 @@ def _wait_for_text(path, text, process, timeout=60.0):
 
 def profile(spy, params, seconds, folder, domain):
     """Profile the lockstep loop on ``params`` for ``seconds`` with py-spy at ``spy``."""
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
-           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
+    env = private_env(domain)
     nodes = {}
     try:
         for name in ('controller', 'plant'):
@@ -123,6 +119,9 @@ def profile(spy, params, seconds, folder, domain):
 
 def plot(figures, path):
     """Draw each node's self time by Python function as horizontal bars into ``path``."""
+    import matplotlib               # loaded only when a profile is drawn
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
     fig, axes = plt.subplots(len(figures), 1, figsize=(10, 2 + 0.35 * TOP * len(figures)))
     for ax, (name, fig_) in zip(axes, figures.items()):
         frames = [frame[:70] for frame, _ in fig_['top']][::-1]

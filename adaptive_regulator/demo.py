@@ -36,6 +36,7 @@ import time
 from . import topics
 from .analysis import headline, summarize, write_outputs
 from .bag_analysis import load_trace
+from .node_main import private_env
 from .reference import load_scenario
 from .runs import new_run_dir
 
@@ -65,8 +66,7 @@ def _wait_for_line(proc, lines, text, timeout=60.0):
 
 def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
     """Run the loop over DDS and record it; return the bag path (raises on failure)."""
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id),
-           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
+    env = private_env(domain_id)
     ros_args = ['--ros-args'] + [a for c in configs for a in ('--params-file', c)]
     bag = run / 'bag'
     procs = []

@@ -14,6 +14,7 @@
 
 """The one way every node here is run: init, build, spin until done or signalled, shut down."""
 
+import os
 import signal
 
 import rclpy
@@ -22,6 +23,17 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+
+
+def private_env(domain):
+    """
+    Return this process's environment on ROS_DOMAIN_ID ``domain``, discovery on localhost only.
+
+    For the processes a command starts (demo, bench): they see no other ROS
+    user on the machine; PYTHONUNBUFFERED so that their logs arrive line by line.
+    """
+    return {**os.environ, 'ROS_DOMAIN_ID': str(domain),
+            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
 
 
 def spin_node(factory, name, args=None, drain=0.0):
