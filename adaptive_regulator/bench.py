@@ -184,7 +184,7 @@ def core_times(updates=20000, idle=0.0):
     Return per-update times [us] of the core step alone (regulator step, one sample).
 
     With ``idle`` [s] the process sleeps that long before each timed step, as a
-    node waits between messages: the caches and branch predictors go cold.
+    node waits between messages (on the test VM such a step is 2-4 times slower).
     """
     config, est, *_ = load_scenario(PARAMS)
     reg = DixonRegulator(config, est)
@@ -355,11 +355,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.profile:
         try:
-            spy = bench_profile.py_spy()
+            spy = bench_profile.py_spy()      # before any run folder exists
         except RuntimeError as err:
             parser.error(str(err))
-    folder = new_run_dir('profile' if args.profile else 'bench')
-    if args.profile:
+        folder = new_run_dir('profile')
         try:
             figures = bench_profile.profile(spy, PARAMS, max(1, round(args.seconds)), folder,
                                             args.domain_id)
@@ -370,6 +369,7 @@ def main(argv=None):
         print(bench_profile.table(figures))
         print(f'wrote {folder.resolve() / "profile.png"}')
         return 0
+    folder = new_run_dir('bench')
     result = core_figures(core_times()) if args.core else run(args.seconds, args.domain_id)
     (folder / 'bench.json').write_text(json.dumps(result, indent=2) + '\n')
     text = table(result)

@@ -111,6 +111,8 @@ def profile(spy, params, seconds, folder, domain):
     figures = {}
     for name in nodes:
         samples, top = self_time((folder / f'{name}.folded').read_text())
+        if not samples:
+            raise RuntimeError(f'py-spy took no sample of the busy {name}')
         figures[name] = {'samples': samples, 'busy_share': samples / (RATE * seconds),
                          'top': top}
     plot(figures, folder / 'profile.png')
@@ -123,10 +125,10 @@ def plot(figures, path):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(len(figures), 1, figsize=(10, 2 + 0.35 * TOP * len(figures)))
-    for ax, (name, fig_) in zip(axes, figures.items()):
-        frames = [frame[:70] for frame, _ in fig_['top']][::-1]
-        ax.barh(frames, [share * 100 for _, share in fig_['top']][::-1])
-        ax.set_title(f'{name} (busy {fig_["busy_share"]:.0%} of the time): self time')
+    for ax, (name, node) in zip(axes, figures.items()):
+        frames = [frame[:70] for frame, _ in node['top']][::-1]
+        ax.barh(frames, [share * 100 for _, share in node['top']][::-1])
+        ax.set_title(f'{name} (busy {node["busy_share"]:.0%} of the time): self time')
         ax.tick_params(axis='y', labelsize=7)
     axes[-1].set_xlabel('% of busy samples')
     fig.tight_layout()
