@@ -16,13 +16,17 @@
 
 import os
 import signal
+import time
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+
+ACK_TIMEOUT = 5.0   # [s] at most, at exit, for reliable readers to acknowledge the last samples
 
 
 def private_env(domain):
@@ -36,6 +40,16 @@ def private_env(domain):
             'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
 
 
+def wait_for_acks(node, timeout):
+    """Wait, up to ``timeout`` in all, until reliable readers hold all that ``node`` published."""
+    deadline = time.monotonic() + timeout
+    for publisher in node.publishers:
+        left = Duration(seconds=max(0.0, deadline - time.monotonic()))
+        if not publisher.wait_for_all_acked(left):
+            node.get_logger().warning(f'{publisher.topic_name}: a reliable reader did not '
+                                      f'acknowledge every sample within {timeout} s')
+
+
 def spin_node(factory, name, args=None, drain=0.0):
     """
     Build the node with ``factory()`` and spin it; return the process exit code.
@@ -43,7 +57,9 @@ def spin_node(factory, name, args=None, drain=0.0):
     A bad parameter (ValueError, rclpy ParameterException) is logged and gives
     exit code 2.  The node stops when its optional ``finished`` Future is done,
     or on SIGINT/SIGTERM; it then keeps handling what has already arrived for
-    ``drain`` seconds, then destroy_node(), then rclpy.try_shutdown().
+    ``drain`` seconds, waits until reliable readers have acknowledged what it
+    published (at most ACK_TIMEOUT: a writer that goes first takes the samples
+    still to be resent with it), then destroy_node(), then rclpy.try_shutdown().
     Own signal handlers: rclpy's would invalidate the context while a callback
     may be publishing (RCLError at exit).  The EventsExecutor halves the CPU of
     the default one (notes section 7); in rclpy 7.1.6 its spin() without a
@@ -66,6 +82,8 @@ def spin_node(factory, name, args=None, drain=0.0):
             executor.spin_until_future_complete(finished, timeout_sec=1.0)
         if drain and rclpy.ok():
             executor.spin_until_future_complete(Future(), timeout_sec=drain)
+        if rclpy.ok():
+            wait_for_acks(node, ACK_TIMEOUT)
     except ExternalShutdownException:
         pass
     finally:
