@@ -13,7 +13,7 @@ PYTHON ?= $(shell for p in python3.12 python3.11 python3; do \
 
 setup: $(STAMP)
 
-$(STAMP): requirements.txt setup.py
+$(STAMP): requirements.txt setup.py setup.cfg
 	@test -n "$(PYTHON)" || { echo 'error: need Python 3.11 or 3.12 (the ROS 2 Jazzy wheels exist for those)'; exit 1; }
 	@$(PYTHON) -m venv $(VENV) || { echo 'error: python venv failed; on Debian/Ubuntu: sudo apt-get install python3-venv'; exit 1; }
 	$(PY) -m pip install --quiet --upgrade pip
@@ -22,10 +22,10 @@ $(STAMP): requirements.txt setup.py
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m adaptive_regulator.demo --config config/paper_two_link.yaml
+	$(VENV)/bin/demo --config config/paper_two_link.yaml
 
 bench: $(STAMP)
-	$(PY) -m adaptive_regulator.bench
+	$(VENV)/bin/bench
 
 test: $(STAMP)
 	$(PY) -m pytest test

@@ -23,7 +23,8 @@ package_name = 'adaptive_regulator'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=[package_name, 'sim_bridge'],
+    packages=[package_name] + [f'{package_name}.{layer}' for layer in
+                               ('core', 'params', 'nodes', 'tools')] + ['sim_bridge'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -38,14 +39,16 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'controller = adaptive_regulator.controller_node:main',
+            'controller = adaptive_regulator.nodes.regulator_node:main',
             'sim = sim_bridge.sim_node:main',
-            'record = adaptive_regulator.recorder:main',
-            'bag_recover = adaptive_regulator.bag_recover:main',
-            'analyze = adaptive_regulator.bag_analysis:main',
-            'reference = adaptive_regulator.reference:main',
-            'compare = adaptive_regulator.compare:main',
-            'montecarlo = adaptive_regulator.montecarlo:main',
+            'record = adaptive_regulator.nodes.recorder:main',
+            'bag_recover = adaptive_regulator.tools.bag_recover:main',
+            'analyze = adaptive_regulator.tools.bag_analysis:main',
+            'reference = adaptive_regulator.tools.reference:main',
+            'compare = adaptive_regulator.tools.compare:main',
+            'montecarlo = adaptive_regulator.tools.montecarlo:main',
+            'demo = adaptive_regulator.tools.demo:main',
+            'bench = adaptive_regulator.tools.bench:main',
         ],
     },
 )

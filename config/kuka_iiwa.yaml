@@ -1,6 +1,6 @@
 # The 7-joint KUKA LBR iiwa that ships with pybullet_data, under gravity, regulated to a
 # 3-D point.  One file drives both nodes; run it with
-#   python -m adaptive_regulator.demo --config config/kuka_iiwa.yaml --duration 10
+#   demo --config config/kuka_iiwa.yaml --duration 10
 # 'pybullet_data/...' paths are read inside the installed pybullet_data package.
 regulator:
   ros__parameters:
@@ -24,13 +24,13 @@ regulator:
     mass_scale_upper: 1.3
     # The point the true arm reaches at q = [0.3, 0.7, 0, -1.2, 0, 0.7, 0].
     setpoint: [0.709, 0.219, 0.397]
-    # Gains, chosen by simulation (README, "Any arm from its URDF"): kp sets the
+    # Gains, chosen by simulation (docs/urdf_arms.md): kp sets the
     # kinematic part of the torque bound, which must stay under the URDF's 300 N m.
     kp: [60.0, 60.0, 60.0]
     # kv_i dt / M_ii must stay well below 2, or the sampled damping chatters on the
     # light wrist joints (M_77 = 0.001 kg m^2).
     kv: [10.0, 10.0, 5.0, 5.0, 2.0, 2.0, 0.4]
-    epsilon: 10.0                   # fast gravity learning; (33) is not met (README)
+    epsilon: 10.0                   # fast gravity learning; (33) is not met (docs/urdf_arms.md)
     gamma_dynamic: [50.0]           # one value for all 12 phi entries
     gamma_kinematic: [0.01]
     effort_limits: [300.0, 300.0, 300.0, 300.0, 300.0, 300.0, 300.0]   # the URDF's

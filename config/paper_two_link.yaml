@@ -1,7 +1,7 @@
 # Sec. V of Dixon (2007): horizontal two-link arm, friction-free plant.
 # One file drives the reference simulation and both nodes (regulator, sim).
 # Choices the paper leaves open are explained next to each value; see
-# ../shared/design/notes.md sections 3-4 for why the lengths differ from the paper.
+# docs/design.md, "The Sec. V numbers", for why the lengths differ from the paper.
 regulator:
   ros__parameters:
     joints: [joint1, joint2]
@@ -31,11 +31,11 @@ regulator:
 
 sim:
   ros__parameters:
-    joint_names: [joint1, joint2]
+    joints: [joint1, joint2]
     # Lengths chosen so that x_d is inside the workspace and x(0) = [2.39, 0.86]
-    # is close to the paper's [2.38, 0.84] (notes section 3).
+    # is close to the paper's [2.38, 0.84] (docs/design.md, "The Sec. V numbers").
     link_lengths: [1.80, 0.81]
-    link_masses: [3.0, 1.5]         # not given in the paper (notes section 4)
+    link_masses: [3.0, 1.5]         # not given in the paper (docs/design.md)
     coulomb_friction: [0.0, 0.0]    # friction-free; see paper_two_link_friction.yaml
     viscous_friction: [0.0, 0.0]
     friction_model: sign

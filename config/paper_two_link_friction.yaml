@@ -6,5 +6,5 @@ regulator:
     phi_initial: [0.1, 0.04]        # 0.2 x the true friction [0.5, 0.2] N m
 sim:
   ros__parameters:
-    coulomb_friction: [0.5, 0.2]    # notes section 5: expect a dead band of a few mm
+    coulomb_friction: [0.5, 0.2]    # docs/design.md, "Static friction and the dead band": a few mm
     friction_model: stiction        # a joint sticks when |tau_i| <= Fs_i

@@ -31,6 +31,7 @@ PlanarPlant.
 import os
 import tempfile
 
+from adaptive_regulator.core.errors import ConfigError
 import numpy as np
 import pybullet
 
@@ -76,8 +77,8 @@ class PyBulletArm:
                             for j in self.joints]
         if len(q0) != self.n or len(qdot0) != self.n:
             self.close()
-            raise ValueError(f'initial_positions: the arm has {self.n} joints '
-                             f'({", ".join(self.joint_names)}), got {len(q0)} positions')
+            raise ConfigError('initial_positions', f'the arm has {self.n} joints '
+                              f'({", ".join(self.joint_names)}), got {len(q0)} positions')
         for j in range(pybullet.getNumJoints(self.body, **self._call)):
             # PyBullet's defaults add link damping 0.04 and clamp joint speeds to 100 rad/s.
             pybullet.changeDynamics(self.body, j, linearDamping=0, angularDamping=0,
@@ -110,8 +111,8 @@ class PyBulletArm:
         names = [info[12].decode() for info in infos]     # joint j's child is link j
         if tip_link not in names:
             self.close()
-            raise ValueError(f"tip_link: no link '{tip_link}' in the URDF "
-                             f'(links: {", ".join(names)})')
+            raise ConfigError('tip_link', f"no link '{tip_link}' in the URDF "
+                              f'(links: {", ".join(names)})')
         chain, link = [], names.index(tip_link)
         while link >= 0:
             if infos[link][2] != pybullet.JOINT_FIXED:

@@ -17,12 +17,11 @@ The PyBullet plant node: joint states, end-effector pose and /clock out, efforts
 
 'realtime' paces the steps to the wall clock.  'lockstep' publishes state k and
 steps when the command answering it arrives (Float64MultiArray has no stamp, so
-the first command after state k answers it).  Simulated time starts with the
-first command received once wait_for_subscribers subscribers of /joint_states
-are matched (state 0 is re-published until then), so discovery costs none.  A
-step whose answer does not come within lockstep_timeout proceeds without it (an
-answer arriving later then counts for the next state).  In both modes a command
-older than command_timeout is replaced by zero effort.
+the first command after state k answers it); simulated time starts once
+wait_for_subscribers subscribers of /joint_states are matched, so discovery
+costs none.  In both modes a command older than command_timeout is replaced by
+zero effort.  The rules are those of stepping.Stepping; this node turns
+messages and timers into its events.
 """
 
 from collections import deque
@@ -30,12 +29,13 @@ import math
 import sys
 import time
 
-from adaptive_regulator import topics
-from adaptive_regulator.node_main import spin_node
-from adaptive_regulator.params import plant_from_params, PLANT_NODE, PLANT_PARAMS
-from adaptive_regulator.regulator import ConfigError
-from adaptive_regulator.ros_params import declare_table
-from adaptive_regulator.urdf_model import rpy_matrix, urdf_file
+from adaptive_regulator.core.errors import ConfigError
+from adaptive_regulator.core.urdf_model import rpy_matrix
+from adaptive_regulator.nodes import topics
+from adaptive_regulator.nodes.parameters import declare_table
+from adaptive_regulator.nodes.spin import spin_node
+from adaptive_regulator.params.build import plant_from_params, urdf_file
+from adaptive_regulator.params.schema import PLANT_NODE, PLANT_PARAMS
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 import numpy as np
@@ -47,10 +47,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from .pybullet_arm import PyBulletArm
+from .stepping import MAX_LAG_STEPS, MODES, Stepping
 
-MODES = ('realtime', 'lockstep')
 WAIT_PERIOD = 0.1      # [s] lockstep: re-publish state 0 until a controller answers
-MAX_LAG_STEPS = 10     # realtime: catch up at most this many steps, then re-anchor
 PROGRESS_PERIOD = 5.0  # [s simulated] between progress logs
 
 
@@ -72,11 +71,9 @@ class SimNode(Node):
         self.pose_every = round(1.0 / (values['pose_rate'] * self.dt))
         if self.pose_every < 1:
             raise ConfigError('pose_rate', f"{values['pose_rate']} Hz exceeds 1 / time_step")
-        self.command_timeout = values['command_timeout']
-        self.lockstep_timeout = values['lockstep_timeout']
         self.wait_for_subscribers = values['wait_for_subscribers']
         duration = values['duration']
-        self.last_step = max(1, round(duration / self.dt)) if duration else None
+        last_step = max(1, round(duration / self.dt)) if duration else None
         self.progress_every = max(1, round(PROGRESS_PERIOD / self.dt))
         self.pose_noise_std = values['pose_noise_std']
         self.pose_frame_id = values['pose_frame_id']
@@ -88,25 +85,17 @@ class SimNode(Node):
                                        values['tool_offset'], [0.0, 0.0, -values['gravity']],
                                        plant, q0, qdot0, self.dt, values['gui'])
             else:
-                self.arm = PyBulletArm.planar(plant, values['joint_names'], q0, qdot0, self.dt,
+                self.arm = PyBulletArm.planar(plant, values['joints'], q0, qdot0, self.dt,
                                               values['gui'])
         except pybullet.error as err:
             raise ConfigError('urdf_path', f"cannot load '{values['urdf_path']}': {err}") from err
-        except ValueError as err:
-            name, _, reason = str(err).partition(': ')
-            raise ConfigError(name, reason) from err
         self.joint_names = self.arm.joint_names
         self.camera_rotation = rpy_matrix(values['camera_rpy'])
         self.finished = Future()
 
-        n = self.arm.n
-        self.k = 0
-        self.effort = np.zeros(n)       # applied during the step that led to state k
-        self.command = np.zeros(n)
-        self.command_time = -np.inf     # monotonic time of the newest valid command
-        self.published_at = time.monotonic()
-        self.started = self.mode == 'realtime'
-        self.lockstep_timeouts = 0      # steps taken without an answer
+        self.stepping = Stepping(self.mode, self.arm.n, self.dt, values['command_timeout'],
+                                 values['lockstep_timeout'], last_step)
+        self.effort = np.zeros(self.arm.n)      # applied during the step that led to state k
         self.progress_mark = (0, time.monotonic())
 
         # One message object per topic, refilled every step.
@@ -118,12 +107,9 @@ class SimNode(Node):
         self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, topics.PUBLISH_QOS)
         topics.subscribe_decoded(self, Float64MultiArray, topics.COMMANDS, self.on_command,
                                  topics.SENSOR_QOS)
-        self.anchor = None              # realtime: wall time of state 0, set on the first tick
-        if self.mode == 'realtime':
-            self.timer = self.create_timer(self.dt, self.on_realtime_tick)
-        else:
-            self.timer = self.create_timer(min(WAIT_PERIOD, self.lockstep_timeout),
-                                           self.on_lockstep_tick)
+        period = self.dt if self.mode == 'realtime' else min(WAIT_PERIOD,
+                                                             values['lockstep_timeout'])
+        self.timer = self.create_timer(period, self.on_tick)
         self.get_logger().info(
             f'mode {self.mode}, dt {self.dt} s, joints {self.joint_names}, friction '
             f"'{plant.friction_model}', pose every {self.pose_every} steps")
@@ -133,6 +119,11 @@ class SimNode(Node):
         self.measure()
         self.publish()
 
+    @property
+    def k(self):
+        """Return the index of the current state."""
+        return self.stepping.k
+
     def on_command(self, msg):
         """Keep the newest valid command; in lockstep it answers the last state: step."""
         # math.isfinite over the values: a NumPy call costs more at this size.
@@ -140,64 +131,46 @@ class SimNode(Node):
             self.get_logger().warn(f'ignoring a command of {len(msg.data)} values (need '
                                    f'{len(self.effort)} finite ones)', throttle_duration_sec=2.0)
             return
-        command = np.array(msg.data, dtype=float)     # a copy: rosbags may share its buffer
-        self.command, self.command_time = command, time.monotonic()
-        if self.mode == 'lockstep' and not self.finished.done():
-            if not self.started:
-                if self.state_pub.get_subscription_count() < self.wait_for_subscribers:
-                    return
-                self.started = True
-                self.progress_mark = (self.k, time.monotonic())
-                self.get_logger().info('controller answered; simulated time starts')
-            self.advance(command)
-
-    def on_lockstep_tick(self):
-        """Re-publish state 0 until a controller answers; time out a missing answer."""
-        if self.finished.done():
-            return
-        if not self.started:
-            self.publish()
-        elif time.monotonic() - self.published_at > self.lockstep_timeout:
-            self.lockstep_timeouts += 1
-            self.get_logger().warn(f'no command within lockstep_timeout '
-                                   f'({self.lockstep_timeout} s); stepping on the watchdog',
-                                   throttle_duration_sec=2.0)
-            self.advance(self.watchdog_effort())
-
-    def on_realtime_tick(self):
-        """Run the steps due by now (step k is due at anchor + k dt)."""
-        if self.anchor is None:
-            self.anchor = time.monotonic() - self.dt
-        behind = int((time.monotonic() - self.anchor) / self.dt) - self.k
-        if behind > MAX_LAG_STEPS:
-            self.get_logger().warn(f'{behind} steps behind real time; re-anchoring',
-                                   throttle_duration_sec=2.0)
-            self.anchor += (behind - 1) * self.dt
-            behind = 1
-        for _ in range(behind):
-            if self.finished.done():
-                return
-            self.advance(self.watchdog_effort())
-
-    def watchdog_effort(self):
-        """Return the newest command, or zero once it is older than command_timeout."""
-        if time.monotonic() - self.command_time > self.command_timeout:
-            return np.zeros_like(self.effort)
-        return self.command
-
-    def advance(self, effort):
-        """Apply ``effort`` for one step, then measure and publish the new state."""
-        self.arm.step(effort)
-        self.k += 1
-        self.effort = effort
-        self.measure()
-        self.publish()
-        if self.k - self.progress_mark[0] >= self.progress_every:
-            wall = time.monotonic() - self.progress_mark[1]
-            factor = (self.k - self.progress_mark[0]) * self.dt / wall
-            self.get_logger().info(f't = {self.k * self.dt:.1f} s, real-time factor {factor:.2f}')
+        started = self.stepping.started
+        ready = self.state_pub.get_subscription_count() >= self.wait_for_subscribers
+        # A copy: rosbags may share its buffer.
+        efforts = self.stepping.on_command(np.array(msg.data, dtype=float), time.monotonic(),
+                                           ready)
+        if self.stepping.started and not started:
             self.progress_mark = (self.k, time.monotonic())
-        if self.k == self.last_step:
+            self.get_logger().info('controller answered; simulated time starts')
+        self.advance(efforts)
+
+    def on_tick(self):
+        """Re-publish state 0, time out a missing answer, or run the real-time steps due."""
+        timeouts, anchored = self.stepping.lockstep_timeouts, self.stepping.re_anchored
+        efforts, republish = self.stepping.on_tick(time.monotonic())
+        if republish:
+            self.publish()
+        if self.stepping.lockstep_timeouts > timeouts:
+            self.get_logger().warn(f'no command within lockstep_timeout '
+                                   f'({self.stepping.lockstep_timeout} s); stepping on the '
+                                   'watchdog', throttle_duration_sec=2.0)
+        if self.stepping.re_anchored > anchored:
+            self.get_logger().warn(f'more than {MAX_LAG_STEPS} steps behind real time; '
+                                   're-anchoring', throttle_duration_sec=2.0)
+        self.advance(efforts)
+
+    def advance(self, efforts):
+        """Apply each effort for one step, then measure and publish the new state."""
+        for effort in efforts:
+            self.arm.step(effort)
+            self.stepping.stepped()
+            self.effort = effort
+            self.measure()
+            self.publish()
+            if self.k - self.progress_mark[0] >= self.progress_every:
+                wall = time.monotonic() - self.progress_mark[1]
+                factor = (self.k - self.progress_mark[0]) * self.dt / wall
+                self.get_logger().info(f't = {self.k * self.dt:.1f} s, real-time factor '
+                                       f'{factor:.2f}')
+                self.progress_mark = (self.k, time.monotonic())
+        if efforts and self.stepping.finished and not self.finished.done():
             self.get_logger().info(f'duration reached at t = {self.k * self.dt:.3f} s')
             self.timer.cancel()
             self.finished.set_result(True)
@@ -222,7 +195,7 @@ class SimNode(Node):
         self.state_msg.position, self.state_msg.velocity = q.tolist(), qdot.tolist()
         self.state_msg.effort = self.effort.tolist()
         self.state_pub.publish(self.state_msg)
-        self.published_at = time.monotonic()
+        self.stepping.published(time.monotonic())
         # Last: no node here waits on /clock, and the controller waits on the state.
         self.clock_msg.clock = now
         self.clock_pub.publish(self.clock_msg)

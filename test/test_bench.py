@@ -18,8 +18,8 @@ import json
 import os
 from pathlib import Path
 
-from adaptive_regulator import bench
-from adaptive_regulator.bench_profile import py_spy, self_time
+from adaptive_regulator.tools import bench
+from adaptive_regulator.tools.bench_profile import py_spy, self_time
 import pytest
 
 # The keys bench.json must hold (dotted: nested).
@@ -30,8 +30,9 @@ REQUIRED = ('echo.rtt_p50_us', 'echo.rtt_p99_us', 'loop.rtt_p50_us', 'loop.rtt_p
 
 def _run_bench(processes, tmp_path, *args, timeout=300):
     """Run the bench command in its own session; return (exit code, output, run folder)."""
+    tmp_path.mkdir(exist_ok=True)
     env = {**processes.env, 'ADAPTIVE_REGULATOR_RUNS': str(tmp_path)}
-    proc = processes.python('-m', 'adaptive_regulator.bench', *args, '--domain-id',
+    proc = processes.python('-m', 'adaptive_regulator.tools.bench', *args, '--domain-id',
                             processes.env['ROS_DOMAIN_ID'], env=env)
     out, _ = proc.communicate(timeout=timeout)
     folders = list(tmp_path.iterdir())
@@ -44,21 +45,49 @@ def _get(result, dotted):
     return result
 
 
-def test_bench_writes_every_figure(processes, tmp_path):
-    code, out, folder = _run_bench(processes, tmp_path, '--seconds', '1')
+SLOW_CONTROLLER = """
+import sys
+import time
+
+from adaptive_regulator.nodes.regulator_node import RegulatorNode
+from adaptive_regulator.nodes.spin import spin_node
+
+
+class SlowRegulator(RegulatorNode):
+    def _on_joint_state(self, msg):
+        time.sleep(DELAY)
+        super()._on_joint_state(msg)
+
+
+sys.exit(spin_node(SlowRegulator, 'regulator', sys.argv))
+"""
+# [s] added to every joint-state callback of the slowed controller: short enough to keep up
+# with 1 kHz (a controller that falls behind answers old states, which bench cannot pair).
+DELAY = 0.0005
+
+
+def test_bench_writes_every_figure_and_sees_a_slowed_controller(processes, tmp_path):
+    """A controller that sleeps 0.5 ms per state shows as >= 0.5 ms loop and lockstep steps."""
+    (tmp_path / 'slow_regulator.py').write_text(f'DELAY = {DELAY}\n' + SLOW_CONTROLLER)
+    processes.env['PYTHONPATH'] = os.pathsep.join(
+        [str(tmp_path)] + [p for p in [os.environ.get('PYTHONPATH')] if p])
+    runs = tmp_path / 'runs'
+    code, out, folder = _run_bench(processes, runs, '--seconds', '1',
+                                   '--controller', 'slow_regulator')
     assert code == 0, out
     result = json.loads((folder / 'bench.json').read_text())
     for key in REQUIRED:
         assert _get(result, key) > 0, key
     loop, echo = result['loop'], result['echo']
-    assert loop['ratio_p50'] == pytest.approx(loop['rtt_p50_us'] / echo['rtt_p50_us'])
-    assert loop['ratio_p99'] == pytest.approx(loop['rtt_p99_us'] / echo['rtt_p99_us'])
     assert echo['samples'] > 100 and loop['samples'] > 100   # about 1000 states each
-    for peer in ('echo', 'controller'):
-        steps = result['lockstep'][peer]
-        assert steps['rtf'] == pytest.approx(1e3 / steps['wall_us_per_step'])   # dt = 1 ms
-        assert steps['plant_cpu_us_per_step'] > 0 and steps['peer_cpu_us_per_step'] > 0
-    assert result['lockstep_rtf'] == result['lockstep']['controller']['rtf']
+    # Lockstep pairs every command with its state: each step takes at least the sleep.
+    # (Not against the echo's step: the loops are bistable, an echo run can be the slower.)
+    steps = result['lockstep']
+    assert steps['controller']['wall_us_per_step'] >= DELAY * 1e6
+    # In real time a state's answer is the first command before the next state: a loop that
+    # keeps up shows the sleep in its round trip, one that cannot shows unanswered states.
+    assert loop['rtt_p50_us'] >= DELAY * 1e6 or loop['unanswered'] > 3 * max(
+        echo['unanswered'], 30), (loop, echo)
     assert (folder / 'bench.md').read_text() in out                # the table is printed
 
 

@@ -109,6 +109,6 @@ def test_installed_executables_close_the_loop(workspace, processes, tmp_path):
     assert controller_rc == 0 and 't =    0.0 s' in controller_log, controller_log
 
     site = next(prefix.glob('lib/python3*/site-packages'))
-    for module in ('adaptive_regulator/controller_node', 'sim_bridge/sim_node'):
+    for module in ('adaptive_regulator/nodes/regulator_node', 'sim_bridge/sim_node'):
         assert list(pycache.glob(f'{site.relative_to("/")}/{module}.*.pyc')), module
         assert not list(pycache.glob(f'{ROOT.relative_to("/")}/{module}.*.pyc')), module

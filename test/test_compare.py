@@ -16,11 +16,11 @@
 
 import json
 
-from adaptive_regulator import compare
-from adaptive_regulator.baselines import DataSheetPD, KnownModel, StaticJacobian
-from adaptive_regulator.models import PlanarArm, RotatedPlanarArm
-from adaptive_regulator.reference import load_scenario
-from adaptive_regulator.regulator import DixonRegulator
+from adaptive_regulator.core.models import PlanarArm, RotatedPlanarArm
+from adaptive_regulator.core.regulator import DixonRegulator
+from adaptive_regulator.tools import compare
+from adaptive_regulator.tools.baselines import DataSheetPD, KnownModel, StaticJacobian
+from adaptive_regulator.tools.scenario import load_scenario
 import numpy as np
 import pytest
 
@@ -94,7 +94,11 @@ def test_data_sheet_goal_is_the_ik_branch_nearest_q0(q0, elbow):
     np.testing.assert_allclose(user.torque_bound(), user.kq + config.kv)
 
 
-# Paper scenario, 20 s: (final |e| [m], settle time 1 mm [s] or None, peak |tau| [N m]).
+# REGRESSION PINS, not derived figures: what the paper scenario gave over 20 s when they were
+# last checked by hand (2026-12-15): (final |e| [m], settle time 1 mm [s] or None, peak
+# |tau| [N m]).  They catch any change of the simulated numbers; after an intended change,
+# regenerate them with `compare --duration 20 --scenarios paper` (compare.json) and say why
+# in CHANGELOG.md.
 PINNED = {
     'adaptive (Dixon)': (5.0587e-4, 15.923, [32.4565, 9.5461]),
     'static Jacobian': (6.3001e-5, 8.913, [32.4566, 9.5461]),
@@ -103,7 +107,7 @@ PINNED = {
 }
 
 
-def test_paper_comparison_figures_are_pinned():
+def test_paper_comparison_matches_the_regression_pins():
     _, rows = compare.run_scenario(compare.SCENARIOS[0], 20.0)
     assert list(rows) == list(PINNED)
     for name, (final, settle, peak) in PINNED.items():

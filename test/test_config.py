@@ -17,10 +17,11 @@
 import subprocess
 import sys
 
-from adaptive_regulator.params import (CONTROLLER_PARAMS, load_sections, plant_from_params,
-                                       PLANT_PARAMS, regulator_from_params, resolve)
-from adaptive_regulator.reference import load_scenario
-from adaptive_regulator.regulator import ConfigError
+from adaptive_regulator.core.errors import ConfigError
+from adaptive_regulator.params.build import plant_from_params, regulator_from_params
+from adaptive_regulator.params.schema import CONTROLLER_PARAMS, PLANT_PARAMS, resolve
+from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.scenario import load_sections
 import pytest
 import yaml
 
@@ -115,7 +116,7 @@ def test_later_files_override_earlier_ones(tmp_path):
 def test_reference_command_reports_bad_parameter_and_exits_nonzero(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text(yaml.safe_dump({'regulator': {'ros__parameters': {'kv': [1.0, -1.0]}}}))
-    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.reference', BASE, str(bad)],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.tools.reference', BASE,
+                           str(bad)], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert 'kv:' in proc.stderr

@@ -18,10 +18,10 @@ import subprocess
 import sys
 import time
 
-from adaptive_regulator.bounds import EffortLimitError
-from adaptive_regulator.controller_node import RegulatorNode
-from adaptive_regulator.reference import load_scenario
-from adaptive_regulator.regulator import adapt, ConfigError, control
+from adaptive_regulator.core.errors import ConfigError
+from adaptive_regulator.core.regulator import adapt, control
+from adaptive_regulator.nodes.regulator_node import RegulatorNode
+from adaptive_regulator.tools.scenario import load_scenario
 from conftest import wait_for
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point, PointStamped, PoseStamped
@@ -102,7 +102,11 @@ def test_command_is_the_core_law_in_the_configured_joint_order(rig):
     labels = state.layout.dim[0].label.split(',')
     record = dict(zip(labels, state.data))
     assert record['t'] == 3.0 and record['e_0'] == pytest.approx(e[0])
-    assert record['tau_bound_0'] == pytest.approx(434.666, abs=1e-3)
+    # Two-link arm, joint 1 (docs/design.md): Y row [sgn qdot_1, 0] and Y_J row [., .] of unit
+    # bound, so bound_1 = max|Fs_1| + ||kp|| (max|L1| + max|L2|) + kv_1.
+    expected = (config.phi_box.abs_max[0] + np.linalg.norm(config.kp)
+                * config.phi_j_box.abs_max.sum() + config.kv[0])
+    assert record['tau_bound_0'] == pytest.approx(expected, rel=1e-12)
 
 
 def test_adaptation_integrates_over_the_stamp_difference(rig):
@@ -137,9 +141,33 @@ def test_parameter_updates_are_validated_and_recompute_the_bound(rig):
     assert not result.successful   # read-only
 
 
+def test_a_rejected_update_leaves_the_node_exactly_as_it_was(rig):
+    ctrl = rig[0]
+    before = (ctrl._reg.config, ctrl._bound.copy(), dict(ctrl._values),
+              list(ctrl.get_parameter('kp').value))
+    # kp valid alone, but together with kv it exceeds the limits: the whole update is refused.
+    result = ctrl.set_parameters_atomically([Parameter('kp', value=[60.0, 40.0]),
+                                             Parameter('kv', value=[900.0, 1.0])])
+    assert not result.successful and result.reason.startswith('effort_limits:')
+    assert ctrl._reg.config is before[0]
+    np.testing.assert_array_equal(ctrl._bound, before[1])
+    assert ctrl._values == before[2]
+    assert list(ctrl.get_parameter('kp').value) == before[3]
+
+
+def test_a_box_update_must_hold_the_current_estimates(rig):
+    ctrl = rig[0]
+    ctrl._reg.estimates.phi_j_hat[:] = [1.9, 0.9]       # where adaptation might have taken it
+    result = ctrl.set_parameters([Parameter('phi_j_upper', value=[1.8, 1.0])])[0]
+    assert not result.successful
+    assert result.reason.startswith("phi_j_upper: the controller's current phi_j_hat [1.9, 0.9]")
+    assert ctrl.set_parameters([Parameter('phi_j_upper', value=[1.95, 1.0])])[0].successful
+    assert ctrl._reg.config.phi_j_box.upper.tolist() == [1.95, 1.0]
+
+
 def test_refuses_to_start_when_the_bound_exceeds_the_limits(ros):
     over = [Parameter('effort_limits', value=[100.0, 100.0])]
-    with pytest.raises(EffortLimitError, match='joint 0'):
+    with pytest.raises(ConfigError, match='^effort_limits: .*joint 0'):
         RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS],
                       parameter_overrides=over)
     node = RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS],
@@ -150,8 +178,19 @@ def test_refuses_to_start_when_the_bound_exceeds_the_limits(ros):
         RegulatorNode(parameter_overrides=[Parameter('kp', value=[1.0, 2.0, 3.0])])
 
 
+@pytest.mark.parametrize('override, message', [
+    ('kpp:=[1.0, 2.0]', "kpp: not a parameter of 'regulator'; did you mean 'kp'?"),
+])
+def test_an_undeclared_name_exits_2_with_the_closest_declared_one(ros_env, override, message):
+    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.nodes.regulator_node',
+                           '--ros-args', '--params-file', PARAMS, '-p', override],
+                          capture_output=True, text=True, timeout=60, env=ros_env)
+    assert proc.returncode == 2
+    assert message in proc.stderr + proc.stdout
+
+
 def test_bad_configuration_exits_nonzero_with_the_parameter_named(ros_env):
-    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.controller_node',
+    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.nodes.regulator_node',
                            '--ros-args', '--params-file', PARAMS, '-p', 'kv:=[1.0, -2.0]'],
                           capture_output=True, text=True, timeout=60, env=ros_env)
     assert proc.returncode == 2
@@ -165,9 +204,17 @@ def test_setpoint_topic_moves_x_d_and_rejects_bad_points(rig):
     spin_until(lambda: pub.get_subscription_count())
     pub.publish(PointStamped(point=Point(x=2.0, y=0.5)))
     spin_until(lambda: ctrl._reg.config.setpoint.tolist() == [2.0, 0.5])
+    assert list(ctrl.get_parameter('setpoint').value) == [2.0, 0.5]
     for bad in ((float('nan'), 0.0), (3.5, 0.0)):        # NaN; outside the reach 3.0 m
         ctrl._on_setpoint(PointStamped(point=Point(x=bad[0], y=bad[1])))
         assert ctrl._reg.config.setpoint.tolist() == [2.0, 0.5]
+    other = PointStamped(point=Point(x=1.0, y=0.5))
+    other.header.frame_id = 'camera'
+    ctrl._on_setpoint(other)
+    assert ctrl._reg.config.setpoint.tolist() == [2.0, 0.5]
+    # A later parameter update keeps the setpoint the topic set.
+    assert ctrl.set_parameters([Parameter('kv', value=[2.0, 2.0])])[0].successful
+    assert ctrl._reg.config.setpoint.tolist() == [2.0, 0.5]
     probe.destroy_node()
 
 

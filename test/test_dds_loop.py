@@ -16,11 +16,12 @@
 
 import os
 
-from adaptive_regulator import topics
-from adaptive_regulator.analysis import summarize
-from adaptive_regulator.bag_analysis import load_trace, read_topics
-from adaptive_regulator.demo import run_demo
-from adaptive_regulator.reference import load_scenario, simulate
+from adaptive_regulator.nodes import topics
+from adaptive_regulator.tools.analysis import summarize
+from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
+from adaptive_regulator.tools.demo import run_demo
+from adaptive_regulator.tools.reference import simulate
+from adaptive_regulator.tools.scenario import load_scenario
 import numpy as np
 import pytest
 
@@ -32,7 +33,7 @@ def loop_and_reference(tmp_path, configs, duration):
     """Run the DDS loop and the reference simulation on the same YAML; return both."""
     bag = run_demo(configs, duration, tmp_path, int(os.environ['ROS_DOMAIN_ID']),
                    timeout=60 + 10 * duration)
-    config, est, plant, q0, qdot0, dt, _ = load_scenario(*configs)
+    config, est, plant, q0, qdot0, dt, *_ = load_scenario(*configs)
     trace = load_trace(bag, config, plant)
     reference = summarize(simulate(config, est, plant, q0, qdot0, dt, duration), config)
     return bag, config, trace, summarize(trace, config), reference

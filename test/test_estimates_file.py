@@ -14,10 +14,11 @@
 
 """Learned estimates survive a controller restart; a bad file stops the start, loudly."""
 
-from adaptive_regulator import estimates_file
-from adaptive_regulator.controller_node import RegulatorNode
-from adaptive_regulator.reference import load_scenario
-from adaptive_regulator.regulator import ConfigError, Estimates
+from adaptive_regulator.core.errors import ConfigError
+from adaptive_regulator.core.regulator import Estimates
+from adaptive_regulator.nodes import estimates_file
+from adaptive_regulator.nodes.regulator_node import RegulatorNode
+from adaptive_regulator.tools.scenario import load_scenario
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest

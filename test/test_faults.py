@@ -19,7 +19,7 @@ A dead controller: the plant's watchdog must zero the effort within
 command_timeout, and the new controller must start from the estimates the old
 one saved.  A dead plant: the controller must treat the new plant's clock as
 a discontinuity, then control again with its estimates.  The measured times
-are printed (pytest -s) for the README's fault table.
+are printed (pytest -s) for the fault table of docs/safety.md.
 """
 
 import json
@@ -27,7 +27,7 @@ import signal
 import threading
 import time
 
-from adaptive_regulator import topics
+from adaptive_regulator.nodes import topics
 from conftest import wait_for
 import numpy as np
 import pytest
@@ -44,7 +44,7 @@ COMMAND_TIMEOUT = 0.05
 @pytest.mark.dds
 def test_controller_killed_then_restarted(processes, tmp_path, ros_env):
     estimates = tmp_path / 'estimates.json'
-    controller_args = ('-m', 'adaptive_regulator.controller_node', '--ros-args',
+    controller_args = ('-m', 'adaptive_regulator.nodes.regulator_node', '--ros-args',
                        '--params-file', PARAMS, '-p', f'estimates_file:={estimates}',
                        '-p', 'save_period:=0.2')
     processes.python('-m', 'sim_bridge.sim_node', '--ros-args', '--params-file', PARAMS,
@@ -95,7 +95,7 @@ def test_plant_killed_then_restarted(processes, ros_env):
     sim_args = ('-m', 'sim_bridge.sim_node', '--ros-args', '--params-file', PARAMS,
                 '-p', 'mode:=realtime')
     sim = processes.python(*sim_args)
-    controller = processes.python('-m', 'adaptive_regulator.controller_node', '--ros-args',
+    controller = processes.python('-m', 'adaptive_regulator.nodes.regulator_node', '--ros-args',
                                   '--params-file', PARAMS)
     said = []
     threading.Thread(target=lambda: said.extend(controller.stdout), daemon=True).start()

@@ -14,7 +14,7 @@
 
 """Rules for when the controller may act, and how it comes back after bad inputs."""
 
-from adaptive_regulator.input_guard import InputGuard
+from adaptive_regulator.nodes.input_guard import InputGuard
 import numpy as np
 import pytest
 

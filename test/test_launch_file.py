@@ -12,13 +12,16 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The launch file names what setup.py installs, existing parameter sections and the topics."""
+"""The launch file starts what setup.py installs, on shipped parameters, and records the loop."""
 
 import ast
+import importlib
 import importlib.util
 import pathlib
+import sys
+import types
 
-from adaptive_regulator import topics
+from adaptive_regulator.nodes import topics
 import pytest
 import yaml
 
@@ -42,26 +45,70 @@ def console_scripts():
     return dict(line.replace(' ', '').split('=') for line in entry_points['console_scripts'])
 
 
-def test_names_installed_executables_and_parameter_sections():
-    launch = load_launch_file()
+class Recorded:
+    """Stands in for a launch class: keeps what it was built with."""
+
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+    def __eq__(self, other):
+        return (type(self), self.args, self.kwargs) == (type(other), other.args, other.kwargs)
+
+
+def stub_launch(monkeypatch):
+    """Put stand-ins for launch, launch_ros and ament_index_python into sys.modules."""
+    classes = {}
+    names = {'launch': ['LaunchDescription'],
+             'launch.actions': ['DeclareLaunchArgument', 'ExecuteProcess',
+                                'SetEnvironmentVariable'],
+             'launch.conditions': ['IfCondition'],
+             'launch.substitutions': ['EnvironmentVariable', 'LaunchConfiguration'],
+             'launch_ros.actions': ['Node']}
+    for module_name, members in names.items():
+        module = types.ModuleType(module_name)
+        for member in members:
+            classes[member] = type(member, (Recorded,), {})
+            setattr(module, member, classes[member])
+        monkeypatch.setitem(sys.modules, module_name, module)
+    for package in ('launch_ros', 'ament_index_python'):
+        monkeypatch.setitem(sys.modules, package, types.ModuleType(package))
+    packages = types.ModuleType('ament_index_python.packages')
+    packages.get_package_share_directory = lambda package: str(ROOT)
+    monkeypatch.setitem(sys.modules, 'ament_index_python.packages', packages)
+    return classes
+
+
+def test_description_starts_installed_nodes_on_the_shipped_parameters(monkeypatch):
+    """Run generate_launch_description against stand-ins: what it would start, and how."""
+    classes = stub_launch(monkeypatch)
+    description = load_launch_file().generate_launch_description()
+    actions = description.args[0]
     scripts = console_scripts()
-    assert launch.PACKAGE == 'adaptive_regulator'
-    assert launch.DEFAULT_PARAMS.startswith('config/')
-    params = yaml.safe_load((ROOT / launch.DEFAULT_PARAMS).read_text())
-    for executable, name in launch.NODES:
-        assert executable in scripts, f'{executable} is not a console script'
-        assert 'ros__parameters' in params[name], f'{name}: no section in {launch.DEFAULT_PARAMS}'
-    assert scripts['controller'] == 'adaptive_regulator.controller_node:main'
-    assert scripts['sim'] == 'sim_bridge.sim_node:main'
-
-
-def test_records_the_loop_topics():
-    launch = load_launch_file()
-    node_names = dict(launch.NODES)
-    assert sorted(launch.RECORDED_TOPICS) == sorted([
+    nodes = [a for a in actions if isinstance(a, classes['Node'])]
+    arguments = {a.args[0]: a.kwargs for a in actions
+                 if isinstance(a, classes['DeclareLaunchArgument'])}
+    params = yaml.safe_load(pathlib.Path(arguments['params_file']['default_value']).read_text())
+    assert sorted(n.kwargs['executable'] for n in nodes) == ['controller', 'sim']
+    for node in nodes:
+        module, function = scripts[node.kwargs['executable']].split(':')
+        assert callable(getattr(importlib.import_module(module), function))
+        assert node.kwargs['package'] == 'adaptive_regulator'
+        assert node.kwargs['parameters'] == [classes['LaunchConfiguration']('params_file')]
+        assert 'ros__parameters' in params[node.kwargs['name']]
+    # The recorder takes every topic the two nodes publish.
+    controller = next(n.kwargs['name'] for n in nodes if n.kwargs['executable'] == 'controller')
+    record = next(a for a in actions if isinstance(a, classes['ExecuteProcess']))
+    assert record.kwargs['cmd'][:5] == ['ros2', 'bag', 'record', '-o',
+                                        classes['LaunchConfiguration']('bag')]
+    assert sorted(record.kwargs['cmd'][5:]) == sorted([
         topics.JOINT_STATES, topics.POSE, topics.COMMANDS, topics.CLOCK, topics.DIAGNOSTICS,
-        f'/{node_names["controller"]}/state'])
-    assert launch.DISCOVERY_RANGE == 'LOCALHOST'
+        f'/{controller}/state'])
+    # Discovery stays on this machine unless the environment or the argument says otherwise.
+    env = next(a for a in actions if isinstance(a, classes['SetEnvironmentVariable']))
+    assert env.args == ('ROS_AUTOMATIC_DISCOVERY_RANGE',
+                        classes['LaunchConfiguration']('discovery_range'))
+    assert arguments['discovery_range']['default_value'] == classes['EnvironmentVariable'](
+        'ROS_AUTOMATIC_DISCOVERY_RANGE', default_value='LOCALHOST')
 
 
 def test_generate_launch_description(monkeypatch):

@@ -14,8 +14,8 @@
 
 """Regressor identities (Properties 3 and 6) against finite differences and the plant."""
 
-from adaptive_regulator.models import PlanarArm, TwoLinkArm
-from adaptive_regulator.plant import PlanarPlant
+from adaptive_regulator.core.models import PlanarArm, TwoLinkArm
+from adaptive_regulator.core.plant import PlanarPlant
 import numpy as np
 import pytest
 

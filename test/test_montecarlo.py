@@ -16,11 +16,11 @@
 
 import json
 
-from adaptive_regulator import montecarlo
-from adaptive_regulator.bounds import torque_bound_per_joint
-from adaptive_regulator.plant import PlanarPlant
-from adaptive_regulator.reference import load_scenario
-from adaptive_regulator.regulator import DixonRegulator, Estimates
+from adaptive_regulator.core.bounds import torque_bound_per_joint
+from adaptive_regulator.core.plant import PlanarPlant
+from adaptive_regulator.core.regulator import DixonRegulator, Estimates
+from adaptive_regulator.tools import montecarlo
+from adaptive_regulator.tools.scenario import load_scenario
 import numpy as np
 import pytest
 
@@ -29,7 +29,7 @@ BASE = 'config/paper_two_link.yaml'
 
 @pytest.fixture(scope='module')
 def setup():
-    config, _, plant, _, _, dt, _ = load_scenario(BASE)
+    config, _, plant, _, _, dt, *_ = load_scenario(BASE)
     config = config.with_setpoint(montecarlo.SETPOINT)
     plants, est, q0, _ = montecarlo.draw(config, plant.link_masses, 6,
                                          np.random.default_rng(21))
@@ -100,10 +100,21 @@ def test_command_fails_loudly_on_a_violated_bound(tmp_path, monkeypatch, capsys)
 def test_command_reports_figures(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
     assert montecarlo.main(['--plants', '30', '--duration', '1.0', '--chunk', '16']) == 0
-    summary = json.loads((next(tmp_path.iterdir()) / 'summary.json').read_text())
-    assert summary['plants'] == 30 and summary['plant_steps_per_s'] > 0
-    assert 0.0 <= summary['converged_fraction'] <= 1.0
-    assert all(0 < r <= 1.0 for r in summary['worst_peak_over_bound'])
+    folder = next(tmp_path.iterdir())
+    summary = json.loads((folder / 'summary.json').read_text())
+    rows = np.genfromtxt(folder / 'plants.csv', delimiter=',', names=True)
+    assert summary['plants'] == len(rows) == 30
+    # The summary is what the per-plant table says, plant by plant.
+    settled = rows['settle_time_s'] <= 1.0 - montecarlo.HOLD       # nan: never settled
+    assert summary['converged_fraction'] == pytest.approx(settled.mean())
+    assert summary['final_error_percentiles_mm']['50'] == pytest.approx(
+        1000 * np.median(rows['final_error_m']))
+    config = load_scenario(BASE)[0]
+    peaks = np.column_stack([rows['peak_tau1'], rows['peak_tau2']])
+    np.testing.assert_allclose(summary['worst_peak_over_bound'],
+                               (peaks / torque_bound_per_joint(config)).max(axis=0))
+    steps = round(1.0 / summary['dt_s']) + 1
+    assert summary['plant_steps_per_s'] == pytest.approx(30 * steps / summary['wall_time_s'])
     run_line, printed = capsys.readouterr().out.split('\n', 1)
     assert run_line.startswith('run folder: ') and json.loads(printed) == summary
 

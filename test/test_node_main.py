@@ -28,8 +28,8 @@ BURST = 4000    # below the 5000 samples Fast DDS keeps in a reader by default
 # A node that publishes BURST reliable messages as soon as a reader is matched, then is done.
 PUBLISHER = f"""
 import sys, time
-from adaptive_regulator import topics
-from adaptive_regulator.node_main import spin_node
+from adaptive_regulator.nodes import topics
+from adaptive_regulator.nodes.spin import spin_node
 from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import Float64MultiArray

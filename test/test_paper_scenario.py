@@ -14,8 +14,9 @@
 
 """The Sec. V scenario in the reference simulation: Lyapunov decrease, convergence, bounds."""
 
-from adaptive_regulator.analysis import summarize
-from adaptive_regulator.reference import load_scenario, simulate
+from adaptive_regulator.tools.analysis import summarize
+from adaptive_regulator.tools.reference import simulate
+from adaptive_regulator.tools.scenario import load_scenario
 import numpy as np
 import pytest
 
@@ -24,7 +25,7 @@ FRICTION = 'config/paper_two_link_friction.yaml'
 
 
 def run(*paths, duration):
-    config, est, plant, q0, qdot0, dt, _ = load_scenario(*paths)
+    config, est, plant, q0, qdot0, dt, *_ = load_scenario(*paths)
     trace = simulate(config, est, plant, q0, qdot0, dt, duration)
     return config, plant, trace, summarize(trace, config)
 

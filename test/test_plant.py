@@ -14,7 +14,7 @@
 
 """The analytic plant against closed forms: two-link M(q), energy, skew symmetry."""
 
-from adaptive_regulator.plant import PlanarPlant
+from adaptive_regulator.core.plant import PlanarPlant
 import numpy as np
 
 

@@ -14,9 +14,11 @@
 
 """The PyBullet arm against the analytic plant (dynamics, tip, gravity, stiction) and a URDF."""
 
-from adaptive_regulator.models import PlanarArm
-from adaptive_regulator.plant import JointFriction, PlanarPlant
-from adaptive_regulator.urdf_model import urdf_file, UrdfArm
+from adaptive_regulator.core.errors import ConfigError
+from adaptive_regulator.core.models import PlanarArm
+from adaptive_regulator.core.plant import JointFriction, PlanarPlant
+from adaptive_regulator.core.urdf_model import UrdfArm
+from adaptive_regulator.params.build import urdf_file
 import numpy as np
 import pybullet
 import pytest
@@ -137,6 +139,6 @@ def test_urdf_arm_chain_pose_and_gravity():
         np.testing.assert_allclose(arm.state()[0], q0, atol=1e-8)
     finally:
         arm.close()
-    with pytest.raises(ValueError, match='tip_link'):
+    with pytest.raises(ConfigError, match='^tip_link:'):
         PyBulletArm(urdf, 'no_such_link', tool, [0.0, 0.0, -9.81],
                     JointFriction(np.zeros(7), np.zeros(7)), q0, np.zeros(7), DT)

@@ -22,10 +22,11 @@ import sqlite3
 import threading
 import time
 
-from adaptive_regulator import bag_analysis, bag_recover, topics
-from adaptive_regulator.analysis import summarize
-from adaptive_regulator.bag_analysis import load_trace
-from adaptive_regulator.reference import load_scenario
+from adaptive_regulator.nodes import topics
+from adaptive_regulator.tools import bag_analysis, bag_recover
+from adaptive_regulator.tools.analysis import summarize
+from adaptive_regulator.tools.bag_analysis import load_trace
+from adaptive_regulator.tools.scenario import load_scenario
 from conftest import wait_for
 from geometry_msgs.msg import PoseStamped
 import numpy as np
@@ -102,7 +103,7 @@ def decoded(reader, conn, raw):
 def start_recorder(processes, bag, *options):
     """Start the recorder on the four test topics (one given with its type); return its output."""
     recorder = processes.python(
-        '-m', 'adaptive_regulator.recorder', '-o', str(bag), *options,
+        '-m', 'adaptive_regulator.nodes.recorder', '-o', str(bag), *options,
         topics.JOINT_STATES, topics.POSE, f'{topics.COMMANDS}:std_msgs/msg/Float64MultiArray',
         BEST_EFFORT, '--ros-args', '--log-level', 'info')
     return recorder, Output(recorder)
@@ -208,9 +209,9 @@ def test_recover_refuses_mcap(tmp_path, capsys):
 
 @pytest.mark.dds
 def test_gives_up_without_publisher_and_rejects_unknown_types(processes, tmp_path):
-    late = processes.python('-m', 'adaptive_regulator.recorder', '-o', str(tmp_path / 'a'),
+    late = processes.python('-m', 'adaptive_regulator.nodes.recorder', '-o', str(tmp_path / 'a'),
                             '--wait', '0.5', '/nobody_publishes_this')
-    bad = processes.python('-m', 'adaptive_regulator.recorder', '-o', str(tmp_path / 'b'),
+    bad = processes.python('-m', 'adaptive_regulator.nodes.recorder', '-o', str(tmp_path / 'b'),
                            '/x:std_msgs/msg/NoSuchType')
     assert late.wait(30) == 1 and (tmp_path / 'a' / 'metadata.yaml').exists()
     assert 'no publisher appeared for /nobody_publishes_this' in late.stdout.read()

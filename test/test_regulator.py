@@ -14,11 +14,12 @@
 
 """The law, the projection and the a-priori bound: invariants and closed-form cases."""
 
-from adaptive_regulator.bounds import (check_effort_limits, EffortLimitError, gain_conditions,
-                                       torque_bound_eq29, torque_bound_per_joint)
-from adaptive_regulator.models import PlanarArm, TwoLinkArm
-from adaptive_regulator.regulator import (adapt, adaptation_rates, control, Estimates,
-                                          RegulatorConfig, step)
+from adaptive_regulator.core.bounds import (check_effort_limits, gain_conditions,
+                                            torque_bound_eq29, torque_bound_per_joint)
+from adaptive_regulator.core.errors import ConfigError
+from adaptive_regulator.core.models import PlanarArm, TwoLinkArm
+from adaptive_regulator.core.regulator import (adapt, adaptation_rates, control, Estimates,
+                                               RegulatorConfig, step)
 import numpy as np
 import pytest
 
@@ -148,7 +149,7 @@ def test_effort_limit_check_names_the_joint():
         gamma_dynamic=[1, 1], gamma_kinematic=[1, 1], phi_initial=[0, 0], phi_lower=[0, 0],
         phi_upper=[1, 1], phi_j_initial=[1.5, 0.7], phi_j_lower=[0.1, 0.1],
         phi_j_upper=[2, 1], effort_limits=[500.0, 100.0])
-    with pytest.raises(EffortLimitError, match='joint 1'):
+    with pytest.raises(ConfigError, match='^effort_limits: .*joint 1'):
         check_effort_limits(config)
     np.testing.assert_allclose(check_effort_limits(config, allow_exceed=True),
                                torque_bound_per_joint(config))

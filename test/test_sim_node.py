@@ -19,8 +19,8 @@ import pathlib
 import signal
 import time
 
-from adaptive_regulator import topics
-from adaptive_regulator.models import PlanarArm
+from adaptive_regulator.core.models import PlanarArm
+from adaptive_regulator.nodes import topics
 from conftest import wait_for
 from geometry_msgs.msg import PoseStamped
 import numpy as np
@@ -184,6 +184,8 @@ def test_sigterm_shuts_down_cleanly(processes, probe):
     ('link_lengths:=[1.8]', 'link_lengths'),
     ('mode:=fast', 'mode'),
     ('time_step:=1.0', 'time_step'),
+    ('joint_names:=[a, b]', "joint_names: not a parameter of 'sim'; it was renamed 'joints'"),
+    ('pose_rat:=10.0', "pose_rat: not a parameter of 'sim'; did you mean 'pose_rate'?"),
 ])
 def test_bad_parameter_exits_nonzero_naming_it(processes, override, name):
     sim = start_sim(processes, override)

@@ -23,7 +23,7 @@ so it sends no commands; its joint_state_timeout makes it report the loss
 (> max_dt): the controller commands zero effort, holds off, then regulates
 again with its estimates.  Both nodes then exit cleanly on SIGINT.  An
 observer in each namespace reports what happens there.  The measured times
-are printed (pytest -s) for the README's fault table.  Needs root (ip netns);
+are printed (pytest -s) for the fault table of docs/safety.md.  Needs root (ip netns);
 skipped otherwise.
 """
 
@@ -53,7 +53,7 @@ OBSERVER = """
 import sys
 import time
 
-from adaptive_regulator import topics
+from adaptive_regulator.nodes import topics
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import rclpy
@@ -216,7 +216,7 @@ def test_link_cut_for_two_seconds_then_restored(link, processes, ros_env):
                 '-p', 'mode:=realtime', '-p', f'command_timeout:={COMMAND_TIMEOUT}')
     readers = [(sim, _collect(sim, sim_said))]
     started = time.monotonic()
-    controller = start(link.ctl, '-m', 'adaptive_regulator.controller_node', '--ros-args',
+    controller = start(link.ctl, '-m', 'adaptive_regulator.nodes.regulator_node', '--ros-args',
                        '--params-file', PARAMS)
     readers.append((controller, _collect(controller, ctl_said)))
 

@@ -16,14 +16,19 @@
 
 import os
 
-from adaptive_regulator import reference, topics
-from adaptive_regulator.analysis import headline, summarize
-from adaptive_regulator.bag_analysis import load_trace, read_topics
-from adaptive_regulator.bounds import torque_bound_per_joint
-from adaptive_regulator.demo import run_demo
-from adaptive_regulator.reference import load_scenario
+from adaptive_regulator.core.bounds import torque_bound_per_joint
+from adaptive_regulator.core.regulator import Estimates
+from adaptive_regulator.nodes import topics
+from adaptive_regulator.nodes.regulator_node import RegulatorNode
+from adaptive_regulator.tools import reference
+from adaptive_regulator.tools.analysis import headline, summarize
+from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
+from adaptive_regulator.tools.demo import run_demo
+from adaptive_regulator.tools.scenario import load_scenario
 import numpy as np
 import pytest
+import rclpy
+from rclpy.parameter import Parameter
 
 IIWA = 'config/kuka_iiwa.yaml'
 
@@ -39,6 +44,27 @@ def test_iiwa_config_starts_20_percent_off_with_the_truth_in_the_boxes():
     assert config.phi_j_box.contains(truth_j) and config.phi_box.contains(model.phi_values())
     # The a-priori bound is inside the URDF's effort limits, with the gains of the file.
     assert np.all(torque_bound_per_joint(config) <= model.effort_limits)
+
+
+def test_a_mass_box_update_must_hold_the_current_estimates(ros_env):
+    """The phi box of a URDF arm is derived from the mass box: it too must hold phi_hat."""
+    rclpy.init()
+    try:
+        node = RegulatorNode(cli_args=['--ros-args', '--params-file', IIWA])
+        model = node._reg.config.model
+        # As if adaptation had taken the mass estimates to 1.25x (inside [0.7, 1.3]).
+        heavy = model.phi_values(1.25 * model.masses, phi_j=node._reg.estimates.phi_j_hat)
+        node._reg.estimates = Estimates(heavy, node._reg.estimates.phi_j_hat)
+        config, bound = node._reg.config, node._bound.copy()
+        result = node.set_parameters([Parameter('mass_scale_upper', value=1.1)])[0]
+        assert not result.successful
+        assert result.reason.startswith("mass_scale_upper: the controller's current phi_hat")
+        assert node._reg.config is config and np.array_equal(node._bound, bound)
+        assert node.set_parameters([Parameter('mass_scale_lower', value=0.75)])[0].successful
+        assert node._reg.config.phi_box.contains(heavy)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
 
 
 @pytest.mark.dds

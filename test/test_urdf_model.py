@@ -16,10 +16,11 @@
 
 import contextlib
 
-from adaptive_regulator.bounds import torque_bound_per_joint
-from adaptive_regulator.models import PlanarArm
-from adaptive_regulator.regulator import RegulatorConfig, step
-from adaptive_regulator.urdf_model import UrdfArm
+from adaptive_regulator.core.bounds import torque_bound_per_joint
+from adaptive_regulator.core.errors import ConfigError
+from adaptive_regulator.core.models import PlanarArm
+from adaptive_regulator.core.regulator import RegulatorConfig, step
+from adaptive_regulator.core.urdf_model import UrdfArm
 import numpy as np
 import pybullet
 import pybullet_data
@@ -241,7 +242,7 @@ def test_base_parameters_are_exact_and_identifiable(arm_and_urdf):
 @pytest.mark.parametrize('uncertain', [None, ['lbr_iiwa_joint_3.y', 'lbr_iiwa_joint_6.z']])
 def test_bounds_hold_and_are_tight(uncertain):
     """|Y| <= Y_bound, ||Y_J(q, .)[i, k]|| <= Y_J_bound, ||h|| <= max_reach, phi in its box."""
-    arm = iiwa(friction=True, uncertain=uncertain)
+    arm = iiwa(friction=True, kinematic_parameters=uncertain)
     assert ('known' in arm.phi_j_names) == (uncertain is not None)
     rng = np.random.default_rng(5)
     q, qdot = rng.uniform(-np.pi, np.pi, (4000, arm.n)), rng.normal(size=(4000, arm.n))
@@ -288,7 +289,7 @@ def test_phi_bounds_contain_sampled_plants(odd_urdf):
         phi = arm.phi_values(rng.uniform(m_lo, m_hi), rng.uniform(c_lo, c_hi),
                              rng.uniform(t_lo, t_hi), rng.uniform(0, 1, arm.n))
         assert np.all((lower <= phi) & (phi <= upper))
-    with pytest.raises(ValueError, match='mass_upper: lies below'):
+    with pytest.raises(ConfigError, match='mass_upper: lies below'):
         arm.phi_bounds(m_hi, m_lo, t_lo, t_hi)
     np.testing.assert_allclose(arm.phi_values()[-arm.n:], 0.3)      # URDF friction
     point = arm.phi_bounds(arm.masses, arm.masses, phi_j, phi_j)
@@ -299,7 +300,7 @@ def test_phi_bounds_contain_sampled_plants(odd_urdf):
 def test_known_translations_and_constant_offset():
     """'known' lumps the known moving translations (value 1); the base offset is constant."""
     full = iiwa()
-    arm = iiwa(uncertain=['tool.z', 'lbr_iiwa_joint_4.z'])
+    arm = iiwa(kinematic_parameters=['tool.z', 'lbr_iiwa_joint_4.z'])
     assert arm.phi_j_names == ('tool.z', 'lbr_iiwa_joint_4.z', 'known')
     np.testing.assert_allclose(arm.phi_j_values(), [TOOL[2], 0.2155, 1.0])
     q = np.random.default_rng(7).uniform(-3, 3, (20, 7))
@@ -372,19 +373,21 @@ PRISMATIC = """<robot name="slide">
     ({'base_link': 'lbr_iiwa_link_5', 'tip_link': 'lbr_iiwa_link_2'},
      "base_link: 'lbr_iiwa_link_5' is not an ancestor"),
     ({'base_link': 'lbr_iiwa_link_3', 'tip_link': 'lbr_iiwa_link_3'}, 'tip_link: no revolute'),
-    ({'uncertain': ['lbr_iiwa_joint_3.w']},
-     "uncertain: unknown kinematic parameter 'lbr_iiwa_joint_3.w'"),
-    ({'uncertain': ['lbr_iiwa_joint_1.z']}, "uncertain: 'lbr_iiwa_joint_1.z' does not affect"),
-    ({'uncertain': ['lbr_iiwa_joint_2.z']}, "uncertain: 'lbr_iiwa_joint_2.z' does not affect"),
-    ({'uncertain': ['tool.z', 'tool.z']}, 'uncertain: repeated'),
+    ({'kinematic_parameters': ['lbr_iiwa_joint_3.w']},
+     "kinematic_parameters: unknown kinematic parameter 'lbr_iiwa_joint_3.w'"),
+    ({'kinematic_parameters': ['lbr_iiwa_joint_1.z']},
+     "kinematic_parameters: 'lbr_iiwa_joint_1.z' does not affect"),
+    ({'kinematic_parameters': ['lbr_iiwa_joint_2.z']},
+     "kinematic_parameters: 'lbr_iiwa_joint_2.z' does not affect"),
+    ({'kinematic_parameters': ['tool.z', 'tool.z']}, 'kinematic_parameters: repeated'),
     ({'tool_offset': (0, 1)}, 'tool_offset: expected 3'),
     ({'camera_rotation': 2 * np.eye(3)}, 'camera_rotation: expected a 3x3 rotation'),
     ({'gravity': -9.81}, 'gravity: expected a magnitude'),
 ])
 def test_bad_arguments_are_named(kwargs, message):
-    """Each bad argument raises a ValueError whose message names it."""
+    """Each bad argument raises a ConfigError whose message names it."""
     args = {'urdf_path': IIWA, 'base_link': 'lbr_iiwa_link_0', 'tip_link': 'lbr_iiwa_link_7'}
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ConfigError, match=message):
         UrdfArm(**{**args, **kwargs})
 
 
@@ -392,14 +395,14 @@ def test_prismatic_joint_is_rejected(tmp_path):
     """A prismatic joint on the chain is named in the error."""
     path = tmp_path / 'slide.urdf'
     path.write_text(PRISMATIC)
-    with pytest.raises(ValueError, match="joint 'slider' is prismatic"):
+    with pytest.raises(ConfigError, match="joint 'slider' is prismatic"):
         UrdfArm(urdf_path=str(path), base_link='a', tip_link='c')
     assert UrdfArm(urdf_path=str(path), base_link='a', tip_link='b').n == 1
 
 
 def test_runs_in_the_regulator():
     """The model drops into RegulatorConfig: boxes from phi_bounds, a batched step."""
-    arm = iiwa(friction=True, uncertain=['lbr_iiwa_joint_4.z', 'tool.z'])
+    arm = iiwa(friction=True, kinematic_parameters=['lbr_iiwa_joint_4.z', 'tool.z'])
     phi_j = arm.phi_j_values()
     j_lo, j_hi = np.append(0.8 * phi_j[:-1], 1.0), np.append(1.2 * phi_j[:-1], 1.0)
     lower, upper = arm.phi_bounds(0.5 * arm.masses, 1.5 * arm.masses, j_lo, j_hi,

@@ -15,7 +15,7 @@
 """
 Reference simulation: the regulator on the analytic plant, no ROS involved.
 
-    python -m adaptive_regulator.reference PARAMS.yaml [--duration S]
+    reference PARAMS.yaml [--duration S]
         [--summary OUT.json] [--trace OUT.csv] [--plot OUT.png]
 
 Without output options it writes all three into a new folder under runs/
@@ -31,28 +31,12 @@ import time
 import numpy as np
 
 from .analysis import headline, summarize, write_outputs
-from .bounds import check_effort_limits, gain_conditions
-from .params import (CONTROLLER_NODE, CONTROLLER_PARAMS, load_sections, plant_from_params,
-                     PLANT_NODE, PLANT_PARAMS, regulator_from_params, resolve)
-from .plant import PlanarPlant
-from .regulator import ConfigError, DixonRegulator, Estimates, lyapunov
 from .runs import new_run_dir
-
-
-def load_scenario(*paths):
-    """Return (config, estimates, plant, q0, qdot0, dt, allow) from parameter YAML files."""
-    sections = load_sections(*paths)
-    for node in (CONTROLLER_NODE, PLANT_NODE):
-        if node not in sections:
-            raise ConfigError('params_file', f"no '{node}:' section in {', '.join(paths)}")
-    ctrl = resolve(CONTROLLER_PARAMS, sections[CONTROLLER_NODE], CONTROLLER_NODE)
-    plant_values = resolve(PLANT_PARAMS, sections[PLANT_NODE], PLANT_NODE)
-    config, estimates = regulator_from_params(ctrl)
-    plant, q0, qdot0, dt = plant_from_params(plant_values)
-    if plant.n != config.model.n:
-        raise ConfigError('joint_names',
-                          f'plant has {plant.n} joints, controller {config.model.n}')
-    return config, estimates, plant, q0, qdot0, dt, ctrl['allow_exceeding_limits']
+from .scenario import load_scenario
+from ..core.bounds import check_effort_limits, gain_conditions
+from ..core.errors import ConfigError
+from ..core.plant import PlanarPlant
+from ..core.regulator import DixonRegulator, Estimates, lyapunov
 
 
 def simulate(config, estimates, plant, q0, qdot0, dt, duration, progress=None, controller=None):
@@ -106,7 +90,7 @@ def inertia_bounds(plant, samples=256, seed=0):
 
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
-    parser = argparse.ArgumentParser(prog='python -m adaptive_regulator.reference',
+    parser = argparse.ArgumentParser(prog='reference',
                                      description=__doc__.split('\n\n')[0])
     parser.add_argument('params', nargs='+',
                         help='parameter YAML with regulator: and sim: sections; later files '
@@ -118,11 +102,11 @@ def main(argv=None):
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     args = parser.parse_args(argv)
     try:
-        config, estimates, plant, q0, qdot0, dt, allow = load_scenario(*args.params)
+        config, estimates, plant, q0, qdot0, dt, allow, _ = load_scenario(*args.params)
         if not isinstance(plant, PlanarPlant):
             raise ConfigError('urdf_path', 'the reference simulation has only the analytic '
                               'planar plant; run a URDF arm with the PyBullet plant '
-                              '(python -m adaptive_regulator.demo --config ...)')
+                              '(demo --config ...)')
         bound = check_effort_limits(config, allow)
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)

@@ -13,23 +13,18 @@
 # limitations under the License.
 
 """
-Parameter schema and the ROS-form parameter YAML, shared by nodes and the reference sim.
+The parameters of both nodes: one table per node, the single source of their schema.
 
-One table per node: name, default, type, description, optional numeric
-range.  The nodes declare ROS parameters from these tables; the reference
-simulation reads the same YAML sections through ``load_sections``.
+Each entry gives the name, the default (which fixes the type), the description
+and an optional numeric range.  The nodes declare their ROS parameters from
+these tables, the tools check parameter files against them, and
+docs/parameters.md is generated from them (tools/param_docs.py).
 """
 
-from dataclasses import dataclass
-import os
+from dataclasses import dataclass, replace
+import difflib
 
-import numpy as np
-import yaml
-
-from .models import build_model
-from .plant import FRICTION_MODELS, JointFriction, PlanarPlant
-from .regulator import ConfigError, RegulatorConfig
-from .urdf_model import rpy_matrix, urdf_file, UrdfArm
+from ..core.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -117,15 +112,17 @@ CONTROLLER_PARAMS = (
           'command instead of one long adaptation step [s].', 1e-6, 10.0),
 )
 
-PLANT_PARAMS = (
+# The plant reads its parameters once, at start-up: all are read-only, so that a run-time
+# set is refused rather than accepted and ignored.
+PLANT_PARAMS = tuple(replace(p, read_only=True) for p in (
     Param('urdf_path', '', 'URDF of the arm; empty: the built-in planar arm of uniform rods '
-          'made from joint_names, link_lengths and link_masses.'),
+          'made from joints, link_lengths and link_masses.'),
     Param('tip_link', '', 'urdf_path: the link whose frame carries the end effector.'),
     Param('tool_offset', [0.0, 0.0, 0.0], 'urdf_path: the end-effector point in the tip_link '
           'frame [m].'),
     Param('camera_rpy', [0.0, 0.0, 0.0], 'Rotation of the camera (pose) frame from the base '
           'frame, roll-pitch-yaw [rad]; the pose is published in the camera frame.'),
-    Param('joint_names', ['joint1', 'joint2'], 'Built-in arm: the joint names published in '
+    Param('joints', ['joint1', 'joint2'], 'Built-in arm: the joint names published in '
           '/joint_states (a URDF arm publishes the names of its URDF joints).'),
     Param('link_lengths', [1.8, 0.81], 'Built-in arm: true link lengths [m] (uniform rods).'),
     Param('link_masses', [3.0, 1.5], 'Built-in arm: true link masses [kg].'),
@@ -159,7 +156,7 @@ PLANT_PARAMS = (
     Param('gui', False, 'Open the PyBullet GUI (needs a display).'),
     Param('duration', 0.0, 'Stop after this much simulated time [s]; 0 runs until shut down.',
           0.0, 1e9),
-)
+))
 
 
 def defaults(table):
@@ -167,142 +164,49 @@ def defaults(table):
     return {p.name: p.default for p in table}
 
 
-def load_sections(*paths):
-    """
-    Read ROS parameter YAML files; return {node_name: {param: value}}.
+# Parameters renamed since an earlier release: old name -> new name.
+RENAMED = {'joint_names': 'joints'}
 
-    Later files override earlier ones, as repeated ``--params-file`` do.  The
-    '/**' wildcard section is merged under every named node.
-    """
-    common, sections = {}, {}
-    for path in paths:
-        try:
-            with open(path, encoding='utf-8') as stream:
-                data = yaml.safe_load(stream) or {}
-        except (OSError, yaml.YAMLError) as err:
-            raise ConfigError('params_file', f'cannot read {path}: {err}') from err
-        if not isinstance(data, dict):
-            raise ConfigError('params_file', f'{path} is not a mapping of node sections')
-        for node, body in data.items():
-            if not isinstance(body, dict) or not isinstance(body.get('ros__parameters'), dict):
-                raise ConfigError('params_file', f"{path}: section '{node}' has no "
-                                  'ros__parameters mapping')
-            target = common if node == '/**' else sections.setdefault(node.lstrip('/'), {})
-            target.update(body['ros__parameters'])
-    return {node: {**common, **values} for node, values in sections.items()}
+
+def unknown_name(name, known, section):
+    """Return the ConfigError for an undeclared parameter, with the closest declared name."""
+    if name in RENAMED:
+        hint = f"it was renamed '{RENAMED[name]}'"
+    else:
+        close = difflib.get_close_matches(name, known, n=1)
+        hint = f"did you mean '{close[0]}'?" if close else \
+            f'declared: {", ".join(sorted(known))}'
+    return ConfigError(name, f"not a parameter of '{section}'; {hint}")
+
+
+def type_name(default):
+    """Return the ROS parameter type that a default fixes ('double[]', 'string', ...)."""
+    names = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
+    if isinstance(default, list):
+        return names[type(default[0])] + '[]'
+    return names[type(default)]
+
+
+def _has_type(value, default):
+    """Whether ``value`` has the type of ``default``, as rclpy's static typing requires."""
+    if isinstance(default, list):
+        return isinstance(value, list) and all(_has_type(v, default[0]) for v in value)
+    return type(value) is type(default)
 
 
 def resolve(table, given, section):
-    """Merge ``given`` over the table's defaults; reject unknown names and bad ranges."""
+    """Merge ``given`` over the table's defaults; reject unknown names, wrong types, ranges."""
     known = defaults(table)
     unknown = sorted(set(given) - set(known))
     if unknown:
-        raise ConfigError(unknown[0], f"unknown parameter in section '{section}' "
-                          f'(known: {", ".join(sorted(known))})')
+        raise unknown_name(unknown[0], known, section)
+    for name, value in given.items():
+        if not _has_type(value, known[name]):
+            raise ConfigError(name, f'expected a {type_name(known[name])} (write 1.0, not 1, '
+                              f'for a double), got {value!r}')
     values = {**known, **given}
     for p in table:
         v = values[p.name]
         if p.lower is not None and not (p.lower <= v <= p.upper):
             raise ConfigError(p.name, f'{v} is outside [{p.lower}, {p.upper}]')
     return values
-
-
-def regulator_from_params(values):
-    """Build (RegulatorConfig, Estimates) from controller parameter values."""
-    joints = list(values['joints'])
-    if len(set(joints)) != len(joints) or not joints:
-        raise ConfigError('joints', f'need distinct joint names, got {joints}')
-    try:
-        model = _model(values, len(joints))
-    except (ValueError, OSError) as err:
-        name, _, reason = str(err).partition(': ')
-        name = _URDF_ARGUMENTS.get(name, name)
-        raise ConfigError(name if name in values else 'model', reason or name) from err
-    if values['model'] == 'urdf' and joints != list(model.joint_names):
-        raise ConfigError('joints', f'must be the URDF chain joints in order: '
-                          f'{list(model.joint_names)}')
-    keys = ('setpoint', 'kp', 'kv', 'epsilon', 'phi_initial', 'phi_lower', 'phi_upper',
-            'phi_j_initial', 'phi_j_lower', 'phi_j_upper', 'sign_smoothing', 'effort_limits')
-    given = {k: values[k] for k in keys}
-    for key, size in (('gamma_dynamic', model.p), ('gamma_kinematic', model.p2)):
-        given[key] = values[key] * size if len(values[key]) == 1 else values[key]
-    if values['model'] == 'urdf':
-        given.update(_derived_phi_box(model, values))
-    return RegulatorConfig.create(model, **given)
-
-
-# UrdfArm's argument names, as the parameters that set them (for error messages).
-_URDF_ARGUMENTS = {'uncertain': 'kinematic_parameters', 'camera_rotation': 'camera_rpy'}
-
-
-def _model(values, n):
-    """Build the RobotModel that ``values['model']`` names."""
-    if values['model'] != 'urdf':
-        return build_model(values['model'], n, values['gravity'])
-    names = list(values['kinematic_parameters'])
-    if not os.path.isfile(urdf_file(values['urdf_path'])):
-        raise ConfigError('urdf_path', f"no URDF file at '{values['urdf_path']}'")
-    if len(values['camera_rpy']) != 3:
-        raise ConfigError('camera_rpy', 'expected roll, pitch and yaw, got '
-                          f"{values['camera_rpy']}")
-    return UrdfArm(urdf_path=values['urdf_path'], base_link=values['base_link'],
-                   tip_link=values['tip_link'], tool_offset=values['tool_offset'],
-                   uncertain=None if names == ['default'] else names,
-                   camera_rotation=rpy_matrix(values['camera_rpy']), gravity=values['gravity'])
-
-
-def _derived_phi_box(model, values):
-    """Return phi_initial, phi_lower and phi_upper of a URDF model from the mass scales."""
-    if not values['mass_scale_lower'] <= values['mass_scale_initial'] <= \
-            values['mass_scale_upper']:
-        raise ConfigError('mass_scale_initial', 'must lie in [mass_scale_lower, '
-                          'mass_scale_upper]')
-    for key in ('phi_j_initial', 'phi_j_lower', 'phi_j_upper'):
-        if len(values[key]) != model.p2:
-            raise ConfigError(key, f'expected {model.p2} values, one per phi_J entry '
-                              f'{list(model.phi_j_names)}')
-    lower, upper = model.phi_bounds(model.masses * values['mass_scale_lower'],
-                                    model.masses * values['mass_scale_upper'],
-                                    values['phi_j_lower'], values['phi_j_upper'])
-    initial = model.phi_values(masses=model.masses * values['mass_scale_initial'],
-                               phi_j=values['phi_j_initial'])
-    return {'phi_initial': initial, 'phi_lower': lower, 'phi_upper': upper}
-
-
-def plant_from_params(values):
-    """
-    Build (plant, q0, qdot0, dt) from plant parameter values.
-
-    plant is a PlanarPlant for the built-in arm and a JointFriction (the URDF
-    holds the rest) for a urdf_path arm, whose joint count PyBulletArm checks.
-    """
-    urdf = bool(values['urdf_path'])
-    n = len(values['initial_positions'] if urdf else values['joint_names'])
-    arrays = {}
-    body = () if urdf else ('link_lengths', 'link_masses')    # a URDF holds its own
-    for key in body + ('coulomb_friction', 'viscous_friction', 'initial_positions',
-                       'initial_velocities', 'tool_offset', 'camera_rpy'):
-        arr = np.asarray(values[key], dtype=float)
-        size = 3 if key in ('tool_offset', 'camera_rpy') else n
-        if arr.shape != (size,) or not np.all(np.isfinite(arr)):
-            raise ConfigError(key, f'expected {size} finite values, got {values[key]}')
-        arrays[key] = arr
-    if urdf and not values['tip_link']:
-        raise ConfigError('tip_link', 'a urdf_path arm needs the link of its end effector')
-    for key in body:
-        if np.any(arrays[key] <= 0):
-            raise ConfigError(key, 'values must be > 0')
-    for key in ('coulomb_friction', 'viscous_friction'):
-        if np.any(arrays[key] < 0):
-            raise ConfigError(key, 'values must be >= 0')
-    if values['friction_model'] not in FRICTION_MODELS:
-        raise ConfigError('friction_model', f"'{values['friction_model']}' is not one of "
-                          f'{FRICTION_MODELS}')
-    friction = (arrays['coulomb_friction'], arrays['viscous_friction'])
-    options = (values['friction_model'], float(values['friction_smoothing']))
-    if urdf:
-        plant = JointFriction(*friction, *options)
-    else:
-        plant = PlanarPlant(arrays['link_lengths'], arrays['link_masses'], *friction,
-                            float(values['gravity']), *options)
-    return plant, arrays['initial_positions'], arrays['initial_velocities'], values['time_step']

@@ -15,7 +15,7 @@
 """
 The main demo: plant and controller as two processes over DDS, recorded, then analysed.
 
-    python -m adaptive_regulator.demo [--config A.yaml [B.yaml ...]] [--duration S]
+    demo [--config A.yaml [B.yaml ...]] [--duration S]
 
 Runs on a private ROS_DOMAIN_ID with localhost-only discovery.  The
 recorder starts first, then the controller, then the plant in lockstep,
@@ -33,12 +33,12 @@ import sys
 import threading
 import time
 
-from . import topics
 from .analysis import headline, summarize, write_outputs
 from .bag_analysis import load_trace
-from .node_main import private_env
-from .reference import load_scenario
+from .processes import private_env
 from .runs import new_run_dir
+from .scenario import find_config, load_scenario
+from ..nodes import topics
 
 RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
             topics.POSE: 'geometry_msgs/msg/PoseStamped',
@@ -81,11 +81,11 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
         return proc, lines
 
     try:
-        recorder, said = start('record', ['adaptive_regulator.recorder', '-o', str(bag),
+        recorder, said = start('record', ['adaptive_regulator.nodes.recorder', '-o', str(bag),
                                           '--storage', storage,
                                           *(f'{t}:{m}' for t, m in RECORDED.items())])
         _wait_for_line(recorder, said, 'recording')
-        start('controller', ['adaptive_regulator.controller_node', *ros_args])
+        start('controller', ['adaptive_regulator.nodes.regulator_node', *ros_args])
         # The plant waits for the controller and the recorder on /joint_states; the
         # recorder must also have matched the controller's outputs before time starts.
         for topic in (topics.COMMANDS, topics.STATE):
@@ -108,7 +108,7 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
 
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
-    parser = argparse.ArgumentParser(prog='python -m adaptive_regulator.demo',
+    parser = argparse.ArgumentParser(prog='demo',
                                      description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--config', nargs='+', default=['config/paper_two_link.yaml'],
                         help='parameter YAML files (later ones override earlier ones)')
@@ -118,6 +118,7 @@ def main(argv=None):
                         help='ROS_DOMAIN_ID to use (default: a random one)')
     args = parser.parse_args(argv)
     try:
+        args.config = [find_config(path) for path in args.config]
         config, _, plant, *_ = load_scenario(*args.config)
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)

@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from .bounds import torque_bound_eq29, torque_bound_per_joint
+from ..core.bounds import torque_bound_eq29, torque_bound_per_joint
 
 
 def settle_time(t, err_norm, tol):
@@ -34,7 +34,7 @@ def settle_time(t, err_norm, tol):
 
 
 def summarize(trace, config):
-    """Return the JSON-ready summary of a trace (keys listed in the README)."""
+    """Return the JSON-ready summary of a trace (keys listed in docs/recording.md)."""
     err = np.linalg.norm(trace['e'], axis=1)
     bound = torque_bound_per_joint(config)
     peak = np.abs(trace['tau']).max(axis=0)

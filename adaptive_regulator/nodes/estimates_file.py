@@ -20,7 +20,8 @@ import tempfile
 
 import numpy as np
 
-from .regulator import ConfigError, Estimates
+from ..core.errors import ConfigError
+from ..core.regulator import check_estimates, Estimates
 
 
 def save(path, estimates):
@@ -56,9 +57,5 @@ def load(path, config):
         return None
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise ConfigError('estimates_file', f'cannot read {path}: {err}') from err
-    for box, value, name in ((config.phi_box, est.phi_hat, 'phi_hat'),
-                             (config.phi_j_box, est.phi_j_hat, 'phi_j_hat')):
-        if value.shape != box.lower.shape or not box.contains(value):
-            raise ConfigError('estimates_file', f'{name} in {path} does not fit its box '
-                              f'[{box.lower.tolist()}, {box.upper.tolist()}]')
+    check_estimates(config, est, 'estimates_file', f'{path}:')
     return est

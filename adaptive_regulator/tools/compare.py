@@ -15,7 +15,7 @@
 """
 Side-by-side comparison: the adaptive law against the controllers a user would pick instead.
 
-    python -m adaptive_regulator.compare [--duration S] [--scenarios NAME ...]
+    compare [--duration S] [--scenarios NAME ...]
         [--config-dir DIR]
 
 Every controller runs on the same plant, setpoint and initial state in the
@@ -33,14 +33,15 @@ import numpy as np
 
 from .analysis import settle_time
 from .baselines import DataSheetPD, KnownModel, StaticJacobian
-from .models import RotatedPlanarArm
-from .plant import PlanarPlant
-from .reference import load_scenario, simulate
-from .regulator import DixonRegulator, RegulatorConfig
+from .reference import simulate
 from .runs import new_run_dir
+from .scenario import load_scenario
+from ..core.models import RotatedPlanarArm
+from ..core.plant import PlanarPlant
+from ..core.regulator import DixonRegulator, RegulatorConfig
 
-# The lengths behind Sec. V's own x_d and q_d = [0, -5.7 deg] (notes section 3): a
-# data-sheet user aims at the paper's q_d; the plant's lengths are [1.80, 0.81] m.
+# The lengths behind Sec. V's own x_d and q_d = [0, -5.7 deg] (docs/design.md, "The Sec. V
+# numbers"): a data-sheet user aims at the paper's q_d; the plant's lengths are [1.80, 0.81] m.
 DATASHEET_LENGTHS = (1.799, 0.805)
 # The camera angle the regulator's box allows: |theta| <= 30 deg.
 CAMERA_RANGE = np.radians(30.0)
@@ -110,7 +111,7 @@ def rotated_camera(config, estimates, plant, theta):
 def load(scenario, config_dir='config'):
     """Return (config, estimates, plant, q0, qdot0, dt) of a scenario."""
     paths = [str(pathlib.Path(config_dir) / f) for f in scenario.files]
-    config, est, plant, q0, qdot0, dt, _ = load_scenario(*paths)
+    config, est, plant, q0, qdot0, dt, *_ = load_scenario(*paths)
     if scenario.camera_deg is not None:
         config, est, plant = rotated_camera(config, est, plant,
                                             np.radians(scenario.camera_deg))
@@ -193,7 +194,7 @@ def plot(scenario, traces, path):
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
     names = [s.name for s in SCENARIOS]
-    parser = argparse.ArgumentParser(prog='python -m adaptive_regulator.compare',
+    parser = argparse.ArgumentParser(prog='compare',
                                      description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=30.0, help='simulated time [s]')
     parser.add_argument('--scenarios', nargs='+', choices=names, default=names)

@@ -42,8 +42,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
                                 QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from .node_main import spin_node
-from .runs import new_run_dir
+from .spin import spin_node
 from .topics import TYPESTORE
 
 REPORT_EVERY = 5.0  # [s] between "still waiting" lines
@@ -198,8 +197,8 @@ def parse_args(argv):
     parser = argparse.ArgumentParser(prog='record', description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('topics', nargs='+', metavar='TOPIC',
                         help='topic name, or name:pkg/msg/Type to skip type discovery')
-    parser.add_argument('-o', '--output', help='bag folder to create (default: a new run '
-                        'folder + /bag)')
+    parser.add_argument('-o', '--output', help='bag folder to create (default: '
+                        'rosbag2_YYYY_MM_DD-HH_MM_SS here, as ros2 bag record names it)')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--commit-period', type=float, default=0.5, metavar='S',
                         help='sqlite3: commit every S seconds, so that a killed recorder '
@@ -218,7 +217,7 @@ def parse_args(argv):
 def main(args=None):
     """Record until SIGINT or SIGTERM; return the exit code."""
     opts = parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
-    bag = opts.output or str(new_run_dir('record') / 'bag')
+    bag = opts.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
     print(f'bag: {os.path.abspath(bag)}', flush=True)
     # The drain writes what already arrived when the signal came, so nothing acknowledged
     # by the recorder's reader is lost.

@@ -30,16 +30,19 @@ from geometry_msgs.msg import PointStamped, PoseStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import estimates_file, topics
-from .bounds import check_effort_limits, torque_bound_per_joint
 from .input_guard import InputGuard
-from .node_main import spin_node
-from .params import CONTROLLER_NODE, CONTROLLER_PARAMS, regulator_from_params, resolve
-from .regulator import ConfigError, DixonRegulator
-from .ros_params import declare_table, plain
+from .parameters import declare_table, plain
+from .spin import spin_node
+from ..core.bounds import check_effort_limits, torque_bound_per_joint
+from ..core.errors import ConfigError
+from ..core.regulator import DixonRegulator
+from ..params.build import regulator_from_params
+from ..params.schema import CONTROLLER_NODE, CONTROLLER_PARAMS, resolve
 
 PROGRESS_EVERY = 5.0  # [s of joint-state time] between progress log lines
 WATCH_PERIOD = 0.05   # [s, wall clock] between checks that joint states still come
@@ -88,7 +91,10 @@ class RegulatorNode(Node):
         self.joint_state_subscription = topics.subscribe_decoded(
             self, JointState, topics.JOINT_STATES, self._on_joint_state, topics.SENSOR_QOS)
         self.create_subscription(PointStamped, '~/setpoint', self._on_setpoint, 10)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        # Validate a whole update without side effects, then apply what was accepted (the
+        # set/post-set split of rclpy), so that a rejected update leaves the node as it was.
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_timer(WATCH_PERIOD, self._watch_joint_states)
         if self._estimates_file:
@@ -172,35 +178,42 @@ class RegulatorNode(Node):
     # --- run-time changes -------------------------------------------------------------
 
     def _on_setpoint(self, msg):
-        p = msg.point
-        try:
-            config = self._reg.config.with_setpoint([p.x, p.y, p.z][:self._reg.config.model.m])
-        except ConfigError as err:
-            self.get_logger().warning(f'setpoint rejected: {err}')
+        """Move x_d through the parameter `setpoint`: one check and one path for both ways."""
+        frame = msg.header.frame_id
+        if frame and frame != self._values['task_frame']:
+            self.get_logger().warning(f"setpoint rejected: frame_id '{frame}' is not "
+                                      f"task_frame '{self._values['task_frame']}'")
             return
-        self._reg.config = config
-        self.get_logger().info(f'new setpoint {config.setpoint.tolist()} m')
+        p = msg.point
+        point = [p.x, p.y, p.z][:self._reg.config.model.m]
+        if self.set_parameters([Parameter('setpoint', value=point)])[0].successful:
+            self.get_logger().info(f'new setpoint {point} m')
 
-    def _on_set_parameters(self, params):
-        """Validate a parameter update as a whole; apply it only if it is valid and bounded."""
-        est = self._reg.estimates
-        given = {**self._values, **{p.name: p.value for p in params},
-                 'phi_initial': est.phi_hat.tolist(), 'phi_j_initial': est.phi_j_hat.tolist()}
+    def _updated(self, params):
+        """
+        Return (values, config, bound) after ``params``; raise ConfigError if it is refused.
+
+        The running estimates must fit the new boxes and the new bound the limits.
+        """
+        changed = {p.name: p.value for p in params}
+        values = resolve(CONTROLLER_PARAMS, plain({**self._values, **changed}), self.get_name())
+        config, _ = regulator_from_params(values, self._reg.estimates, '/'.join(sorted(changed)))
+        return values, config, check_effort_limits(config, values['allow_exceeding_limits'])
+
+    def _validate_parameters(self, params):
+        """On-set callback: accept the update as a whole or give the reason; change nothing."""
         try:
-            values = resolve(CONTROLLER_PARAMS, plain(given), self.get_name())
-            config, _ = regulator_from_params(values)
-            bound = check_effort_limits(config, values['allow_exceeding_limits'])
-        except ValueError as err:
-            reason = str(err).replace('phi_initial:', 'phi_lower/phi_upper: current phi_hat') \
-                .replace('phi_j_initial:', 'phi_j_lower/phi_j_upper: current phi_j_hat')
-            self.get_logger().warning(f'parameter update rejected: {reason}')
-            return SetParametersResult(successful=False, reason=reason)
-        self._values = {**values, 'phi_initial': self._values['phi_initial'],
-                        'phi_j_initial': self._values['phi_j_initial']}
-        self._reg.config, self._bound = config, bound
-        self.get_logger().info(f'parameters updated; torque bound '
-                               f'{np.round(bound, 2).tolist()} N m')
+            self._updated(params)
+        except ConfigError as err:
+            self.get_logger().warning(f'parameter update rejected: {err}')
+            return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params):
+        """Post-set callback: apply an update that _validate_parameters accepted."""
+        self._values, self._reg.config, self._bound = self._updated(params)
+        self.get_logger().info(f'parameters updated; torque bound '
+                               f'{np.round(self._bound, 2).tolist()} N m')
 
     def _save_estimates(self):
         estimates_file.save(self._estimates_file, self._reg.estimates)

@@ -12,11 +12,14 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Declare ROS parameters from the tables in params.py, with descriptors and ranges."""
+"""Declare ROS parameters from the tables in params/schema.py, with descriptors and ranges."""
+
+import sys
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import yaml
 
-from .params import resolve
+from ..params.schema import resolve, unknown_name
 
 
 def declare_table(node, table):
@@ -26,7 +29,10 @@ def declare_table(node, table):
     Scalars with a range get a FloatingPointRange or IntegerRange, so `ros2 param describe`
     shows it and rclpy rejects out-of-range sets by itself.  Values are then
     checked once more by ``params.resolve`` (the same check the reference
-    simulation applies).
+    simulation applies).  A value given for this node (parameter file or -p)
+    under a name that nothing declared raises ConfigError with the closest name:
+    rclpy alone would ignore it, and the node would run on the default.  Names
+    of '/**' sections are exempt: they are meant for every node, each taking its own.
     """
     for p in table:
         descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only)
@@ -37,8 +43,28 @@ def declare_table(node, table):
             descriptor.integer_range = [IntegerRange(
                 from_value=int(p.lower), to_value=int(p.upper), step=1)]
         node.declare_parameter(p.name, p.default, descriptor)
+    # rclpy keeps the overrides meant for this node (its own and the '/**' ones) here.
+    given = getattr(node, '_parameter_overrides', {})
+    shared = wildcard_names(sys.argv)
+    undeclared = sorted(name for name in given if not node.has_parameter(name)
+                        and name not in shared and not name.startswith('qos_overrides.'))
+    if undeclared:
+        raise unknown_name(undeclared[0], [p.name for p in table], node.get_name())
     return resolve(table, plain({p.name: node.get_parameter(p.name).value for p in table}),
                    node.get_name())
+
+
+def wildcard_names(argv):
+    """Return the names set under '/**' in the parameter files that ``argv`` names."""
+    names = set()
+    for flag, path in zip(argv, argv[1:]):
+        if flag == '--params-file':
+            try:
+                with open(path, encoding='utf-8') as stream:
+                    names.update(yaml.safe_load(stream)['/**']['ros__parameters'])
+            except (OSError, yaml.YAMLError, KeyError, TypeError):
+                pass    # no '/**' section (rcl has already refused a file it cannot read)
+    return names
 
 
 def plain(values):

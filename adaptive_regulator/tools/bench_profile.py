@@ -15,7 +15,7 @@
 """
 Where the time of a lockstep step goes: py-spy profiles of the real plant and controller.
 
-    python -m adaptive_regulator.bench --profile [--seconds S]
+    bench --profile [--seconds S]
 
 The plant (sim_bridge.sim_node in lockstep) and the controller run as their own
 processes, as in ``make demo``.  Once simulated time has started, py-spy samples
@@ -36,12 +36,12 @@ import subprocess
 import sys
 import time
 
-from .node_main import private_env
+from .processes import private_env
 
 RATE = 200      # [Hz] py-spy samples per second
 TOP = 12        # frames shown per node
 NODES = {'plant': ['sim_bridge.sim_node', '-p', 'mode:=lockstep', '-p', 'duration:=1000.0'],
-         'controller': ['adaptive_regulator.controller_node']}
+         'controller': ['adaptive_regulator.nodes.regulator_node']}
 
 
 def py_spy():

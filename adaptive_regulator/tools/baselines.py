@@ -23,9 +23,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from .bounds import inverse_kinematics, torque_bound_per_joint
-from .models import PlanarArm
-from .regulator import Box, control, Estimates
+from ..core.bounds import inverse_kinematics, torque_bound_per_joint
+from ..core.models import PlanarArm
+from ..core.regulator import Box, control, Estimates
 
 
 class StaticJacobian:
@@ -46,7 +46,7 @@ class StaticJacobian:
         return control(self.config, self.estimates, q, qdot, x)
 
     def torque_bound(self):
-        """Return the bound of notes section 6 with the boxes shrunk to the held estimates."""
+        """Return the per-joint bound (docs/design.md), boxes shrunk to the held estimates."""
         est = self.estimates
         held = replace(self.config, phi_box=Box(est.phi_hat, est.phi_hat),
                        phi_j_box=Box(est.phi_j_hat, est.phi_j_hat))

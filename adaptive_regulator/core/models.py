@@ -27,6 +27,8 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from .errors import ConfigError
+
 
 def signum(v, v_s=0.0):
     """Return sgn(v) (v_s == 0, with sgn(0) = 0) or its smooth form tanh(v / v_s)."""
@@ -106,7 +108,7 @@ class PlanarArm(RobotModel):
 
     def __init__(self, n, gravity=0.0):
         if int(n) < 1:
-            raise ValueError('a planar arm needs at least one link')
+            raise ConfigError('joints', 'a planar arm needs at least one joint')
         self.n = int(n)
         self.m = 2
         self.gravity = float(gravity)
@@ -241,9 +243,9 @@ def build_model(name, n, gravity=0.0):
     """Build a model from its configuration name ('two_link' or 'planar')."""
     if name == 'two_link':
         if n != 2 or gravity:
-            raise ValueError("model 'two_link' is the horizontal 2-joint arm of Sec. V; "
-                             "use model 'planar' for other arms")
+            raise ConfigError('model', "'two_link' is the horizontal 2-joint arm of Sec. V; "
+                              "use model 'planar' for other arms")
         return TwoLinkArm()
     if name == 'planar':
         return PlanarArm(n, gravity)
-    raise ValueError(f"model: unknown model '{name}' (expected 'two_link' or 'planar')")
+    raise ConfigError('model', f"unknown model '{name}' (expected 'two_link' or 'planar')")

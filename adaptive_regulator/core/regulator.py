@@ -17,8 +17,9 @@ The adaptive regulator of Dixon (2007): control law (11), adaptation (14)-(16).
 
 Configuration (model, gains, boxes, setpoint) is the frozen
 ``RegulatorConfig``; what evolves (phi_hat, phi_J_hat) is ``Estimates``.
-Signs and projection follow design notes section 1, which corrects the
-misprinted table (16); a diagonal Kp acts in task space (notes section 2).
+Signs and projection follow docs/design.md, "Adaptation signs and projection",
+which corrects the misprinted table (16); a diagonal Kp acts in task space
+(docs/design.md, "Diagonal Kp in task space").
 """
 
 from dataclasses import dataclass, field, replace
@@ -26,15 +27,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .bounds import torque_bound_per_joint
+from .errors import ConfigError, vector
 from .models import RobotModel
-
-
-class ConfigError(ValueError):
-    """A parameter is invalid; the message starts with the parameter's name."""
-
-    def __init__(self, name, reason):
-        super().__init__(f'{name}: {reason}')
-        self.parameter = name
 
 
 @dataclass(frozen=True)
@@ -58,23 +52,10 @@ class Box:
         return np.maximum(np.abs(self.lower), np.abs(self.upper))
 
 
-def _vector(name, value, length=None, positive=False):
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim != 1:
-        raise ConfigError(name, f'expected a list of numbers, got {value!r}')
-    if length is not None and arr.size != length:
-        raise ConfigError(name, f'expected {length} values, got {arr.size}')
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(name, 'values must be finite')
-    if positive and not np.all(arr > 0):
-        raise ConfigError(name, f'values must be > 0, got {arr.tolist()}')
-    return arr
-
-
 def _box(prefix, lower, upper, initial, length):
-    lower = _vector(f'{prefix}_lower', lower, length)
-    upper = _vector(f'{prefix}_upper', upper, length)
-    initial = _vector(f'{prefix}_initial', initial, length)
+    lower = vector(f'{prefix}_lower', lower, length)
+    upper = vector(f'{prefix}_upper', upper, length)
+    initial = vector(f'{prefix}_initial', initial, length)
     if np.any(lower > upper):
         raise ConfigError(f'{prefix}_lower', f'lower bound exceeds upper bound at index '
                           f'{int(np.argmax(lower > upper))}')
@@ -84,7 +65,7 @@ def _box(prefix, lower, upper, initial, length):
 
 
 def _setpoint(model, phi_j_box, value):
-    setpoint = _vector('setpoint', value, model.m)
+    setpoint = vector('setpoint', value, model.m)
     reach = model.max_reach(phi_j_box.abs_max)
     if np.linalg.norm(setpoint) >= reach:
         raise ConfigError('setpoint', f'|x_d| = {np.linalg.norm(setpoint):.4f} m is outside '
@@ -135,15 +116,15 @@ class RegulatorConfig:
         if not (np.isfinite(sign_smoothing) and sign_smoothing >= 0):
             raise ConfigError('sign_smoothing', f'must be >= 0, got {sign_smoothing}')
         setpoint = _setpoint(model, phi_j_box, setpoint)
-        limits = None if effort_limits is None else _vector('effort_limits', effort_limits, n,
-                                                            positive=True)
+        limits = None if effort_limits is None else vector('effort_limits', effort_limits, n,
+                                                           positive=True)
         config = cls(model=model, setpoint=setpoint,
-                     kp=_vector('kp', kp, m, positive=True),
-                     kv=_vector('kv', kv, n, positive=True),
+                     kp=vector('kp', kp, m, positive=True),
+                     kv=vector('kv', kv, n, positive=True),
                      epsilon=float(epsilon),
-                     gamma_dynamic=_vector('gamma_dynamic', gamma_dynamic, model.p, positive=True),
-                     gamma_kinematic=_vector('gamma_kinematic', gamma_kinematic, model.p2,
-                                             positive=True),
+                     gamma_dynamic=vector('gamma_dynamic', gamma_dynamic, model.p, positive=True),
+                     gamma_kinematic=vector('gamma_kinematic', gamma_kinematic, model.p2,
+                                            positive=True),
                      phi_box=phi_box, phi_j_box=phi_j_box,
                      sign_smoothing=float(sign_smoothing), effort_limits=limits)
         return config, Estimates(phi_hat, phi_j_hat)
@@ -151,6 +132,19 @@ class RegulatorConfig:
     def with_setpoint(self, setpoint):
         """Return a copy with a new x_d, validated like the original."""
         return replace(self, setpoint=_setpoint(self.model, self.phi_j_box, setpoint))
+
+
+def check_estimates(config, estimates, parameter, what):
+    """
+    Raise ConfigError(parameter, ...) unless both estimates lie in their boxes.
+
+    ``what`` says whose estimates they are (a file, the running controller).
+    """
+    for name, box, value in (('phi_hat', config.phi_box, estimates.phi_hat),
+                             ('phi_j_hat', config.phi_j_box, estimates.phi_j_hat)):
+        if value.shape != box.lower.shape or not box.contains(value):
+            raise ConfigError(parameter, f'{what} {name} {np.round(value, 6).tolist()} does not '
+                              f'fit its box [{box.lower.tolist()}, {box.upper.tolist()}]')
 
 
 @dataclass
@@ -192,7 +186,7 @@ def _torque(config, est, qdot, y, y_j_kp):
 
 
 def _rates(config, est, qdot, y, y_j_tanh, y_j_kp):
-    """Eq. (15) with the signs of notes section 1 (see adaptation_rates)."""
+    """Eq. (15) with the signs of docs/design.md (see adaptation_rates)."""
     jhat_t_tanh = _mv(y_j_tanh, est.phi_j_hat)
     omega_o = -config.gamma_dynamic * _mtv(y, qdot + config.epsilon * jhat_t_tanh)
     omega_1 = config.gamma_kinematic * _mtv(y_j_kp, qdot)
@@ -203,7 +197,7 @@ def _integrate(config, est, omega_o, omega_1, dt):
     """
     Eq. (14) with the corrected projection (16): one Euler step of dt, clipped into the box.
 
-    The clip alone gives, bit for bit, the projection of notes section 1 followed
+    The clip alone gives, bit for bit, the projection of docs/design.md followed
     by the clip (for dt >= 0): a component that (16) stops sits on a face with
     Omega pointing out, so the unprojected step leaves the box there and the clip
     puts it back on that face (test_regulator checks it against the table).
@@ -225,7 +219,7 @@ def control(config, est, q, qdot, x):
 
 def adaptation_rates(config, est, q, qdot, x):
     """
-    Return (Omega_o, Omega_1) of eq. (15) with the signs of notes section 1.
+    Return (Omega_o, Omega_1) of eq. (15) with the signs derived in docs/design.md.
 
     Omega_o = -Gamma0 Y^T (qdot + eps Jhat^T Tanh(e))
     Omega_1 =  Gamma1 Y_J(q, Kp Tanh(e))^T qdot
@@ -264,13 +258,13 @@ class DixonRegulator:
         return tau, e
 
     def torque_bound(self):
-        """Return the per-joint a-priori bound on |tau| (notes section 6)."""
+        """Return the per-joint a-priori bound on |tau| (docs/design.md)."""
         return torque_bound_per_joint(self.config)
 
 
 def lyapunov(config, est, q, qdot, x, mass, phi, phi_j):
     """
-    Return V of eq. (35) with diagonal Kp (notes section 2); needs the true plant.
+    Return V of eq. (35) with diagonal Kp (docs/design.md); needs the true plant.
 
     V = 1/2 qdot^T M qdot + eps Tanh(e)^T Jhat M qdot + sum_i kp_i ln cosh(e_i)
         + 1/2 phi_tilde^T Gamma0^-1 phi_tilde + 1/2 phi_tilde_J^T Gamma1^-1 phi_tilde_J

@@ -15,10 +15,10 @@
 """
 Benchmarks, one after another in one run: the latency figures are ratios to a bare echo.
 
-    python -m adaptive_regulator.bench [--seconds S]      (make bench)
-    python -m adaptive_regulator.bench --core             (3a and 5 only, no DDS)
-    python -m adaptive_regulator.bench --profile          (py-spy profiles instead)
-    python -m adaptive_regulator.bench echo --ros-args ...  (the echo peer)
+    bench [--seconds S]      (make bench)
+    bench --core             (3a and 5 only, no DDS)
+    bench --profile          (py-spy profiles instead)
+    bench echo --ros-args ...  (the echo peer)
 
 1. Bare echo: the plant node (realtime, 1 kHz) against a process that answers
    each JointState with a Float64MultiArray; the same types, QoS and executor.
@@ -56,17 +56,21 @@ from sensor_msgs.msg import JointState
 from sim_bridge.sim_node import SimNode
 from std_msgs.msg import Float64MultiArray
 
-from . import bench_profile, topics
-from .controller_node import RegulatorNode
-from .node_main import private_env, spin_node
-from .reference import load_scenario, simulate
-from .regulator import DixonRegulator
+from . import bench_profile
+from .processes import private_env
+from .reference import simulate
 from .runs import new_run_dir
+from .scenario import find_config, load_scenario
+from ..core.regulator import DixonRegulator
+from ..nodes import topics
+from ..nodes.regulator_node import RegulatorNode
+from ..nodes.spin import spin_node
 
-PARAMS = 'config/paper_two_link.yaml'
+PARAMS = find_config('config/paper_two_link.yaml')
 PERCENTILES = (50, 90, 99, 99.9)
 IDLE = 1e-3         # [s] sleep before each step of the cold core figure: as at 1 kHz
-ECHO, CONTROLLER = ['adaptive_regulator.bench', 'echo'], ['adaptive_regulator.controller_node']
+ECHO = ['adaptive_regulator.tools.bench', 'echo']
+CONTROLLER = ['adaptive_regulator.nodes.regulator_node']
 SAMPLE = (np.array([0.5, -0.5]), np.array([0.1, -0.2]), np.array([2.39, 0.86]))  # q, qdot, x
 
 
@@ -99,7 +103,7 @@ class TimedSim(SimNode):
     def publish(self):
         """Publish as the plant does, then note when its joint state went out."""
         super().publish()
-        self.sent.append(self.published_at)
+        self.sent.append(self.stepping.published_at)
 
     def on_command(self, msg):
         """Note the arrival time, then handle the command as the plant does."""
@@ -233,14 +237,14 @@ def lockstep(peer, seconds, env):
     with peer_process(peer, env) as process:
         node = timed_sim(mode='lockstep', duration=seconds + 1.0)
         spin_for(node, 30.0, until=lambda: node.k > 0)
-        k0, timeouts0, t0 = node.k, node.lockstep_timeouts, time.monotonic()
+        k0, timeouts0, t0 = node.k, node.stepping.lockstep_timeouts, time.monotonic()
         cpu0 = time.process_time(), cpu_seconds(process.pid)
         spin_for(node, 600.0, until=lambda: node.k - k0 >= round(seconds / node.dt))
         wall, steps = time.monotonic() - t0, node.k - k0
         plant_cpu = time.process_time() - cpu0[0]
         peer_cpu = cpu_seconds(process.pid) - cpu0[1]
         figures = {'rtf': steps * node.dt / wall,
-                   'timeouts': node.lockstep_timeouts - timeouts0,
+                   'timeouts': node.stepping.lockstep_timeouts - timeouts0,
                    'wall_us_per_step': wall / steps * 1e6,
                    'plant_cpu_us_per_step': plant_cpu / steps * 1e6,
                    'peer_cpu_us_per_step': peer_cpu / steps * 1e6}
@@ -250,7 +254,7 @@ def lockstep(peer, seconds, env):
 
 def reference_rate(seconds=5.0, repeats=5):
     """Return the median reference-simulation steps per second over ``repeats`` runs."""
-    config, est, plant, q0, qdot0, dt, _ = load_scenario(PARAMS)
+    config, est, plant, q0, qdot0, dt, *_ = load_scenario(PARAMS)
     rates = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -259,8 +263,12 @@ def reference_rate(seconds=5.0, repeats=5):
     return float(np.median(rates))
 
 
-def run(seconds, domain):
-    """Run all five benchmarks on ROS_DOMAIN_ID ``domain``; return the bench.json dictionary."""
+def run(seconds, domain, controller=CONTROLLER):
+    """
+    Run all five benchmarks on ROS_DOMAIN_ID ``domain``; return the bench.json dictionary.
+
+    ``controller`` is the peer of the loop and lockstep figures, as ``python -m`` arguments.
+    """
     env = private_env(domain)
     os.environ.update(env)          # the in-process plant too
     rclpy.init()
@@ -268,14 +276,14 @@ def run(seconds, domain):
         print(f'1/5 bare echo, {seconds} s at 1 kHz ...', flush=True)
         echo = latency_figures(*round_trips(ECHO, seconds, env))
         print(f'2/5 real loop, {seconds} s at 1 kHz ...', flush=True)
-        loop = latency_figures(*round_trips(CONTROLLER, seconds, env))
+        loop = latency_figures(*round_trips(controller, seconds, env))
         print('3/5 controller compute ...', flush=True)
         core, callback = core_times(), callback_times()
         after_idle = core_times(2000, idle=IDLE)
         print(f'4/5 lockstep against the echo, then the controller, {seconds} s simulated '
               'each ...', flush=True)
         steps = {'echo': lockstep(ECHO, seconds, env),
-                 'controller': lockstep(CONTROLLER, seconds, env)}
+                 'controller': lockstep(controller, seconds, env)}
     finally:
         rclpy.try_shutdown()
     print('5/5 reference simulation ...', flush=True)
@@ -338,12 +346,15 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ['echo']:
         return spin_node(EchoNode, 'echo', sys.argv)
-    parser = argparse.ArgumentParser(prog='python -m adaptive_regulator.bench',
+    parser = argparse.ArgumentParser(prog='bench',
                                      description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--seconds', type=float, default=10.0,
                         help='length of each latency and lockstep run [s]')
     parser.add_argument('--domain-id', type=int, default=random.randint(1, 101),
                         help='ROS_DOMAIN_ID to use (default: a random one)')
+    parser.add_argument('--controller', default=CONTROLLER[0], metavar='MODULE',
+                        help='the controller of the loop and lockstep figures, run as '
+                        '"python -m MODULE --ros-args --params-file ..." (default: %(default)s)')
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument('--core', action='store_true',
                       help='only the figures without DDS, in seconds: core_compute_p50_us, '
@@ -370,7 +381,8 @@ def main(argv=None):
         print(f'wrote {folder.resolve() / "profile.png"}')
         return 0
     folder = new_run_dir('bench')
-    result = core_figures(core_times()) if args.core else run(args.seconds, args.domain_id)
+    result = core_figures(core_times()) if args.core else \
+        run(args.seconds, args.domain_id, [args.controller])
     (folder / 'bench.json').write_text(json.dumps(result, indent=2) + '\n')
     text = table(result)
     (folder / 'bench.md').write_text(text + '\n')

@@ -14,7 +14,6 @@
 
 """The one way every node here is run: init, build, spin until done or signalled, shut down."""
 
-import os
 import signal
 import time
 
@@ -27,17 +26,6 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 ACK_TIMEOUT = 5.0   # [s] at most, at exit, for reliable readers to acknowledge the last samples
-
-
-def private_env(domain):
-    """
-    Return this process's environment on ROS_DOMAIN_ID ``domain``, discovery on localhost only.
-
-    For the processes a command starts (demo, bench): they see no other ROS
-    user on the machine; PYTHONUNBUFFERED so that their logs arrive line by line.
-    """
-    return {**os.environ, 'ROS_DOMAIN_ID': str(domain),
-            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
 
 
 def wait_for_acks(node, timeout):
@@ -62,7 +50,7 @@ def spin_node(factory, name, args=None, drain=0.0):
     still to be resent with it), then destroy_node(), then rclpy.try_shutdown().
     Own signal handlers: rclpy's would invalidate the context while a callback
     may be publishing (RCLError at exit).  The EventsExecutor halves the CPU of
-    the default one (notes section 7); in rclpy 7.1.6 its spin() without a
+    the default one (docs/performance.md); in rclpy 7.1.6 its spin() without a
     timeout never runs timers, hence the loop with a timeout.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

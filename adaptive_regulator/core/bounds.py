@@ -21,9 +21,7 @@ moves, using |tanh| <= 1, |sgn| <= 1 and the estimate boxes.
 
 import numpy as np
 
-
-class EffortLimitError(ValueError):
-    """The a-priori torque bound exceeds the actuators' effort limits."""
+from .errors import ConfigError
 
 
 def torque_bound_eq29(config):
@@ -44,7 +42,7 @@ def torque_bound_eq29(config):
 
 def torque_bound_per_joint(config):
     """
-    Return the per-joint bound tau_bar (n,) of notes section 6, still guaranteed.
+    Return the per-joint bound tau_bar (n,) of docs/design.md, still guaranteed.
 
     |tau_i| <= sum_j |Y_ij|max phi_bar_j + ||Kp||_2 sum_k Y_J_bound_ik phi_bar_J,k + kv_i,
     since |Y_J(q, Kp Tanh(e))_ik| <= ||Kp Tanh(e)|| Y_J_bound_ik <= ||kp|| Y_J_bound_ik.
@@ -58,7 +56,7 @@ def torque_bound_per_joint(config):
 
 def check_effort_limits(config, allow_exceed=False):
     """
-    Raise EffortLimitError if a per-joint bound exceeds ``config.effort_limits``.
+    Raise ConfigError (effort_limits) if a per-joint bound exceeds ``config.effort_limits``.
 
     Returns the per-joint bound.  With ``allow_exceed`` the check only reports.
     """
@@ -67,9 +65,9 @@ def check_effort_limits(config, allow_exceed=False):
     if limits is not None and not allow_exceed and np.any(bound > limits):
         over = [f'joint {i}: bound {b:.2f} N m > limit {lim:.2f} N m'
                 for i, (b, lim) in enumerate(zip(bound, limits)) if b > lim]
-        raise EffortLimitError('effort_limits: the a-priori torque bound exceeds the '
-                               'limits (' + '; '.join(over) + '); lower kp or kv, tighten '
-                               'the boxes, or allow it explicitly')
+        raise ConfigError('effort_limits', 'the a-priori torque bound exceeds the limits ('
+                          + '; '.join(over) + '); lower kp or kv, tighten the boxes, or set '
+                          'allow_exceeding_limits')
     return bound
 
 

@@ -23,7 +23,7 @@ the rotation of link f in the base frame, the end effector is
     p(q) = sum_f R_f(q) t_f,        x = R_c p(q)          (eq. 3)
 
 Rotations are known, so x is linear in the components t_fj; those named in
-``uncertain`` are phi_J (Property 6).  The gravity torque is linear in the
+``kinematic_parameters`` are phi_J (Property 6).  The gravity torque is linear in the
 products m_l t_fj and m_l c_lj (c_l the centre of mass in link l), which are
 regrouped numerically into identifiable base parameters phi (eq. 6).
 
@@ -35,12 +35,10 @@ Only links on the base-tip path carry mass: links hanging off it (fingers
 beyond tip_link, say) are ignored.
 """
 
-import os
-
 import numpy as np
-import pybullet_data
 import yourdfpy
 
+from .errors import ConfigError, vector
 from .models import RobotModel, signum
 
 _AXES = 'xyz'
@@ -67,21 +65,6 @@ def _independent_columns(a, tol):
     return chosen
 
 
-def _vector(name, value, size, lower=-np.inf):
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (size,) or not np.all(np.isfinite(arr)) or np.any(arr < lower):
-        raise ValueError(f'{name}: expected {size} finite values >= {lower}, got {value!r}')
-    return arr
-
-
-def urdf_file(path):
-    """Return ``path``, or the file inside the pybullet_data package for 'pybullet_data/...'."""
-    prefix = 'pybullet_data/'
-    if str(path).startswith(prefix):
-        return os.path.join(pybullet_data.getDataPath(), str(path)[len(prefix):])
-    return str(path)
-
-
 def rpy_matrix(rpy):
     """Return the rotation R = Rz(yaw) Ry(pitch) Rx(roll) of URDF's roll-pitch-yaw [rad]."""
     (sr, sp, sy), (cr, cp, cy) = np.sin(rpy), np.cos(rpy)
@@ -94,7 +77,7 @@ class UrdfArm(RobotModel):
     """
     Serial revolute arm read from a URDF; task space x = R_c p_ee (m = 3).
 
-    phi_J: the ``uncertain`` translation components ('<joint>.x', 'tool.z', ...),
+    phi_J: the ``kinematic_parameters``, translation components ('<joint>.x', 'tool.z', ...),
     then 'known' (true value 1) lumping the known components that move with
     some joint.  phi: the base gravity parameters ('<link>.moment_<axis>', see
     ``describe_phi``), then 'Fs<i>' when ``friction``.  ``samples`` seeded
@@ -107,25 +90,25 @@ class UrdfArm(RobotModel):
     """
 
     def __init__(self, *, urdf_path, base_link, tip_link, tool_offset=(0.0, 0.0, 0.0),
-                 uncertain=None, camera_rotation=np.eye(3), gravity=9.81, friction=False,
-                 samples=128, seed=0):
-        robot = yourdfpy.URDF.load(urdf_file(urdf_path), load_meshes=False,
+                 kinematic_parameters=None, camera_rotation=np.eye(3), gravity=9.81,
+                 friction=False, samples=128, seed=0):
+        robot = yourdfpy.URDF.load(urdf_path, load_meshes=False,
                                    build_scene_graph=False, load_collision_meshes=False).robot
         self.camera_rotation = np.asarray(camera_rotation, dtype=float)
         rc = self.camera_rotation
         if rc.shape != (3, 3) or not np.allclose(rc @ rc.T, np.eye(3), atol=1e-9) \
                 or np.linalg.det(rc) < 0:
-            raise ValueError(f'camera_rotation: expected a 3x3 rotation matrix, got {rc!r}')
+            raise ConfigError('camera_rotation', f'expected a 3x3 rotation matrix, got {rc!r}')
         if not (np.isfinite(gravity) and gravity >= 0):
-            raise ValueError(f'gravity: expected a magnitude >= 0, got {gravity!r}')
+            raise ConfigError('gravity', f'expected a magnitude >= 0, got {gravity!r}')
         self.gravity = float(gravity)
         self.friction = bool(friction)
         chain = self._chain(robot, base_link, tip_link)
-        self._build_kinematics(chain, _vector('tool_offset', tool_offset, 3))
+        self._build_kinematics(chain, vector('tool_offset', tool_offset, 3))
         self.m = 3
         rng = np.random.default_rng(seed)
         rot = self._rotations(rng.uniform(-np.pi, np.pi, (samples, self.n)))
-        self._build_jacobian(rot, uncertain)
+        self._build_jacobian(rot, kinematic_parameters)
         self._build_gravity(robot, rot)
 
     # -- construction -----------------------------------------------------------------
@@ -136,21 +119,21 @@ class UrdfArm(RobotModel):
         links = {link.name: link for link in robot.links}
         for name, value in (('base_link', base_link), ('tip_link', tip_link)):
             if value not in links:
-                raise ValueError(f"{name}: no link '{value}' in the URDF")
+                raise ConfigError(name, f"no link '{value}' in the URDF")
         parent_joint = {joint.child: joint for joint in robot.joints}
         chain, link = [], tip_link
         while link != base_link:
             if link not in parent_joint or len(chain) > len(parent_joint):
-                raise ValueError(f"base_link: '{base_link}' is not an ancestor of tip_link "
-                                 f"'{tip_link}'")
+                raise ConfigError('base_link', f"'{base_link}' is not an ancestor of tip_link "
+                                  f"'{tip_link}'")
             chain.append(parent_joint[link])
             link = parent_joint[link].parent
         for joint in chain:
             if joint.type not in ('revolute', 'continuous', 'fixed'):
-                raise ValueError(f"urdf_path: joint '{joint.name}' is {joint.type}; only "
-                                 'revolute, continuous and fixed joints are supported')
+                raise ConfigError('urdf_path', f"joint '{joint.name}' is {joint.type}; only "
+                                  'revolute, continuous and fixed joints are supported')
             if joint.mimic is not None:
-                raise ValueError(f"urdf_path: joint '{joint.name}' mimics another joint")
+                raise ConfigError('urdf_path', f"joint '{joint.name}' mimics another joint")
         return chain[::-1]
 
     def _build_kinematics(self, chain, tool_offset):
@@ -167,7 +150,7 @@ class UrdfArm(RobotModel):
                 continue
             axis = np.asarray(joint.axis, dtype=float)
             if not np.linalg.norm(axis) > 0:
-                raise ValueError(f"urdf_path: joint '{joint.name}' has a zero axis")
+                raise ConfigError('urdf_path', f"joint '{joint.name}' has a zero axis")
             axis = axis / np.linalg.norm(axis)
             k = _skew(axis)
             self._steps.append((origin[:3, :3], origin[:3, :3] @ k, origin[:3, :3] @ k @ k,
@@ -180,7 +163,7 @@ class UrdfArm(RobotModel):
             friction = joint.dynamics.friction if joint.dynamics is not None else None
             coulomb.append(0.0 if friction is None else float(friction))
         if not names:
-            raise ValueError('tip_link: no revolute joint between base_link and tip_link')
+            raise ConfigError('tip_link', 'no revolute joint between base_link and tip_link')
         translations.append(tool_offset)
         self.n = len(names)
         self.joint_names = tuple(names)
@@ -211,14 +194,15 @@ class UrdfArm(RobotModel):
         index = {c: k for k, c in enumerate(names)}
         for c in uncertain:
             if c not in index:
-                raise ValueError(f"uncertain: unknown kinematic parameter '{c}' (expected "
-                                 f"'<joint>.x|y|z' or 'tool.x|y|z': {', '.join(names)})")
+                raise ConfigError('kinematic_parameters', f"unknown kinematic parameter '{c}' "
+                                  f"(expected '<joint>.x|y|z' or 'tool.x|y|z': "
+                                  f"{', '.join(names)})")
             if not moving[index[c]]:
-                raise ValueError(f"uncertain: '{c}' does not affect the Jacobian (it lies "
-                                 'before the first joint or along the axes of the joints '
-                                 'before it), so it cannot be estimated')
+                raise ConfigError('kinematic_parameters', f"'{c}' does not affect the Jacobian "
+                                  '(it lies before the first joint or along the axes of the '
+                                  'joints before it), so it cannot be estimated')
         if len(set(uncertain)) != len(uncertain):
-            raise ValueError(f'uncertain: repeated names in {list(uncertain)}')
+            raise ConfigError('kinematic_parameters', f'repeated names in {list(uncertain)}')
         chosen = [index[c] for c in uncertain]
         known = moving & (np.abs(self._values) > 1e-12)
         known[chosen] = False
@@ -357,7 +341,7 @@ class UrdfArm(RobotModel):
 
     def max_reach(self, phi_j_abs):
         """Return ||p_const|| + sum_f ||bound on the moving part of t_f|| (triangle inequality)."""
-        abs_max = np.abs(_vector('phi_j_abs', phi_j_abs, self.p2))
+        abs_max = np.abs(vector('phi_j_abs', phi_j_abs, self.p2))
         moving = np.zeros(self._values.size)
         moving[self._j_used] = np.abs(self._j_weights) @ abs_max
         reach = np.sqrt((moving.reshape(-1, 3) ** 2).sum(-1)).sum()
@@ -374,7 +358,7 @@ class UrdfArm(RobotModel):
         """Return all t_fj: the uncertain ones from phi_J (its 'known' entry ignored)."""
         values = self._values.copy()
         if phi_j is not None:
-            values[self._uncertain] = _vector('phi_j', phi_j, self.p2)[:self._uncertain.size]
+            values[self._uncertain] = vector('phi_j', phi_j, self.p2)[:self._uncertain.size]
         return values
 
     def full_gravity_regressor(self, q):
@@ -383,10 +367,10 @@ class UrdfArm(RobotModel):
 
     def full_values(self, masses=None, coms=None, phi_j=None):
         """Return the products m_l t_fj and m_l c_lj named in ``full_names``."""
-        masses = self.masses if masses is None else _vector('masses', masses, self.masses.size)
+        masses = self.masses if masses is None else vector('masses', masses, self.masses.size)
         coms = self.coms if coms is None else np.asarray(coms, dtype=float)
         if coms.shape != self.coms.shape:
-            raise ValueError(f'coms: expected shape {self.coms.shape}, got {coms.shape}')
+            raise ConfigError('coms', f'expected shape {self.coms.shape}, got {coms.shape}')
         values = self._translations(phi_j)
         return np.array([masses[a - 1] * (coms[a - 1, fj % 3] if com else values[fj])
                          for fj, a, com in self._full])
@@ -396,7 +380,7 @@ class UrdfArm(RobotModel):
         base = self.base_map @ self.full_values(masses, coms, phi_j)
         if not self.friction:
             return base
-        coulomb = self.coulomb if coulomb is None else _vector('coulomb', coulomb, self.n)
+        coulomb = self.coulomb if coulomb is None else vector('coulomb', coulomb, self.n)
         return np.concatenate([base, coulomb])
 
     def phi_bounds(self, mass_lower, mass_upper, phi_j_lower, phi_j_upper, com_lower=None,
@@ -410,17 +394,17 @@ class UrdfArm(RobotModel):
         and the centres of mass and Coulomb levels left out, are the URDF's.
         Conservative: correlations between products are ignored.
         """
-        m_lo = _vector('mass_lower', mass_lower, self.masses.size)
-        m_hi = _vector('mass_upper', mass_upper, self.masses.size)
+        m_lo = vector('mass_lower', mass_lower, self.masses.size)
+        m_hi = vector('mass_upper', mass_upper, self.masses.size)
         t_lo, t_hi = self._translations(phi_j_lower), self._translations(phi_j_upper)
         c_lo, c_hi = (self.coms if c is None else np.asarray(c, dtype=float)
                       for c in (com_lower, com_upper))
         if c_lo.shape != self.coms.shape or c_hi.shape != self.coms.shape:
-            raise ValueError(f'com_lower, com_upper: expected shape {self.coms.shape}')
+            raise ConfigError('com_lower', f'com_lower and com_upper need shape {self.coms.shape}')
         for name, lo, hi in (('mass_upper', m_lo, m_hi), ('phi_j_upper', t_lo, t_hi),
                              ('com_upper', c_lo, c_hi)):
             if np.any(lo > hi):
-                raise ValueError(f'{name}: lies below its lower bound')
+                raise ConfigError(name, 'lies below its lower bound')
         lower, upper = [], []
         for fj, a, com in self._full:
             other = (c_lo[a - 1, fj % 3], c_hi[a - 1, fj % 3]) if com else (t_lo[fj], t_hi[fj])
@@ -432,10 +416,10 @@ class UrdfArm(RobotModel):
         box = (pos @ lower + neg @ upper, pos @ upper + neg @ lower)
         if not self.friction:
             return box
-        fs_lo = self.coulomb if coulomb_lower is None else _vector('coulomb_lower',
-                                                                   coulomb_lower, self.n)
-        fs_hi = self.coulomb if coulomb_upper is None else _vector('coulomb_upper',
-                                                                   coulomb_upper, self.n)
+        fs_lo = self.coulomb if coulomb_lower is None else vector('coulomb_lower',
+                                                                  coulomb_lower, self.n)
+        fs_hi = self.coulomb if coulomb_upper is None else vector('coulomb_upper',
+                                                                  coulomb_upper, self.n)
         return np.concatenate([box[0], fs_lo]), np.concatenate([box[1], fs_hi])
 
     def describe_phi(self):

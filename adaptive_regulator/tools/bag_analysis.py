@@ -33,12 +33,12 @@ import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 
 from .analysis import headline, summarize, write_outputs
-from .bounds import gain_conditions
-from .params import CONTROLLER_NODE, CONTROLLER_PARAMS, load_sections, resolve
-from .plant import PlanarPlant
-from .reference import inertia_bounds, load_scenario
-from .regulator import Estimates, lyapunov
-from .topics import COMMANDS, JOINT_STATES, POSE, split_state, STATE, TYPESTORE
+from .reference import inertia_bounds
+from .scenario import load_scenario
+from ..core.bounds import gain_conditions
+from ..core.plant import PlanarPlant
+from ..core.regulator import Estimates, lyapunov
+from ..nodes.topics import COMMANDS, JOINT_STATES, POSE, split_state, STATE, TYPESTORE
 
 STAMP_TOLERANCE = 1e-6  # [s] float t of a ~/state record vs the joint-state stamp
 SEARCH_WINDOW = 100     # commands to look ahead for the one a record answered
@@ -171,9 +171,7 @@ def main(argv=None):
     parser.add_argument('--trace', help='CSV trace path')
     args = parser.parse_args(argv)
     try:
-        config, _, plant, *_ = load_scenario(*args.params)
-        joints = resolve(CONTROLLER_PARAMS, load_sections(*args.params)[CONTROLLER_NODE],
-                         CONTROLLER_NODE)['joints']
+        config, _, plant, *_, joints = load_scenario(*args.params)
         trace = load_trace(args.bag, config, plant, joints)
     except (ValueError, OSError, AnyReaderError) as err:
         print(f'error: {err}', file=sys.stderr)

@@ -15,7 +15,7 @@
 """
 Monte-Carlo robustness check: N two-link plants drawn from the parameter boxes.
 
-    python -m adaptive_regulator.montecarlo [PARAMS.yaml ...] [--plants N]
+    montecarlo [PARAMS.yaml ...] [--plants N]
         [--duration S] [--seed S] [--chunk C] [--setpoint X Y] [--no-friction]
 
 All N plants run at once: the controller is the core's regulator.step on
@@ -34,10 +34,10 @@ import time
 
 import numpy as np
 
-from .models import TwoLinkArm
-from .reference import load_scenario
-from .regulator import DixonRegulator, Estimates
 from .runs import new_run_dir
+from .scenario import load_scenario
+from ..core.models import TwoLinkArm
+from ..core.regulator import DixonRegulator, Estimates
 
 # True masses: uniform in this range times the sim section's link_masses (the
 # law does not use them, and the paper gives none).
@@ -204,9 +204,9 @@ def report(final, settle, worst, duration):
 
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
-    parser = argparse.ArgumentParser(prog='python -m adaptive_regulator.montecarlo',
+    parser = argparse.ArgumentParser(prog='montecarlo',
                                      description=__doc__.split('\n\n')[0])
-    parser.add_argument('params', nargs='*', default=['config/paper_two_link.yaml'],
+    parser.add_argument('params', nargs='*', default=['paper_two_link.yaml'],
                         help='parameter YAML (gains, boxes, dt, nominal masses)')
     parser.add_argument('--plants', type=int, default=10000)
     parser.add_argument('--duration', type=float, default=20.0, help='simulated time [s]')
@@ -219,7 +219,7 @@ def main(argv=None):
     if args.plants < 1 or args.chunk < 1:
         parser.error('--plants and --chunk must be >= 1')
     try:
-        config, _, plant, _, _, dt, _ = load_scenario(*args.params)
+        config, _, plant, _, _, dt, *_ = load_scenario(*args.params)
         if not isinstance(config.model, TwoLinkArm):
             raise ValueError("model: the Monte-Carlo plant is the 'two_link' arm")
         if plant.friction_model != 'sign' or plant.gravity or np.any(plant.viscous_friction):

@@ -1,0 +1,135 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Factories: the core's objects built from the parameter values of each node.
+
+The values are those of the tables in schema.py, already merged over the
+defaults.  A bad value raises ConfigError naming its parameter.
+"""
+
+import os
+
+import pybullet_data
+
+from ..core.errors import ConfigError, vector
+from ..core.models import build_model
+from ..core.plant import FRICTION_MODELS, JointFriction, PlanarPlant
+from ..core.regulator import check_estimates, RegulatorConfig
+from ..core.urdf_model import rpy_matrix, UrdfArm
+
+
+def urdf_file(path):
+    """Return ``path``, or the file inside the pybullet_data package for 'pybullet_data/...'."""
+    prefix = 'pybullet_data/'
+    if str(path).startswith(prefix):
+        return os.path.join(pybullet_data.getDataPath(), str(path)[len(prefix):])
+    return str(path)
+
+
+def regulator_from_params(values, current=None, changed=''):
+    """
+    Build (RegulatorConfig, Estimates) from controller parameter values.
+
+    ``current``, the Estimates of a running controller, then replace the initial
+    values: they must fit the new boxes, or ConfigError names ``changed`` (the
+    updated parameters).
+    """
+    joints = list(values['joints'])
+    if len(set(joints)) != len(joints) or not joints:
+        raise ConfigError('joints', f'need distinct joint names, got {joints}')
+    model = _model(values, len(joints))
+    if values['model'] == 'urdf' and joints != list(model.joint_names):
+        raise ConfigError('joints', f'must be the URDF chain joints in order: '
+                          f'{list(model.joint_names)}')
+    keys = ('setpoint', 'kp', 'kv', 'epsilon', 'phi_initial', 'phi_lower', 'phi_upper',
+            'phi_j_initial', 'phi_j_lower', 'phi_j_upper', 'sign_smoothing', 'effort_limits')
+    given = {k: values[k] for k in keys}
+    for key, size in (('gamma_dynamic', model.p), ('gamma_kinematic', model.p2)):
+        given[key] = values[key] * size if len(values[key]) == 1 else values[key]
+    if values['model'] == 'urdf':
+        given.update(_derived_phi_box(model, values, initial=current is None))
+    if current is None:
+        return RegulatorConfig.create(model, **given)
+    # The lower bounds stand in for the initial values (they lie in their boxes once the
+    # boxes are valid); the current estimates are what must fit.
+    given['phi_initial'], given['phi_j_initial'] = given['phi_lower'], given['phi_j_lower']
+    config, _ = RegulatorConfig.create(model, **given)
+    check_estimates(config, current, changed, "the controller's current")
+    return config, current
+
+
+def _model(values, n):
+    """Build the RobotModel that ``values['model']`` names."""
+    if values['model'] != 'urdf':
+        return build_model(values['model'], n, values['gravity'])
+    names = list(values['kinematic_parameters'])
+    path = urdf_file(values['urdf_path'])
+    if not os.path.isfile(path):
+        raise ConfigError('urdf_path', f"no URDF file at '{values['urdf_path']}'")
+    camera_rpy = vector('camera_rpy', values['camera_rpy'], 3)
+    return UrdfArm(urdf_path=path, base_link=values['base_link'], tip_link=values['tip_link'],
+                   tool_offset=values['tool_offset'],
+                   kinematic_parameters=None if names == ['default'] else names,
+                   camera_rotation=rpy_matrix(camera_rpy), gravity=values['gravity'])
+
+
+def _derived_phi_box(model, values, initial=True):
+    """Return phi_initial, phi_lower and phi_upper of a URDF model from the mass scales."""
+    if initial and not values['mass_scale_lower'] <= values['mass_scale_initial'] <= \
+            values['mass_scale_upper']:
+        raise ConfigError('mass_scale_initial', 'must lie in [mass_scale_lower, '
+                          'mass_scale_upper]')
+    for key in ('phi_j_initial', 'phi_j_lower', 'phi_j_upper'):
+        if len(values[key]) != model.p2:
+            raise ConfigError(key, f'expected {model.p2} values, one per phi_J entry '
+                              f'{list(model.phi_j_names)}')
+    lower, upper = model.phi_bounds(model.masses * values['mass_scale_lower'],
+                                    model.masses * values['mass_scale_upper'],
+                                    values['phi_j_lower'], values['phi_j_upper'])
+    initial = model.phi_values(masses=model.masses * values['mass_scale_initial'],
+                               phi_j=values['phi_j_initial'])
+    return {'phi_initial': initial, 'phi_lower': lower, 'phi_upper': upper}
+
+
+def plant_from_params(values):
+    """
+    Build (plant, q0, qdot0, dt) from plant parameter values.
+
+    plant is a PlanarPlant for the built-in arm and a JointFriction (the URDF
+    holds the rest) for a urdf_path arm, whose joint count PyBulletArm checks.
+    """
+    urdf = bool(values['urdf_path'])
+    n = len(values['initial_positions'] if urdf else values['joints'])
+    arrays = {key: vector(key, values[key], n) for key in ('initial_positions',
+                                                           'initial_velocities')}
+    arrays.update({key: vector(key, values[key], 3) for key in ('tool_offset', 'camera_rpy')})
+    arrays.update({key: vector(key, values[key], n, minimum=0.0)
+                   for key in ('coulomb_friction', 'viscous_friction')})
+    if not urdf:        # a URDF holds its own body
+        arrays.update({key: vector(key, values[key], n, positive=True)
+                       for key in ('link_lengths', 'link_masses')})
+    if urdf and not values['tip_link']:
+        raise ConfigError('tip_link', 'a urdf_path arm needs the link of its end effector')
+    if values['friction_model'] not in FRICTION_MODELS:
+        raise ConfigError('friction_model', f"'{values['friction_model']}' is not one of "
+                          f'{FRICTION_MODELS}')
+    friction = (arrays['coulomb_friction'], arrays['viscous_friction'])
+    options = (values['friction_model'], float(values['friction_smoothing']))
+    if urdf:
+        plant = JointFriction(*friction, *options)
+    else:
+        plant = PlanarPlant(arrays['link_lengths'], arrays['link_masses'], *friction,
+                            float(values['gravity']), *options)
+    return plant, arrays['initial_positions'], arrays['initial_velocities'], values['time_step']

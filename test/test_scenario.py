@@ -1,0 +1,86 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Parameter files as the tools read them: merged as a node merges them, found from anywhere."""
+
+import os
+import subprocess
+import sys
+
+from adaptive_regulator.core.errors import ConfigError
+from adaptive_regulator.tools.scenario import find_config, load_scenario, load_sections
+import pytest
+import rclpy
+from rclpy.node import Node
+import yaml
+
+
+def write(path, sections):
+    path.write_text(yaml.safe_dump({k: {'ros__parameters': v} for k, v in sections.items()}))
+    return str(path)
+
+
+def test_files_merge_as_repeated_params_files_do_for_a_node(tmp_path, ros_env):
+    """Wildcards and node sections over two files: load_sections gives what rcl gives a node."""
+    first = write(tmp_path / 'a.yaml', {'/**': {'shared': 1.0, 'both': 'wild-a'},
+                                        'regulator': {'own': [1.0, 2.0], 'both': 'node-a'}})
+    second = write(tmp_path / 'b.yaml', {'/**': {'shared': 2.0, 'both': 'wild-b',
+                                                 'late': True},
+                                         '/regulator': {'own': [3.0]}})
+    args = ['--ros-args', '--params-file', first, '--params-file', second]
+    rclpy.init(args=args)
+    try:
+        node = Node('regulator', automatically_declare_parameters_from_overrides=True)
+        seen = {p.name: p.value for p in node._parameters.values()
+                if p.name not in ('use_sim_time', 'start_type_description_service')}
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    seen = {k: list(v) if isinstance(v, (list, tuple)) or hasattr(v, 'tolist') else v
+            for k, v in seen.items()}
+    assert load_sections(first, second)['regulator'] == seen
+    assert seen == {'shared': 2.0, 'both': 'node-a', 'own': [3.0], 'late': True}
+
+
+def test_values_have_the_types_rclpy_gives_them(tmp_path):
+    path = write(tmp_path / 'c.yaml', {'sim': {'gui': True, 'noise_seed': 3, 'time_step': 0.002,
+                                               'joints': ['a', 'b']}})
+    assert load_sections(path) == {'sim': {'gui': True, 'noise_seed': 3, 'time_step': 0.002,
+                                           'joints': ['a', 'b']}}
+    # A node refuses a mixed list outright; rclpy's reader gives the string '[1, 0.5]'.
+    mixed = write(tmp_path / 'd.yaml', {'sim': {'initial_positions': [1, 0.5]}})
+    with pytest.raises(ConfigError, match='^initial_positions: expected a double'):
+        load_scenario('config/paper_two_link.yaml', mixed)
+    integer = write(tmp_path / 'e.yaml', {'regulator': {'epsilon': 1}})
+    with pytest.raises(ConfigError, match=r'^epsilon: expected a double \(write 1.0'):
+        load_scenario('config/paper_two_link.yaml', integer)
+
+
+def test_shipped_configs_are_found_from_any_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = find_config('config/paper_two_link.yaml')
+    assert os.path.isfile(path) and os.path.isabs(path)
+    assert find_config('paper_two_link.yaml') == path
+    assert load_scenario('config/kuka_iiwa.yaml').config.model.n == 7
+    with pytest.raises(ConfigError, match="^params_file: no file 'config/nope.yaml'"):
+        find_config('config/nope.yaml')
+
+
+def test_reference_runs_from_another_folder(tmp_path):
+    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.tools.reference',
+                           'config/paper_two_link.yaml', '--duration', '0.1', '--quiet',
+                           '--summary', 'summary.json'], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / 'summary.json').is_file()

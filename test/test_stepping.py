@@ -1,0 +1,89 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The plant's stepping rules without DDS: watchdog, lockstep, real-time catch-up, duration."""
+
+import numpy as np
+from sim_bridge.stepping import MAX_LAG_STEPS, Stepping
+
+DT = 0.0625     # a power of two: the tick times below are exact in binary
+
+
+def lockstep(**kwargs):
+    return Stepping('lockstep', 2, DT, command_timeout=0.05, lockstep_timeout=1.0, **kwargs)
+
+
+def realtime(**kwargs):
+    return Stepping('realtime', 2, DT, command_timeout=0.05, lockstep_timeout=1.0, **kwargs)
+
+
+def step_all(stepping, efforts):
+    for _ in efforts:
+        stepping.stepped()
+    return efforts
+
+
+def test_watchdog_zeroes_a_command_older_than_the_timeout():
+    s = realtime()
+    s.on_command(np.array([2.0, -1.0]), 10.0, True)
+    np.testing.assert_array_equal(s.watchdog_effort(10.049), [2.0, -1.0])
+    np.testing.assert_array_equal(s.watchdog_effort(10.0501), [0.0, 0.0])
+    np.testing.assert_array_equal(realtime().watchdog_effort(0.0), [0.0, 0.0])   # none yet
+
+
+def test_lockstep_republishes_state_0_until_subscribers_match_then_steps_per_command():
+    s = lockstep()
+    s.published(0.0)
+    assert s.on_tick(0.1) == ([], True)
+    assert s.on_command(np.ones(2), 0.15, subscribers_ready=False) == []
+    assert not s.started and s.k == 0
+    efforts = s.on_command(np.array([1.0, 2.0]), 0.2, subscribers_ready=True)
+    assert s.started and [e.tolist() for e in step_all(s, efforts)] == [[1.0, 2.0]]
+    s.published(0.2)
+    assert s.on_tick(0.3) == ([], False)        # started: no re-publishing, answer not late
+    assert len(step_all(s, s.on_command(np.zeros(2), 0.35, True))) == 1 and s.k == 2
+
+
+def test_lockstep_steps_on_the_watchdog_when_the_answer_is_late():
+    s = lockstep()
+    step_all(s, s.on_command(np.array([3.0, 3.0]), 0.0, True))
+    s.published(0.0)
+    assert s.on_tick(0.9) == ([], False)
+    efforts, republish = s.on_tick(1.01)
+    assert not republish and s.lockstep_timeouts == 1
+    np.testing.assert_array_equal(efforts, [[0.0, 0.0]])   # the last command is 1 s old
+
+
+def test_realtime_runs_the_steps_due_and_re_anchors_when_far_behind():
+    s = realtime()
+    efforts, _ = s.on_tick(5.0)          # the first tick anchors state 0 one period back
+    assert len(step_all(s, efforts)) == 1
+    assert len(step_all(s, s.on_tick(5.0 + 3.5 * DT)[0])) == 3        # k = 4 due by now
+    behind = s.on_tick(5.0 + 100 * DT)[0]          # 96 steps late: catch up one, re-anchor
+    assert len(step_all(s, behind)) == 1 and s.re_anchored == 1
+    assert len(s.on_tick(5.0 + 100.5 * DT)[0]) == 0
+    assert len(s.on_tick(5.0 + (100 + MAX_LAG_STEPS) * DT)[0]) == MAX_LAG_STEPS   # the most
+
+
+def test_nothing_is_stepped_after_the_duration():
+    s = lockstep(last_step=3)
+    s.published(0.0)
+    for _ in range(3):
+        assert len(step_all(s, s.on_command(np.ones(2), 0.0, True))) == 1
+    assert s.finished and s.on_command(np.ones(2), 0.0, True) == []
+    assert s.on_tick(5.0) == ([], False)
+    s = realtime(last_step=3)
+    assert len(step_all(s, s.on_tick(1.0)[0])) == 1
+    assert len(step_all(s, s.on_tick(1.0 + 8 * DT)[0])) == 2      # 8 due, 2 left
+    assert s.finished and s.on_tick(2.0) == ([], False)
