@@ -36,6 +36,7 @@ sim:
     # is close to the paper's [2.38, 0.84] (docs/design.md, "The Sec. V numbers").
     link_lengths: [1.80, 0.81]
     link_masses: [3.0, 1.5]         # not given in the paper (docs/design.md)
+    effort_limits: [500.0, 200.0]   # the drives saturate here, as the controller assumes
     coulomb_friction: [0.0, 0.0]    # friction-free; see paper_two_link_friction.yaml
     viscous_friction: [0.0, 0.0]
     friction_model: sign

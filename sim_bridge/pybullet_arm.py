@@ -73,8 +73,10 @@ class PyBulletArm:
                                       flags=pybullet.URDF_USE_INERTIA_FROM_FILE, **self._call)
         self.tip, self.joints = self._chain(tip_link)
         self.n = len(self.joints)
-        self.joint_names = [pybullet.getJointInfo(self.body, j, **self._call)[1].decode()
-                            for j in self.joints]
+        infos = [pybullet.getJointInfo(self.body, j, **self._call) for j in self.joints]
+        self.joint_names = [info[1].decode() for info in infos]
+        # The URDF's <limit effort>; 0 where it gives none (no limit).
+        self.effort_limits = np.array([info[10] if info[10] > 0 else np.inf for info in infos])
         if len(q0) != self.n or len(qdot0) != self.n:
             self.close()
             raise ConfigError('initial_positions', f'the arm has {self.n} joints '
@@ -138,6 +140,10 @@ class PyBulletArm:
         states = pybullet.getJointStates(self.body, self.joints, **self._call)
         self._q = np.array([s[0] for s in states])
         self._qdot = np.array([s[1] for s in states])
+
+    def finite(self):
+        """Return True while q and qdot hold only finite numbers (PyBullet lets NaN through)."""
+        return bool(np.isfinite(self._q).all() and np.isfinite(self._qdot).all())
 
     def state(self):
         """Return (q, qdot) as arrays (copies)."""

@@ -87,6 +87,7 @@ class SimNode(Node):
             else:
                 self.arm = PyBulletArm.planar(plant, values['joints'], q0, qdot0, self.dt,
                                               values['gui'])
+                self.arm.effort_limits = np.asarray(values['effort_limits'], dtype=float)
         except pybullet.error as err:
             raise ConfigError('urdf_path', f"cannot load '{values['urdf_path']}': {err}") from err
         self.joint_names = self.arm.joint_names
@@ -96,6 +97,8 @@ class SimNode(Node):
         self.stepping = Stepping(self.mode, self.arm.n, self.dt, values['command_timeout'],
                                  values['lockstep_timeout'], last_step)
         self.effort = np.zeros(self.arm.n)      # applied during the step that led to state k
+        self.saturated = 0                      # commands clipped at the effort limits
+        self.exit_code = 0
         self.progress_mark = (0, time.monotonic())
 
         # One message object per topic, refilled every step.
@@ -133,9 +136,15 @@ class SimNode(Node):
             return
         started = self.stepping.started
         ready = self.state_pub.get_subscription_count() >= self.wait_for_subscribers
-        # A copy: rosbags may share its buffer.
-        efforts = self.stepping.on_command(np.array(msg.data, dtype=float), time.monotonic(),
-                                           ready)
+        # Saturated at the limits, as a drive does (np.clip copies: rosbags may share its buffer).
+        limits = self.arm.effort_limits
+        command = np.clip(msg.data, -limits, limits)
+        if not np.array_equal(command, msg.data):
+            self.saturated += 1
+            self.get_logger().warn(f'command {np.round(msg.data, 3).tolist()} N m saturated at '
+                                   f'the effort limits {limits.tolist()} ({self.saturated} so '
+                                   'far)', throttle_duration_sec=2.0)
+        efforts = self.stepping.on_command(command, time.monotonic(), ready)
         if self.stepping.started and not started:
             self.progress_mark = (self.k, time.monotonic())
             self.get_logger().info('controller answered; simulated time starts')
@@ -160,6 +169,9 @@ class SimNode(Node):
         """Apply each effort for one step, then measure and publish the new state."""
         for effort in efforts:
             self.arm.step(effort)
+            if not self.arm.finite():
+                self.stop_diverged(effort)
+                return
             self.stepping.stepped()
             self.effort = effort
             self.measure()
@@ -174,6 +186,15 @@ class SimNode(Node):
             self.get_logger().info(f'duration reached at t = {self.k * self.dt:.3f} s')
             self.timer.cancel()
             self.finished.set_result(True)
+
+    def stop_diverged(self, effort):
+        """Stop with exit code 1, publishing nothing more: the physics left finite numbers."""
+        self.get_logger().error(f'the simulation diverged at step {self.k + 1} (state not '
+                                f'finite after effort {effort.tolist()} N m); stopping')
+        self.exit_code = 1
+        self.timer.cancel()
+        if not self.finished.done():
+            self.finished.set_result(False)
 
     def measure(self):
         """Record the (noisy) tip position of state k for the delayed pose."""

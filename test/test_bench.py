@@ -61,13 +61,12 @@ class SlowRegulator(RegulatorNode):
 
 sys.exit(spin_node(SlowRegulator, 'regulator', sys.argv))
 """
-# [s] added to every joint-state callback of the slowed controller: short enough to keep up
-# with 1 kHz (a controller that falls behind answers old states, which bench cannot pair).
+# [s] added to every joint-state callback of the slowed controller.
 DELAY = 0.0005
 
 
 def test_bench_writes_every_figure_and_sees_a_slowed_controller(processes, tmp_path):
-    """A controller that sleeps 0.5 ms per state shows as >= 0.5 ms loop and lockstep steps."""
+    """A controller that sleeps 0.5 ms per state shows as lockstep steps of >= 0.5 ms."""
     (tmp_path / 'slow_regulator.py').write_text(f'DELAY = {DELAY}\n' + SLOW_CONTROLLER)
     processes.env['PYTHONPATH'] = os.pathsep.join(
         [str(tmp_path)] + [p for p in [os.environ.get('PYTHONPATH')] if p])
@@ -78,16 +77,14 @@ def test_bench_writes_every_figure_and_sees_a_slowed_controller(processes, tmp_p
     result = json.loads((folder / 'bench.json').read_text())
     for key in REQUIRED:
         assert _get(result, key) > 0, key
-    loop, echo = result['loop'], result['echo']
-    assert echo['samples'] > 100 and loop['samples'] > 100   # about 1000 states each
+    assert result['echo']['samples'] > 100 and result['loop']['samples'] > 100
     # Lockstep pairs every command with its state: each step takes at least the sleep.
     # (Not against the echo's step: the loops are bistable, an echo run can be the slower.)
     steps = result['lockstep']
     assert steps['controller']['wall_us_per_step'] >= DELAY * 1e6
-    # In real time a state's answer is the first command before the next state: a loop that
-    # keeps up shows the sleep in its round trip, one that cannot shows unanswered states.
-    assert loop['rtt_p50_us'] >= DELAY * 1e6 or loop['unanswered'] > 3 * max(
-        echo['unanswered'], 30), (loop, echo)
+    # Not the real-time round trip: it pairs a state with the first command after it, so a
+    # controller that falls behind (or a loaded machine) shows as unanswered states and a
+    # p50 that can even be lower than the echo's (docs/performance.md).
     assert (folder / 'bench.md').read_text() in out                # the table is printed
 
 

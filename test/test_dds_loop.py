@@ -15,6 +15,8 @@
 """End to end over DDS: PyBullet plant and controller as separate processes, in lockstep."""
 
 import os
+import re
+import time
 
 from adaptive_regulator.nodes import topics
 from adaptive_regulator.tools.analysis import summarize
@@ -24,6 +26,7 @@ from adaptive_regulator.tools.reference import simulate
 from adaptive_regulator.tools.scenario import load_scenario
 import numpy as np
 import pytest
+import yaml
 
 BASE = 'config/paper_two_link.yaml'
 TOOL = 'config/unknown_tool_length.yaml'
@@ -65,3 +68,21 @@ def test_unknown_tool_length_still_converges(ros_env, tmp_path):
     assert dds['final_error_norm'] < 1e-3
     assert dds['effort_within_bound']
     assert dds['settle_time_1mm'] == pytest.approx(ref['settle_time_1mm'], rel=0.10)
+
+
+@pytest.mark.dds
+def test_an_early_exit_ends_the_demo_within_2_s_with_the_reason(ros_env, tmp_path):
+    """The controller refuses to start (bound above the limits): the demo stops at once."""
+    low = tmp_path / 'low_limits.yaml'
+    low.write_text(yaml.safe_dump({'regulator': {'ros__parameters': {
+        'effort_limits': [100.0, 100.0]}}}))
+    with pytest.raises(RuntimeError) as err:
+        run_demo([BASE, str(low)], 40.0, tmp_path, int(os.environ['ROS_DOMAIN_ID']),
+                 timeout=400)
+    ended = time.time()
+    message = str(err.value)
+    assert 'controller exited with code 2' in message
+    assert 'effort_limits: the a-priori torque bound exceeds the limits' in message
+    # The controller's FATAL line carries its wall-clock stamp: the demo ended within 2 s.
+    fatal = float(re.search(r'\[FATAL\] \[(\d+\.\d+)\]', message).group(1))
+    assert 0 <= ended - fatal < 2.0

@@ -29,6 +29,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
+from sim_bridge.arm_urdf import planar_arm_urdf
 from std_msgs.msg import Float64MultiArray
 
 pytestmark = pytest.mark.dds
@@ -124,6 +125,43 @@ def test_lockstep_waits_for_commands_and_steps_once_per_command(processes, probe
     probe.spin_for(0.5)
     assert step_of(probe.states[-1]) == k + 1
     assert step_of(probe.poses[-1]) == k + 1  # pose_rate 1000 Hz: a pose every step
+
+
+def test_a_huge_command_is_saturated_like_a_drive_and_the_arm_answers_the_next(processes,
+                                                                               probe):
+    sim = start_sim(processes, 'mode:=lockstep', 'lockstep_timeout:=30.0')
+    probe.spin_until(lambda: probe.send([0.0, 0.0]) or probe.spin_for(0.2)
+                     or (probe.states and step_of(probe.states[-1]) > 0), 30, 'the first step')
+    k = step_of(probe.states[-1])
+    probe.send([1e308, -1e308])
+    probe.spin_until(lambda: step_of(probe.states[-1]) > k, 5, 'the saturated step')
+    state = probe.states[-1]
+    assert list(state.effort) == [500.0, -200.0]         # effort_limits of the sim section
+    assert np.isfinite(state.position).all() and np.isfinite(state.velocity).all()
+    probe.send([1.0, -2.0])
+    probe.spin_until(lambda: step_of(probe.states[-1]) > k + 1, 5, 'the next step')
+    assert list(probe.states[-1].effort) == [1.0, -2.0]
+    assert np.isfinite(probe.states[-1].position).all()
+    processes.stop(sim)
+    assert 'saturated at the effort limits [500.0, 200.0]' in sim.stdout.read()
+
+
+def test_a_diverging_simulation_stops_with_exit_1_and_publishes_no_nan(processes, probe,
+                                                                       tmp_path):
+    # The built-in arm's URDF has no <limit effort>: a URDF arm without limits saturates
+    # nothing, so an absurd command reaches the physics.
+    urdf = tmp_path / 'arm.urdf'
+    urdf.write_text(planar_arm_urdf([1.8, 0.81], [3.0, 1.5], ['joint1', 'joint2']))
+    sim = start_sim(processes, 'mode:=lockstep', 'lockstep_timeout:=30.0',
+                    f'urdf_path:={urdf}', 'tip_link:=link2', 'tool_offset:=[0.81, 0.0, 0.0]')
+    probe.spin_until(lambda: probe.send([0.0, 0.0]) or probe.spin_for(0.2)
+                     or (probe.states and step_of(probe.states[-1]) > 0), 30, 'the first step')
+    probe.send([1e308, -1e308])
+    assert sim.wait(timeout=20) == 1
+    probe.spin_for(0.3)
+    assert all(np.isfinite(m.position).all() and np.isfinite(m.velocity).all()
+               for m in probe.states)
+    assert 'the simulation diverged' in sim.stdout.read()
 
 
 def test_lockstep_start_waits_for_subscribers_and_pose_latency(processes, probe):

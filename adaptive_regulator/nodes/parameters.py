@@ -17,9 +17,11 @@
 import sys
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException
 import yaml
 
-from ..params.schema import resolve, unknown_name
+from ..core.errors import ConfigError
+from ..params.schema import resolve, type_name, unknown_name
 
 
 def declare_table(node, table):
@@ -29,11 +31,14 @@ def declare_table(node, table):
     Scalars with a range get a FloatingPointRange or IntegerRange, so `ros2 param describe`
     shows it and rclpy rejects out-of-range sets by itself.  Values are then
     checked once more by ``params.resolve`` (the same check the reference
-    simulation applies).  A value given for this node (parameter file or -p)
-    under a name that nothing declared raises ConfigError with the closest name:
-    rclpy alone would ignore it, and the node would run on the default.  Names
-    of '/**' sections are exempt: they are meant for every node, each taking its own.
+    simulation applies).  What rclpy alone would let pass raises ConfigError
+    naming the parameter, where it was given and the fix: a name that nothing
+    declares (the node would run on the default), a value of the wrong type, and
+    an empty list (which rcl drops).  Names of '/**' sections are exempt from the
+    first check: they are meant for every node, each taking its own.
     """
+    sections = file_sections(sys.argv, node.get_name())
+    given = getattr(node, '_parameter_overrides', {})   # rclpy keeps this node's values here
     for p in table:
         descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only)
         if p.lower is not None and isinstance(p.default, float):
@@ -42,29 +47,54 @@ def declare_table(node, table):
         elif p.lower is not None and isinstance(p.default, int):
             descriptor.integer_range = [IntegerRange(
                 from_value=int(p.lower), to_value=int(p.upper), step=1)]
-        node.declare_parameter(p.name, p.default, descriptor)
-    # rclpy keeps the overrides meant for this node (its own and the '/**' ones) here.
-    given = getattr(node, '_parameter_overrides', {})
-    shared = wildcard_names(sys.argv)
+        for path, _, values in sections:
+            if values.get(p.name) == []:
+                raise ConfigError(p.name, f'an empty list in {path}, which ROS drops (the '
+                                  f'node would run on the default {p.default}); give the '
+                                  'values')
+        try:
+            node.declare_parameter(p.name, p.default, descriptor)
+        except InvalidParameterTypeException:
+            raise ConfigError(p.name, f'expected a {type_name(p.default)}, got '
+                              f'{given[p.name].value!r} {_where(p.name, sections)} (write 1.0, '
+                              'not 1, for a double)') from None
+    shared = {name for _, key, values in sections if key == '/**' for name in values}
     undeclared = sorted(name for name in given if not node.has_parameter(name)
                         and name not in shared and not name.startswith('qos_overrides.'))
     if undeclared:
-        raise unknown_name(undeclared[0], [p.name for p in table], node.get_name())
+        err = unknown_name(undeclared[0], [p.name for p in table], node.get_name())
+        raise ConfigError(err.parameter, f'{err.reason} ({_where(err.parameter, sections)})')
     return resolve(table, plain({p.name: node.get_parameter(p.name).value for p in table}),
                    node.get_name())
 
 
-def wildcard_names(argv):
-    """Return the names set under '/**' in the parameter files that ``argv`` names."""
-    names = set()
+def file_sections(argv, node_name):
+    """
+    Return [(path, key, {name: value})] of the sections meant for ``node_name``.
+
+    They are the '/**' and the node's own sections of the parameter files that
+    ``argv`` names with --params-file, in order.  rcl has read the files already
+    and refused any it cannot parse.
+    """
+    found = []
     for flag, path in zip(argv, argv[1:]):
-        if flag == '--params-file':
-            try:
-                with open(path, encoding='utf-8') as stream:
-                    names.update(yaml.safe_load(stream)['/**']['ros__parameters'])
-            except (OSError, yaml.YAMLError, KeyError, TypeError):
-                pass    # no '/**' section (rcl has already refused a file it cannot read)
-    return names
+        if flag != '--params-file':
+            continue
+        try:
+            with open(path, encoding='utf-8') as stream:
+                data = yaml.safe_load(stream)
+        except (OSError, yaml.YAMLError):
+            continue
+        for key, body in (data or {}).items():
+            if key in ('/**', node_name, '/' + node_name) and isinstance(body, dict):
+                found.append((path, key, body.get('ros__parameters') or {}))
+    return found
+
+
+def _where(name, sections):
+    """Return where ``name`` was given: the last file section that sets it, else -p."""
+    files = [f"in {path}, section '{key}'" for path, key, values in sections if name in values]
+    return files[-1] if files else 'given with -p'
 
 
 def plain(values):

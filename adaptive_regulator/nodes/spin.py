@@ -15,6 +15,7 @@
 """The one way every node here is run: init, build, spin until done or signalled, shut down."""
 
 import signal
+import sys
 import time
 
 import rclpy
@@ -22,6 +23,7 @@ from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
@@ -42,8 +44,10 @@ def spin_node(factory, name, args=None, drain=0.0):
     """
     Build the node with ``factory()`` and spin it; return the process exit code.
 
-    A bad parameter (ValueError, rclpy ParameterException) is logged and gives
-    exit code 2.  The node stops when its optional ``finished`` Future is done,
+    A bad parameter (ValueError, rclpy ParameterException) or a parameter file
+    that rcl cannot read is logged in one line and gives exit code 2.  The exit
+    code is otherwise the node's ``exit_code`` attribute (default 0).  The node
+    stops when its optional ``finished`` Future is done,
     or on SIGINT/SIGTERM; it then keeps handling what has already arrived for
     ``drain`` seconds, waits until reliable readers have acknowledged what it
     published (at most ACK_TIMEOUT: a writer that goes first takes the samples
@@ -53,7 +57,11 @@ def spin_node(factory, name, args=None, drain=0.0):
     the default one (docs/performance.md); in rclpy 7.1.6 its spin() without a
     timeout never runs timers, hence the loop with a timeout.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except rclpy_implementation.RCLError as err:    # rcl cannot read the arguments or a file
+        print(f'[FATAL] [{name}]: not starting: {err}', file=sys.stderr, flush=True)
+        return 2
     try:
         node = factory()
     except (ValueError, ParameterException) as err:
@@ -75,6 +83,7 @@ def spin_node(factory, name, args=None, drain=0.0):
     except ExternalShutdownException:
         pass
     finally:
+        code = getattr(node, 'exit_code', 0)
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code

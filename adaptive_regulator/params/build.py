@@ -109,6 +109,7 @@ def plant_from_params(values):
 
     plant is a PlanarPlant for the built-in arm and a JointFriction (the URDF
     holds the rest) for a urdf_path arm, whose joint count PyBulletArm checks.
+    The built-in arm's effort limits are checked here, read by the plant node.
     """
     urdf = bool(values['urdf_path'])
     n = len(values['initial_positions'] if urdf else values['joints'])
@@ -117,9 +118,9 @@ def plant_from_params(values):
     arrays.update({key: vector(key, values[key], 3) for key in ('tool_offset', 'camera_rpy')})
     arrays.update({key: vector(key, values[key], n, minimum=0.0)
                    for key in ('coulomb_friction', 'viscous_friction')})
-    if not urdf:        # a URDF holds its own body
+    if not urdf:        # a URDF holds its own body and limits
         arrays.update({key: vector(key, values[key], n, positive=True)
-                       for key in ('link_lengths', 'link_masses')})
+                       for key in ('link_lengths', 'link_masses', 'effort_limits')})
     if urdf and not values['tip_link']:
         raise ConfigError('tip_link', 'a urdf_path arm needs the link of its end effector')
     if values['friction_model'] not in FRICTION_MODELS:

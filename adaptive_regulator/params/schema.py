@@ -126,6 +126,9 @@ PLANT_PARAMS = tuple(replace(p, read_only=True) for p in (
           '/joint_states (a URDF arm publishes the names of its URDF joints).'),
     Param('link_lengths', [1.8, 0.81], 'Built-in arm: true link lengths [m] (uniform rods).'),
     Param('link_masses', [3.0, 1.5], 'Built-in arm: true link masses [kg].'),
+    Param('effort_limits', [1000.0, 1000.0], "Built-in arm: the drives' torque limits [N m]; "
+          'every command is saturated at them, as a drive does (a URDF arm uses its '
+          "joints' <limit effort>).  1000 N m is the controller's default effort_limits."),
     Param('coulomb_friction', [0.0, 0.0], 'Static (Coulomb) friction F_s per joint [N m].'),
     Param('viscous_friction', [0.0, 0.0], 'Viscous friction per joint [N m s/rad].'),
     Param('friction_model', 'sign', "Coulomb model: 'sign' (F_s sgn(qdot)), 'tanh' "

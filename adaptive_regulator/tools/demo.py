@@ -38,6 +38,7 @@ from .bag_analysis import load_trace
 from .processes import private_env
 from .runs import new_run_dir
 from .scenario import find_config, load_scenario
+from ..core.bounds import check_effort_limits
 from ..nodes import topics
 
 RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
@@ -48,6 +49,11 @@ RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
             topics.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray'}
 
 
+LAST_LINES = 10          # of a process that exited early, shown in the error
+POLL = 0.05              # [s] between checks that the processes still run
+EARLY_EXIT_GRACE = 1.5   # [s] the processes have to stop after a failure, then SIGKILL
+
+
 def _echo(proc, name, lines):
     """Copy a child's output line by line with a prefix, keeping the lines."""
     for line in proc.stdout:
@@ -55,54 +61,106 @@ def _echo(proc, name, lines):
         print(f'[{name}] {line.rstrip()}', flush=True)
 
 
-def _wait_for_line(proc, lines, text, timeout=60.0):
-    """Wait until ``proc`` has printed a line containing ``text``; raise if it cannot."""
+class Child:
+    """A process the demo started: its name, Popen and the output lines it printed so far."""
+
+    def __init__(self, name, args, env):
+        self.name, self.lines = name, []
+        self.proc = subprocess.Popen([sys.executable, '-m', *args], env=env, text=True,
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+        threading.Thread(target=_echo, args=(self.proc, name, self.lines), daemon=True).start()
+
+    def said(self, text):
+        """Whether the process has printed a line containing ``text``."""
+        return any(text in line for line in self.lines)
+
+    def exit_report(self, code):
+        """Return the one-paragraph report of an exit: code and last log lines."""
+        time.sleep(0.1)     # the echo thread takes the last lines from the pipe
+        tail = ''.join(f'    {line}' for line in self.lines[-LAST_LINES:])
+        return f'{self.name} exited with code {code}; its last lines:\n{tail}'
+
+
+def _wait(children, done, timeout, what):
+    """
+    Wait until ``done()``, while every child still runs; raise at once if one exits.
+
+    Polled every POLL seconds, so an early exit ends the wait within that time.
+    """
     deadline = time.monotonic() + timeout
-    while not any(text in line for line in lines):
-        if proc.poll() is not None or time.monotonic() > deadline:
-            raise RuntimeError(f"no '{text}' from the recorder")
-        time.sleep(0.05)
+    while not done():
+        for child in children:
+            code = child.proc.poll()
+            if code is not None:
+                raise RuntimeError(f'before {what}: {child.exit_report(code)}')
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'no {what} within {timeout:g} s')
+        time.sleep(POLL)
+
+
+def _stop(children, clean):
+    """
+    Stop every running child with SIGINT, then SIGKILL what is still running.
+
+    After a clean run one at a time, the recorder last (it must see everything), 20 s
+    each; after a failure all at once, EARLY_EXIT_GRACE seconds in all.
+    """
+    running = [c for c in reversed(children) if c.proc.poll() is None]
+    for child in running:
+        os.killpg(child.proc.pid, signal.SIGINT)
+        if clean:
+            _wait_or_kill(child, 20.0)
+    deadline = time.monotonic() + EARLY_EXIT_GRACE
+    for child in running:
+        _wait_or_kill(child, max(0.0, deadline - time.monotonic()))
+
+
+def _wait_or_kill(child, seconds):
+    try:
+        child.proc.wait(seconds)
+    except subprocess.TimeoutExpired:
+        os.killpg(child.proc.pid, signal.SIGKILL)
+        child.proc.wait()
 
 
 def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
-    """Run the loop over DDS and record it; return the bag path (raises on failure)."""
+    """
+    Run the loop over DDS and record it; return the bag path.
+
+    Raises RuntimeError if a process exits before its time (with its exit code
+    and last log lines; the others are stopped within EARLY_EXIT_GRACE seconds)
+    or if a step does not happen within its timeout.
+    """
     env = private_env(domain_id)
     ros_args = ['--ros-args'] + [a for c in configs for a in ('--params-file', c)]
     bag = run / 'bag'
-    procs = []
-
-    def start(name, args):
-        proc = subprocess.Popen([sys.executable, '-m', *args], env=env, text=True,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                start_new_session=True)
-        procs.append(proc)
-        lines = []
-        threading.Thread(target=_echo, args=(proc, name, lines), daemon=True).start()
-        return proc, lines
-
+    children = []
+    ok = False
     try:
-        recorder, said = start('record', ['adaptive_regulator.nodes.recorder', '-o', str(bag),
-                                          '--storage', storage,
-                                          *(f'{t}:{m}' for t, m in RECORDED.items())])
-        _wait_for_line(recorder, said, 'recording')
-        start('controller', ['adaptive_regulator.nodes.regulator_node', *ros_args])
+        recorder = Child('record', ['adaptive_regulator.nodes.recorder', '-o', str(bag),
+                                    '--storage', storage,
+                                    *(f'{t}:{m}' for t, m in RECORDED.items())], env)
+        children.append(recorder)
+        _wait(children, lambda: recorder.said('recording'), 60.0, "the recorder's start")
+        children.append(Child('controller', ['adaptive_regulator.nodes.regulator_node',
+                                             *ros_args], env))
         # The plant waits for the controller and the recorder on /joint_states; the
         # recorder must also have matched the controller's outputs before time starts.
         for topic in (topics.COMMANDS, topics.STATE):
-            _wait_for_line(recorder, said, f'{topic}: 1 publisher(s) matched')
-        sim, _ = start('sim', ['sim_bridge.sim_node', *ros_args, '-p', f'duration:={duration}',
-                               '-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2'])
-        code = sim.wait(timeout)
-        if code != 0:
-            raise RuntimeError(f'the plant exited with code {code}')
+            _wait(children, lambda: recorder.said(f'{topic}: 1 publisher(s) matched'), 60.0,
+                  f'a {topic} publisher')
+        sim = Child('sim', ['sim_bridge.sim_node', *ros_args, '-p', f'duration:={duration}',
+                            '-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2'], env)
+        others = list(children)
+        children.append(sim)
+        _wait(others, lambda: sim.proc.poll() is not None, timeout or float('inf'),
+              'the end of the simulated time')
+        if sim.proc.returncode != 0:
+            raise RuntimeError(sim.exit_report(sim.proc.returncode))
+        ok = True
     finally:
-        for proc in reversed(procs):       # the recorder last, so it sees everything
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGINT)
-                try:
-                    proc.wait(20)
-                except subprocess.TimeoutExpired:
-                    os.killpg(proc.pid, signal.SIGKILL)
+        _stop(children, ok)
     return bag
 
 
@@ -119,7 +177,9 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         args.config = [find_config(path) for path in args.config]
-        config, _, plant, *_ = load_scenario(*args.config)
+        setup = load_scenario(*args.config)
+        config, plant = setup.config, setup.plant
+        check_effort_limits(config, setup.allow_exceeding_limits)   # as the controller will
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
