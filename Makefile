@@ -9,7 +9,7 @@ PYTHON ?= $(shell for p in python3.12 python3.11 python3; do \
 	command -v $$p >/dev/null && $$p -c 'import sys; sys.exit(not (3, 11) <= sys.version_info[:2] <= (3, 12))' \
 	&& echo $$p && break; done)
 
-.PHONY: demo test bench setup clean
+.PHONY: demo test bench stress setup clean
 
 setup: $(STAMP)
 
@@ -29,6 +29,10 @@ bench: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest test
+
+# Long repeated runs (30 lockstep starts with random delays), not part of make test.
+stress: $(STAMP)
+	$(PY) -m pytest test -m stress
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info

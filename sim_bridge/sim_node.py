@@ -144,7 +144,12 @@ class SimNode(Node):
             self.get_logger().warn(f'command {np.round(msg.data, 3).tolist()} N m saturated at '
                                    f'the effort limits {limits.tolist()} ({self.saturated} so '
                                    'far)', throttle_duration_sec=2.0)
-        efforts = self.stepping.on_command(command, time.monotonic(), ready)
+        if topics.answered_stamp(msg) is None and not self.stepping.bare:
+            self.get_logger().warn('the commands name no joint-state stamp: lockstep pairs '
+                                   'them by arrival, which can slip by a step (docs/nodes.md, '
+                                   '"Modes")')
+        efforts = self.stepping.on_command(command, time.monotonic(), ready,
+                                           topics.answered_stamp(msg))
         if self.stepping.started and not started:
             self.progress_mark = (self.k, time.monotonic())
             self.get_logger().info('controller answered; simulated time starts')
@@ -204,10 +209,10 @@ class SimNode(Node):
 
     def publish(self):
         """Publish the pose (on its steps), the joint state of step k, then /clock."""
-        now = stamp(round(self.k * self.dt * 1e9))
+        now = stamp(self.stepping.stamp_ns())
         if self.k % self.pose_every == 0:
             measured_k, (x, y, z) = self.poses[0]  # pose_latency_steps ago (or state 0)
-            self.pose_msg.header.stamp = stamp(round(measured_k * self.dt * 1e9))
+            self.pose_msg.header.stamp = stamp(self.stepping.stamp_ns(measured_k))
             position = self.pose_msg.pose.position
             position.x, position.y, position.z = x, y, z
             self.pose_pub.publish(self.pose_msg)

@@ -20,14 +20,20 @@ taken) with the monotonic time, and does what the rules return: the efforts
 to step with, in order, and whether to re-publish state 0.
 
 - Watchdog (both modes): a command older than ``command_timeout`` is replaced
-  by zero effort.
+  by zero effort.  Its age is the wall time since it arrived and, for a command
+  that names the state it answers, also the simulated time since that state:
+  a command held up in the network (a cut link, retransmitted later) is never
+  applied late.
 - 'realtime': step k is due at anchor + k dt, the anchor being the first tick;
   at most ``MAX_LAG_STEPS`` are caught up at once, then the anchor moves on.
-- 'lockstep': state k waits for the command that answers it (the first
-  command after it).  Simulated time starts with the first command once
-  enough subscribers are matched; until then state 0 is re-published.  A state
-  whose answer does not come within ``lockstep_timeout`` is stepped on the
-  watchdog's effort (an answer arriving later then counts for the next state).
+- 'lockstep': state k waits for the command that answers it: the command that
+  names state k's stamp, or for a bare command (no stamp) the first command
+  after it.  A stamped command that answers another state (a late answer to a
+  re-published state 0, or to a state already stepped on the watchdog) is
+  dropped: the pairing cannot slip.  Simulated time starts with the first
+  command once enough subscribers are matched; until then state 0 is
+  re-published.  A state whose answer does not come within ``lockstep_timeout``
+  is stepped on the watchdog's effort.
 - Duration: after ``last_step`` steps nothing more is stepped.
 """
 
@@ -47,6 +53,9 @@ class Stepping:
         self.k = 0
         self.command = np.zeros(n)
         self.command_time = -np.inf         # when the newest valid command arrived
+        self.command_answers = None         # the stamp [ns] it answers, None if it names none
+        self.dropped = 0                    # stamped commands that answered another state
+        self.bare = 0                       # commands that named no state
         self.published_at = None            # when state k went out
         self.started = mode == 'realtime'
         self.anchor = None                  # realtime: the time of state 0
@@ -58,15 +67,35 @@ class Stepping:
         """Whether the duration has been reached."""
         return self.last_step is not None and self.k >= self.last_step
 
+    def stamp_ns(self, k=None):
+        """Return the stamp [ns] of state ``k`` (default: the current one)."""
+        return round((self.k if k is None else k) * self.dt * 1e9)
+
+    def _age(self, now):
+        """Return how old the newest command is [s]: since it arrived, or since its state."""
+        age = now - self.command_time
+        if self.command_answers is not None:
+            age = max(age, (self.stamp_ns() - self.command_answers) * 1e-9)
+        return age
+
     def watchdog_effort(self, now):
         """Return the newest command, or zero once it is older than command_timeout."""
-        if now - self.command_time > self.command_timeout:
+        if self._age(now) > self.command_timeout:
             return np.zeros_like(self.command)
         return self.command
 
-    def on_command(self, command, now, subscribers_ready):
-        """Keep ``command``; return the efforts to step with now (lockstep: it answers k)."""
-        self.command, self.command_time = command, now
+    def on_command(self, command, now, subscribers_ready, answers=None):
+        """
+        Take a command; return the efforts to step with now (lockstep: it answers k).
+
+        ``answers`` is the stamp [ns] of the state the command names, None if none.
+        """
+        if answers is None:
+            self.bare += 1
+        elif self.mode == 'lockstep' and answers != self.stamp_ns():
+            self.dropped += 1
+            return []
+        self.command, self.command_time, self.command_answers = command, now, answers
         if self.mode != 'lockstep' or self.finished:
             return []
         if not self.started:

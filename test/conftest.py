@@ -14,28 +14,30 @@
 
 """Shared fixtures: a private DDS domain per test and processes that are always cleaned up."""
 
-import itertools
 import os
 import signal
 import subprocess
 import sys
 import time
 
+from adaptive_regulator.tools.processes import claim_domain
 import pytest
-
-# Each test gets its own domain id, drawn from a block chosen by this pytest
-# process, so neither tests nor other ROS users on the machine cross-talk.
-_BLOCK = 10 * (os.getpid() % 9) + 1
-_DOMAINS = itertools.cycle(range(_BLOCK, _BLOCK + 10))
 
 
 @pytest.fixture
 def ros_env(monkeypatch):
-    """Set a private ROS_DOMAIN_ID and localhost-only discovery; return the environment."""
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(next(_DOMAINS)))
+    """
+    Set a private ROS_DOMAIN_ID and localhost-only discovery; return the environment.
+
+    The domain is claimed for the test's duration (processes.claim_domain), so neither
+    concurrent test runs nor a demo or bench on the machine cross-talk with it.
+    """
+    domain, lock = claim_domain()
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     monkeypatch.setenv('PYTHONUNBUFFERED', '1')
-    return dict(os.environ)
+    yield dict(os.environ)
+    lock.close()
 
 
 class Processes:

@@ -46,6 +46,7 @@ def loop_and_reference(tmp_path, configs, duration):
 def test_paper_scenario_over_dds_matches_the_reference(ros_env, tmp_path):
     bag, config, trace, dds, ref = loop_and_reference(tmp_path, [BASE], 40.0)
     assert trace['samples_dropped'] == 0
+    assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
     assert dds['duration_s'] == pytest.approx(40.0, abs=2e-3)
     assert dds['final_error_norm'] < 1e-3
     # Signs, frames, joint axes and units agree along the whole chain.

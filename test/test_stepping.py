@@ -87,3 +87,37 @@ def test_nothing_is_stepped_after_the_duration():
     assert len(step_all(s, s.on_tick(1.0)[0])) == 1
     assert len(step_all(s, s.on_tick(1.0 + 8 * DT)[0])) == 2      # 8 due, 2 left
     assert s.finished and s.on_tick(2.0) == ([], False)
+
+
+def test_late_answers_to_a_republished_state_0_are_dropped_and_cannot_slip_the_pairing():
+    """The slip once seen in demo runs: answers to copies of state 0 arriving after the start."""
+    s = lockstep()
+    s.published(0.0)
+    assert s.on_command(np.full(2, 0.1), 0.1, False, answers=0) == []     # not ready yet
+    assert len(step_all(s, s.on_command(np.full(2, 0.2), 0.2, True, answers=0))) == 1
+    for late in (0.3, 0.4):                 # two more answers to earlier copies of state 0
+        assert s.on_command(np.full(2, late), late, True, answers=0) == []
+    assert s.k == 1 and s.dropped == 2
+    np.testing.assert_array_equal(s.command, [0.2, 0.2])
+    efforts = s.on_command(np.full(2, 1.0), 0.5, True, answers=s.stamp_ns(1))
+    assert [e.tolist() for e in step_all(s, efforts)] == [[1.0, 1.0]] and s.k == 2
+
+
+def test_bare_commands_fall_back_to_arrival_order():
+    """Without a stamp the same late answer is taken for the next state (the fallback)."""
+    s = lockstep()
+    s.published(0.0)
+    step_all(s, s.on_command(np.full(2, 0.2), 0.2, True))
+    step_all(s, s.on_command(np.full(2, 0.3), 0.3, True))     # in truth an answer to state 0
+    assert s.k == 2 and s.bare == 2 and s.dropped == 0
+
+
+def test_a_command_answering_an_old_state_is_never_applied_in_real_time():
+    """A command held up in the network is older, in simulated time, than its arrival says."""
+    s = realtime()
+    step_all(s, s.on_tick(1.0)[0])
+    step_all(s, s.on_tick(1.0 + 9 * DT)[0])                  # k = 10, 0.625 s simulated
+    s.on_command(np.array([4.0, 4.0]), 1.0 + 9 * DT, True, answers=s.stamp_ns(10))
+    np.testing.assert_array_equal(s.watchdog_effort(1.0 + 9 * DT), [4.0, 4.0])
+    s.on_command(np.array([5.0, 5.0]), 1.0 + 9 * DT, True, answers=s.stamp_ns(8))  # 2 steps old
+    np.testing.assert_array_equal(s.watchdog_effort(1.0 + 9 * DT), [0.0, 0.0])

@@ -75,6 +75,7 @@ def test_iiwa_reaches_a_3d_setpoint_over_dds(ros_env, tmp_path):
     summary = summarize(trace, config)
     print(f'iiwa over DDS: {headline(summary)}')
     assert trace['samples_dropped'] == 0
+    assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
     assert summary['initial_error_norm'] > 0.5
     assert summary['final_error_norm'] < 1e-3
     assert summary['estimates_in_bounds']

@@ -102,6 +102,7 @@ class RegulatorNode(Node):
 
         model = config.model
         self._cmd = Float64MultiArray()
+        self._cmd.layout.dim = [MultiArrayDimension(size=model.n, stride=model.n)]
         self._state = Float64MultiArray()
         labels = topics.state_labels(model.m, model.p, model.p2, model.n)
         self._state.layout.dim = [MultiArrayDimension(label=','.join(labels), size=len(labels),
@@ -154,12 +155,12 @@ class RegulatorNode(Node):
             q, qdot = np.asarray(msg.position)[idx], np.asarray(msg.velocity)[idx]
         act, dt = self._guard.check(t, q, qdot, self._x, self._x_stamp)
         if not act:
-            self._publish_command(self._safe)
+            self._publish_command(self._safe, msg)
             self.get_logger().warning(f'safe command (zero effort): {self._guard.reason}',
                                       throttle_duration_sec=1.0)
             return
         tau, e = self._reg.step(q, qdot, self._x, dt)
-        self._publish_command(tau)
+        self._publish_command(tau, msg)
         est = self._reg.estimates
         self._state.data = np.concatenate(([t], e, est.phi_hat, est.phi_j_hat, self._bound,
                                            tau)).tolist()
@@ -171,8 +172,10 @@ class RegulatorNode(Node):
             self.get_logger().info(f't = {t:6.1f} s   |e| = {np.linalg.norm(e) * 1e3:9.3f} mm   '
                                    f'peak |tau| = {np.round(self._peak, 2).tolist()} N m')
 
-    def _publish_command(self, tau):
+    def _publish_command(self, tau, state):
+        """Publish ``tau`` as the answer to the joint state ``state``, naming its stamp."""
         self._cmd.data = tau.tolist()
+        self._cmd.layout.dim[0].label = topics.ANSWERS + str(topics.stamp_ns(state.header))
         self._cmd_pub.publish(self._cmd)
 
     # --- run-time changes -------------------------------------------------------------

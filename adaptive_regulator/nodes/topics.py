@@ -49,6 +49,28 @@ SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
 # faster than rclpy builds its own message objects (PoseStamped 3.8 against 17.8 us).
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
+# A command names the joint state it answers in layout.dim[0].label, as 'answers_ns=<stamp>'
+# (Float64MultiArray has no header; ros2_control's forward_command_controller ignores the
+# layout).  The plant pairs a command with the state it answers by this stamp, and a
+# command without it by arrival order (docs/nodes.md, "Modes").
+ANSWERS = 'answers_ns='
+
+
+def stamp_ns(header):
+    """Return a header's stamp in integer nanoseconds."""
+    return header.stamp.sec * 10**9 + header.stamp.nanosec
+
+
+def answered_stamp(msg):
+    """Return the stamp [ns] of the joint state a command answers, or None if it names none."""
+    dims = msg.layout.dim
+    if len(dims) and dims[0].label.startswith(ANSWERS):
+        try:
+            return int(dims[0].label[len(ANSWERS):])
+        except ValueError:
+            return None
+    return None
+
 
 def subscribe_decoded(node, msg_type, topic, callback, qos):
     """

@@ -55,6 +55,11 @@ def summarize(trace, config):
             and all(config.phi_j_box.contains(v) for v in trace['phi_j_hat'])),
         'lyapunov_max_increase': None,
     }
+    if 'answer_lags' in trace:      # lockstep pairing: 0 for every state (docs/nodes.md)
+        lags = trace['answer_lags']
+        summary['answer_lag_steps_max'] = int(np.abs(lags).max()) if lags.size else None
+        summary['answer_lag_steps_nonzero'] = int(np.count_nonzero(lags))
+        summary['answer_lags_checked'] = int(lags.size)
     if 'V' in trace:
         summary['lyapunov_max_increase'] = float(np.diff(trace['V']).max())
         summary['lyapunov_initial'] = float(trace['V'][0])

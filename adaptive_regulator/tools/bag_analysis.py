@@ -38,7 +38,8 @@ from .scenario import load_scenario
 from ..core.bounds import gain_conditions
 from ..core.plant import PlanarPlant
 from ..core.regulator import Estimates, lyapunov
-from ..nodes.topics import COMMANDS, JOINT_STATES, POSE, split_state, STATE, TYPESTORE
+from ..nodes.topics import (answered_stamp, COMMANDS, JOINT_STATES, POSE, split_state, STATE,
+                            TYPESTORE)
 
 STAMP_TOLERANCE = 1e-6  # [s] float t of a ~/state record vs the joint-state stamp
 SEARCH_WINDOW = 100     # commands to look ahead for the one a record answered
@@ -103,6 +104,30 @@ def _answers(records, commands):
     return found
 
 
+def answer_lags(stamps, efforts, commands):
+    """
+    Return, per joint state after the first, how many steps late its effort answered.
+
+    State k + 1 carries the effort applied in step k, which should be the command
+    answering state k: its lag is k minus the state that command names (0 when
+    the pairing holds; the plant's lockstep makes it 0).  Commands are
+    (data, answered stamp [ns]) pairs; a state whose effort matches no command
+    that names its state is left out.  Identical commands (the zero safe command)
+    are told apart by taking the smallest lag.
+    """
+    answered = {}
+    for data, stamp in commands:
+        if stamp is not None:
+            answered.setdefault(tuple(data), []).append(stamp)
+    lags = []
+    for k in range(1, len(stamps)):
+        step = stamps[k] - stamps[k - 1]
+        candidates = answered.get(tuple(efforts[k]), [])
+        if candidates and step > 0:
+            lags.append(min((round((stamps[k - 1] - c) / step) for c in candidates), key=abs))
+    return np.array(lags, dtype=int)
+
+
 def load_trace(bag_path, config, plant=None, joints=None):
     """
     Return the trace of a bag as the reference simulation builds it.
@@ -112,7 +137,7 @@ def load_trace(bag_path, config, plant=None, joints=None):
     re-published with the same stamp (the lockstep plant's state 0) counts once,
     as its last copy.
     'samples_dropped' counts the joint states left out for lack of a command,
-    pose or state record.
+    pose or state record; 'answer_lags' holds answer_lags() of every joint state.
     """
     msgs = read_topics(bag_path)
     js = _latest(msgs[JOINT_STATES], lambda r: _ns(r[1].header))
@@ -148,6 +173,9 @@ def load_trace(bag_path, config, plant=None, joints=None):
                        (poses[i][1].pose.position for i in pose_idx[keep])]),
         'tau': np.array([cmds[records[i]['command']] for i in near[keep]], dtype=float),
         'samples_dropped': int(len(js) - keep.size),
+        'answer_lags': answer_lags(stamps, [tuple(m.effort) for _, m in js],
+                                   [(tuple(m.data), answered_stamp(m)) for _, m in
+                                    msgs[COMMANDS]]),
     }
     for key in ('e', 'phi_hat', 'phi_j_hat'):
         trace[key] = np.array([records[i][key] for i in near[keep]], dtype=float)

@@ -40,7 +40,6 @@ import json
 import os
 from pathlib import Path
 import platform
-import random
 import subprocess
 import sys
 import time
@@ -57,7 +56,7 @@ from sim_bridge.sim_node import SimNode
 from std_msgs.msg import Float64MultiArray
 
 from . import bench_profile
-from .processes import private_env
+from .processes import claim_domain, private_env
 from .reference import simulate
 from .runs import new_run_dir
 from .scenario import find_config, load_scenario
@@ -350,8 +349,9 @@ def main(argv=None):
                                      description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--seconds', type=float, default=10.0,
                         help='length of each latency and lockstep run [s]')
-    parser.add_argument('--domain-id', type=int, default=random.randint(1, 101),
-                        help='ROS_DOMAIN_ID to use (default: a random one)')
+    parser.add_argument('--domain-id', type=int,
+                        help='ROS_DOMAIN_ID to use (default: one that no other demo, bench '
+                        'or test run here has claimed)')
     parser.add_argument('--controller', default=CONTROLLER[0], metavar='MODULE',
                         help='the controller of the loop and lockstep figures, run as '
                         '"python -m MODULE --ros-args --params-file ..." (default: %(default)s)')
@@ -364,6 +364,8 @@ def main(argv=None):
                       'controller in lockstep for --seconds (whole seconds): profile.json, '
                       'profile.png and collapsed stacks')
     args = parser.parse_args(argv)
+    if args.domain_id is None:
+        args.domain_id, _claim = claim_domain()     # held until this process exits
     if args.profile:
         try:
             spy = bench_profile.py_spy()      # before any run folder exists

@@ -26,7 +26,6 @@ trace and plot are written into a new folder under runs/.
 
 import argparse
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -35,7 +34,7 @@ import time
 
 from .analysis import headline, summarize, write_outputs
 from .bag_analysis import load_trace
-from .processes import private_env
+from .processes import claim_domain, private_env
 from .runs import new_run_dir
 from .scenario import find_config, load_scenario
 from ..core.bounds import check_effort_limits
@@ -172,9 +171,12 @@ def main(argv=None):
                         help='parameter YAML files (later ones override earlier ones)')
     parser.add_argument('--duration', type=float, default=40.0, help='simulated time [s]')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
-    parser.add_argument('--domain-id', type=int, default=random.randint(1, 101),
-                        help='ROS_DOMAIN_ID to use (default: a random one)')
+    parser.add_argument('--domain-id', type=int,
+                        help='ROS_DOMAIN_ID to use (default: one that no other demo, bench '
+                        'or test run here has claimed)')
     args = parser.parse_args(argv)
+    if args.domain_id is None:
+        args.domain_id, _claim = claim_domain()     # held until this process exits
     try:
         args.config = [find_config(path) for path in args.config]
         setup = load_scenario(*args.config)
@@ -200,6 +202,12 @@ def main(argv=None):
                   run / 'trace.csv', run / 'plot.png')
     print(f'{headline(summary)}; {wall:.1f} s wall')
     print(f'outputs: {run.resolve()}')
+    if summary['answer_lag_steps_nonzero'] or not summary['answer_lags_checked']:
+        print(f"error: the lockstep pairing slipped: {summary['answer_lag_steps_nonzero']} of "
+              f"{summary['answer_lags_checked']} states were answered late (at most "
+              f"{summary['answer_lag_steps_max']} steps); see docs/nodes.md, 'Modes'",
+              file=sys.stderr)
+        return 1
     return 0
 
 

@@ -14,7 +14,32 @@
 
 """The environment of the ROS processes that the tools start (demo, bench, bench --profile)."""
 
+import fcntl
 import os
+import random
+import tempfile
+
+DOMAINS = range(1, 102)     # the ROS_DOMAIN_IDs that are safe on Linux with default ports
+
+
+def claim_domain():
+    """
+    Return (domain id, lock file) of a ROS_DOMAIN_ID that no other claimant here holds.
+
+    The claim is an exclusive flock on a file per domain, held while the returned file
+    stays open: concurrent demos, benches and test runs on one machine never share a
+    domain.  Raises RuntimeError when all are taken.
+    """
+    for domain in random.sample(DOMAINS, len(DOMAINS)):
+        lock = open(os.path.join(tempfile.gettempdir(),
+                                 f'adaptive_regulator-domain-{domain}.lock'), 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.close()
+            continue
+        return domain, lock
+    raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAINS} is claimed by another run here')
 
 
 def private_env(domain):
