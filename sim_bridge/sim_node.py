@@ -37,6 +37,7 @@ from adaptive_regulator.nodes.spin import spin_node
 from adaptive_regulator.params.build import plant_from_params, urdf_file
 from adaptive_regulator.params.schema import PLANT_NODE, PLANT_PARAMS
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pybullet
@@ -50,6 +51,7 @@ from .pybullet_arm import PyBulletArm
 from .stepping import MAX_LAG_STEPS, MODES, Stepping
 
 WAIT_PERIOD = 0.1      # [s] lockstep: re-publish state 0 until a controller answers
+DIAGNOSTICS_PERIOD = 1.0   # [s, wall clock] between /diagnostics reports
 PROGRESS_PERIOD = 5.0  # [s simulated] between progress logs
 
 
@@ -113,6 +115,9 @@ class SimNode(Node):
         period = self.dt if self.mode == 'realtime' else min(WAIT_PERIOD,
                                                              values['lockstep_timeout'])
         self.timer = self.create_timer(period, self.on_tick)
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.diag_mark = (time.monotonic(), 0, 0, 0)    # wall time, missed, zero steps, k
+        self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
         self.get_logger().info(
             f'mode {self.mode}, dt {self.dt} s, joints {self.joint_names}, friction '
             f"'{plant.friction_model}', pose every {self.pose_every} steps")
@@ -191,6 +196,29 @@ class SimNode(Node):
             self.get_logger().info(f'duration reached at t = {self.k * self.dt:.3f} s')
             self.timer.cancel()
             self.finished.set_result(True)
+
+    def publish_diagnostics(self):
+        """Report the loop's health once a second, as a ros2_control loop reports overruns."""
+        s = self.stepping
+        now = time.monotonic()
+        last, missed0, zero0, k0 = self.diag_mark
+        self.diag_mark = (now, s.missed(), s.zero_steps, s.k)
+        rates = {'missed_periods_per_s': (s.missed() - missed0) / (now - last),
+                 'zero_effort_steps_per_s': (s.zero_steps - zero0) / (now - last),
+                 'real_time_factor': (s.k - k0) * self.dt / (now - last)}
+        status = DiagnosticStatus(name=f'{self.get_name()}: plant', hardware_id='sim_bridge',
+                                  level=DiagnosticStatus.OK, message='stepping')
+        if rates['missed_periods_per_s'] or rates['zero_effort_steps_per_s']:
+            status.level, status.message = DiagnosticStatus.WARN, 'late or missing commands'
+        counts = {'step': s.k, 'missed_periods': s.missed(), 'zero_effort_steps': s.zero_steps,
+                  'late_answers': s.late, 'dropped_answers': s.dropped,
+                  'bare_commands': s.bare, 'lockstep_timeouts': s.lockstep_timeouts,
+                  'saturated_commands': self.saturated}
+        status.values = [KeyValue(key=k, value=f'{v:.3f}') for k, v in rates.items()] + \
+            [KeyValue(key=k, value=str(v)) for k, v in counts.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(msg)
 
     def stop_diverged(self, effort):
         """Stop with exit code 1, publishing nothing more: the physics left finite numbers."""

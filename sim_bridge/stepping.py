@@ -56,6 +56,9 @@ class Stepping:
         self.command_answers = None         # the stamp [ns] it answers, None if it names none
         self.dropped = 0                    # stamped commands that answered another state
         self.bare = 0                       # commands that named no state
+        self.on_time = 0                    # commands answering the current state
+        self.late = 0                       # realtime: answers to a state already superseded
+        self.zero_steps = 0                 # steps taken on the watchdog's zero effort
         self.published_at = None            # when state k went out
         self.started = mode == 'realtime'
         self.anchor = None                  # realtime: the time of state 0
@@ -81,8 +84,19 @@ class Stepping:
     def watchdog_effort(self, now):
         """Return the newest command, or zero once it is older than command_timeout."""
         if self._age(now) > self.command_timeout:
+            if self.started:
+                self.zero_steps += 1
             return np.zeros_like(self.command)
         return self.command
+
+    def missed(self):
+        """
+        Return the states answered after the next state went out, or never (so far).
+
+        Counted for commands that name their state; the real-time figure a
+        ros2_control loop reports as overruns.
+        """
+        return max(0, self.k - self.on_time)
 
     def on_command(self, command, now, subscribers_ready, answers=None):
         """
@@ -95,6 +109,10 @@ class Stepping:
         elif self.mode == 'lockstep' and answers != self.stamp_ns():
             self.dropped += 1
             return []
+        elif answers == self.stamp_ns():
+            self.on_time += 1
+        else:
+            self.late += 1
         self.command, self.command_time, self.command_answers = command, now, answers
         if self.mode != 'lockstep' or self.finished:
             return []

@@ -121,3 +121,14 @@ def test_a_command_answering_an_old_state_is_never_applied_in_real_time():
     np.testing.assert_array_equal(s.watchdog_effort(1.0 + 9 * DT), [4.0, 4.0])
     s.on_command(np.array([5.0, 5.0]), 1.0 + 9 * DT, True, answers=s.stamp_ns(8))  # 2 steps old
     np.testing.assert_array_equal(s.watchdog_effort(1.0 + 9 * DT), [0.0, 0.0])
+
+
+def test_missed_periods_count_states_not_answered_before_the_next_one():
+    s = realtime()
+    step_all(s, s.on_tick(1.0)[0])                                       # k = 1
+    s.on_command(np.ones(2), 1.0, True, answers=s.stamp_ns(1))           # on time
+    step_all(s, s.on_tick(1.0 + 2 * DT)[0])                              # k = 3
+    s.on_command(np.ones(2), 1.0 + 2 * DT, True, answers=s.stamp_ns(2))  # state 2: late
+    assert (s.on_time, s.late, s.missed()) == (1, 1, 2)   # states 2 and 3 not answered in time
+    step_all(s, s.on_tick(1.0 + 20 * DT)[0])                # 2 steps old: zero effort
+    assert s.zero_steps >= 1

@@ -26,11 +26,14 @@ trace and plot are written into a new folder under runs/.
 
 import argparse
 import os
+import pathlib
 import signal
 import subprocess
 import sys
 import threading
 import time
+
+from rosbags.highlevel import AnyReader
 
 from .analysis import headline, summarize, write_outputs
 from .bag_analysis import load_trace
@@ -123,13 +126,14 @@ def _wait_or_kill(child, seconds):
         child.proc.wait()
 
 
-def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
+def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, plant_args=()):
     """
     Run the loop over DDS and record it; return the bag path.
 
-    Raises RuntimeError if a process exits before its time (with its exit code
-    and last log lines; the others are stopped within EARLY_EXIT_GRACE seconds)
-    or if a step does not happen within its timeout.
+    ``plant_args`` are more ``-p name:=value`` arguments of the plant (after the
+    lockstep defaults).  Raises RuntimeError if a process exits before its time
+    (with its exit code and last log lines; the others are stopped within
+    EARLY_EXIT_GRACE seconds) or if a step does not happen within its timeout.
     """
     env = private_env(domain_id)
     ros_args = ['--ros-args'] + [a for c in configs for a in ('--params-file', c)]
@@ -150,7 +154,8 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
             _wait(children, lambda: recorder.said(f'{topic}: 1 publisher(s) matched'), 60.0,
                   f'a {topic} publisher')
         sim = Child('sim', ['sim_bridge.sim_node', *ros_args, '-p', f'duration:={duration}',
-                            '-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2'], env)
+                            '-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2',
+                            *plant_args], env)
         others = list(children)
         children.append(sim)
         _wait(others, lambda: sim.proc.poll() is not None, timeout or float('inf'),
@@ -163,6 +168,18 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
     return bag
 
 
+def plant_diagnostics(bag):
+    """Return the plant's last /diagnostics values in the bag ({} if it sent none)."""
+    values = {}
+    with AnyReader([pathlib.Path(bag)], default_typestore=topics.TYPESTORE) as reader:
+        conns = [c for c in reader.connections if c.topic == topics.DIAGNOSTICS]
+        for conn, _, raw in reader.messages(connections=conns):
+            for status in reader.deserialize(raw, conn.msgtype).status:
+                if status.name.endswith(': plant'):
+                    values = {kv.key: float(kv.value) for kv in status.values}
+    return values
+
+
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
     parser = argparse.ArgumentParser(prog='demo',
@@ -171,6 +188,11 @@ def main(argv=None):
                         help='parameter YAML files (later ones override earlier ones)')
     parser.add_argument('--duration', type=float, default=40.0, help='simulated time [s]')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+                        help="the plant's mode: lockstep (reproducible) or realtime (paced to "
+                        'the wall clock, as on hardware)')
+    parser.add_argument('--rate', type=float, metavar='HZ',
+                        help='plant and pose rate [Hz] (default: the time_step of the YAML)')
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID to use (default: one that no other demo, bench '
                         'or test run here has claimed)')
@@ -189,20 +211,25 @@ def main(argv=None):
     print(f'domain {args.domain_id}, localhost only; {args.duration} s simulated', flush=True)
     start = time.perf_counter()
     try:
+        plant_args = ['-p', f'mode:={args.mode}']
+        if args.rate:
+            plant_args += ['-p', f'time_step:={1.0 / args.rate}', '-p', f'pose_rate:={args.rate}']
         bag = run_demo(args.config, args.duration, run, args.domain_id, args.storage,
-                       timeout=60 + 20 * args.duration)
+                       timeout=60 + 20 * args.duration, plant_args=plant_args)
     except (RuntimeError, subprocess.TimeoutExpired) as err:
         print(f'error: {err}', file=sys.stderr)
         return 1
     wall = time.perf_counter() - start
     trace = load_trace(bag, config, plant)
     summary = summarize(trace, config)
-    summary.update(wall_time_s=wall, samples_dropped=trace['samples_dropped'], bag=str(bag))
+    summary.update(wall_time_s=wall, samples_dropped=trace['samples_dropped'], bag=str(bag),
+                   mode=args.mode, plant_diagnostics=plant_diagnostics(bag))
     write_outputs(trace, summary, 'DDS loop: ' + ' + '.join(args.config), run / 'summary.json',
                   run / 'trace.csv', run / 'plot.png')
     print(f'{headline(summary)}; {wall:.1f} s wall')
     print(f'outputs: {run.resolve()}')
-    if summary['answer_lag_steps_nonzero'] or not summary['answer_lags_checked']:
+    if args.mode == 'lockstep' and (summary['answer_lag_steps_nonzero']
+                                    or not summary['answer_lags_checked']):
         print(f"error: the lockstep pairing slipped: {summary['answer_lag_steps_nonzero']} of "
               f"{summary['answer_lags_checked']} states were answered late (at most "
               f"{summary['answer_lag_steps_max']} steps); see docs/nodes.md, 'Modes'",
