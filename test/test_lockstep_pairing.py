@@ -48,10 +48,18 @@ def test_lockstep_answers_every_state_with_its_own_command(processes):
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     states, commands = [], []
-    node.create_subscription(JointState, topics.JOINT_STATES, states.append, topics.PUBLISH_QOS)
     node.create_subscription(Float64MultiArray, topics.COMMANDS, commands.append,
                              topics.PUBLISH_QOS)
-    spin = lambda: executor.spin_once(timeout_sec=0.01)    # noqa: E731
+    probe = {}
+
+    def spin():
+        # The probe subscribes to the states only once it hears the controller, so that the
+        # plant (waiting for 2 subscribers) cannot start before the probe sees every command.
+        if not probe and node.count_publishers(topics.COMMANDS):
+            probe['states'] = node.create_subscription(JointState, topics.JOINT_STATES,
+                                                       states.append, topics.PUBLISH_QOS)
+        executor.spin_once(timeout_sec=0.01)
+
     try:
         for start in range(STARTS):
             states.clear()
@@ -74,15 +82,16 @@ def test_lockstep_answers_every_state_with_its_own_command(processes):
             while time.monotonic() < end:
                 spin()
             processes.stop(procs['controller'])
+            node.destroy_subscription(probe.pop('states'))
+            wait_for(lambda: spin() or not node.count_publishers(topics.COMMANDS), 10,
+                     interval=0.0, what='the controller to leave the graph')
             unique = {topics.stamp_ns(m.header): m for m in states}
             stamps = sorted(unique)
             lags = answer_lags(stamps, [tuple(unique[s].effort) for s in stamps],
                                [(tuple(m.data), topics.answered_stamp(m)) for m in commands])
-            # The probe may miss the first states (it matches the plant after the controller
-            # does); a slip, once there, lasts for the whole run.
-            assert stamps[-1] == STEPS * 10**6 and lags.size >= STEPS // 2, \
-                (start, len(states), stamps[:3], stamps[-3:], procs['sim'].stdout.read())
-            assert not lags.any(), f'start {start}: lags {sorted(set(lags.tolist()))}'
+            assert stamps == [k * 10**6 for k in range(STEPS + 1)], start
+            assert lags.size == STEPS and not lags.any(), \
+                f'start {start}: lags {sorted(set(lags.tolist()))}'
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)

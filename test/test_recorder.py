@@ -15,6 +15,7 @@
 """The recorder against messages sent from the test, and load_trace on a hand-made bag."""
 
 import contextlib
+import json
 import os
 import pathlib
 import signal
@@ -42,6 +43,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+import yaml
 
 PARAMS = str(pathlib.Path(__file__).resolve().parent.parent / 'config' / 'paper_two_link.yaml')
 COUNT = 300
@@ -310,3 +312,29 @@ def test_load_trace_of_a_hand_made_bag(tmp_path):
     assert bag_analysis.main([str(tmp_path / 'bag'), PARAMS,
                               '--summary', str(tmp_path / 's.json')]) == 0
     assert '"samples_dropped": 1' in (tmp_path / 's.json').read_text()
+
+
+@pytest.mark.dds
+def test_a_stalled_recorder_says_exactly_what_it_lost_per_topic(processes, tmp_path):
+    """SIGSTOP for about 3 s while 3000 samples a topic go out from writers that keep 300."""
+    bag = tmp_path / 'bag'
+    recorder, out = start_recorder(processes, bag)
+    with sender(out) as pubs:
+        publish_all(pubs, range(0, 500))
+        os.kill(recorder.pid, signal.SIGSTOP)
+        stalled = time.monotonic()
+        publish_all(pubs, range(500, 3500), acked=False)
+        stalled = time.monotonic() - stalled
+        os.kill(recorder.pid, signal.SIGCONT)
+        publish_all(pubs, range(3500, 4000))
+    processes.stop(recorder)
+    assert stalled >= 3.0
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())
+    lost = json.loads(metadata['rosbag2_bagfile_information']['custom_data']['lost_samples'])
+    print(f'stalled {stalled:.2f} s: recorded {counts}, lost {lost}')
+    log = ''.join(out.lines)
+    for topic in (topics.JOINT_STATES, topics.POSE, topics.COMMANDS):     # the reliable ones
+        assert lost[topic] > 0 and counts[topic] + lost[topic] == 4000, (topic, counts, lost)
+        assert f'{topic}: lost' in log

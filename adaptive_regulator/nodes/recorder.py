@@ -31,10 +31,12 @@ committed stays readable through ``bag_recover``; an mcap bag is not.
 
 import argparse
 import importlib
+import json
 import os
 import sys
 import time
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
@@ -114,6 +116,7 @@ class Recorder(Node):
         self.deadline = None if wait is None else time.monotonic() + wait
         self.next_report = 0.0
         self.matched = {}   # topic: [subscription, connection, publishers matched, type]
+        self.lost = {}      # topic: samples the middleware reported lost
         self.create_timer(0.1, self.discover)
 
     def discover(self):
@@ -157,10 +160,17 @@ class Recorder(Node):
         sub = self.create_subscription(
             message_class(msgtype), topic,
             lambda raw: self.writer.write(self.connection(topic), time.time_ns(), raw),
-            qos, raw=True)
+            qos, raw=True, event_callbacks=SubscriptionEventCallbacks(
+                message_lost=lambda info: self.on_lost(topic, info)))
         self.matched[topic] = [sub, None, 0, msgtype]
         self.get_logger().info(f'subscribed to {topic} ({msgtype}, '
                                f'{qos.reliability.name.lower()})')
+
+    def on_lost(self, topic, info):
+        """Count and log samples that the middleware reports lost for ``topic``."""
+        self.lost[topic] = self.lost.get(topic, 0) + info.total_count_change
+        self.get_logger().warning(f'{topic}: lost {info.total_count_change} sample(s), '
+                                  f'{self.lost[topic]} in all (the recorder fell behind)')
 
     def connection(self, topic):
         """
@@ -185,10 +195,13 @@ class Recorder(Node):
             with sub.handle:
                 while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
                     self.writer.write(conn, taken[1]['received_timestamp'], taken[0])
+        # What the middleware reported lost, per topic, goes into metadata.yaml as well.
+        self.writer.set_custom_data('lost_samples', json.dumps(self.lost, sort_keys=True))
         self.writer.close()
         counts = ', '.join(f'{c.topic}: {self.writer.counts[c.id]}'
                            for c in self.writer.connections)
-        self.get_logger().info(f'closed {self.bag_path} ({counts or "no topics"})')
+        lost = ', '.join(f'{t}: {n}' for t, n in sorted(self.lost.items())) or 'none'
+        self.get_logger().info(f'closed {self.bag_path} ({counts or "no topics"}); lost: {lost}')
         super().destroy_node()
 
 
