@@ -43,6 +43,7 @@ HOLD_OFF = 0.05             # the controller's default [s]
 STATE_TIMEOUT = 0.1         # the controller's default joint_state_timeout [s]
 CUT = 2.0                   # [s] the link is down this long
 REGULATE = 8.0              # [s of joint-state time] of control before the cut and after it
+REGULATE_AGAIN = 1.0        # [s] after the later cuts
 
 # An observer run inside a namespace (python -c OBSERVER ROLE).  It prints one line per
 # event, stamped with CLOCK_MONOTONIC, which network namespaces share with the test:
@@ -81,6 +82,8 @@ def on_command(msg):
 
 def on_diag(msg):
     for status in msg.status:
+        if not status.name.startswith('regulator'):
+            continue                 # the plant reports on /diagnostics too
         level = int.from_bytes(status.level, 'little')
         print('diag', time.monotonic(), level, status.message or '-', flush=True)
 
@@ -188,6 +191,17 @@ def _event(line):
 @pytest.mark.dds
 def test_link_cut_for_two_seconds_then_restored(link, processes, ros_env):
     """Cut the veth between plant and controller for 2 s: safe, then control again."""
+    cut_and_restore(link, processes, ros_env, 1)
+
+
+@pytest.mark.stress
+def test_twenty_cuts_never_apply_a_stale_command(link, processes, ros_env):
+    """The same, 20 times in a row (make stress): no command from before a cut, ever."""
+    cut_and_restore(link, processes, ros_env, 20)
+
+
+def cut_and_restore(link, processes, ros_env, cycles):
+    """Run the loop, then cut and restore the link ``cycles`` times, checking each time."""
     # SUBNET: LOCALHOST would keep discovery on lo, which does not reach the other
     # namespace.  UDPv4 only: both namespaces see the same /dev/shm; with shared memory
     # allowed, whether a sample crosses the link would depend on how Fast DDS decides that
@@ -245,66 +259,75 @@ def test_link_cut_for_two_seconds_then_restored(link, processes, ros_env):
     assert applied and applied[-1][2] == 1, 'the plant applies no command'
     before = states()[-1]
 
-    cut = time.monotonic()
-    link.cut()
-    cut_done = time.monotonic()
-    zero = until(lambda: events(plant_events, 'effort', cut), CUT, 'zero effort')[0]
-    time.sleep(max(0.0, cut + CUT - time.monotonic()))
-    restored, said_before = time.monotonic(), len(ctl_said)
-    link.restore()
-    # Nothing crossed during the cut, either way: the loop really went over the veth.
-    crossed = events(ctl_events, 'command', cut_done + 0.1, restored)
-    assert not crossed, f'{len(crossed)} commands during the cut'
-    assert not events(plant_events, 'effort', zero[1], restored), 'effort during the cut'
-    diag_cut = sorted({e[3] for e in events(ctl_events, 'diag', cut_done, restored)})
-    # The controller itself goes safe: WARN in /diagnostics within joint_state_timeout.
-    warned = [e for e in events(ctl_events, 'diag', cut, restored) if e[2] == 1]
-    assert warned and warned[0][3].startswith('no joint state'), diag_cut
-    assert warned[0][1] - cut <= STATE_TIMEOUT + 0.1
+    stale_all = []
+    for cycle in range(cycles):
+        regulate = REGULATE if cycle == 0 else REGULATE_AGAIN
+        cut = time.monotonic()
+        link.cut()
+        cut_done = time.monotonic()
+        zero = until(lambda: events(plant_events, 'effort', cut), CUT, 'zero effort')[0]
+        time.sleep(max(0.0, cut + CUT - time.monotonic()))
+        restored, said_before = time.monotonic(), len(ctl_said)
+        link.restore()
+        # Nothing crossed during the cut, either way: the loop really went over the veth.
+        crossed = events(ctl_events, 'command', cut_done + 0.1, restored)
+        assert not crossed, f'{len(crossed)} commands during the cut'
+        assert not events(plant_events, 'effort', zero[1], restored), 'effort during the cut'
+        diag_cut = sorted({e[3] for e in events(ctl_events, 'diag', cut_done, restored)})
+        # The controller itself goes safe: WARN in /diagnostics within joint_state_timeout.
+        warned = [e for e in events(ctl_events, 'diag', cut, restored) if e[2] == 1]
+        assert warned and warned[0][3].startswith('no joint state'), diag_cut
+        assert warned[0][1] - cut <= STATE_TIMEOUT + 0.1
 
-    again = until(lambda: states(restored), 10, 'control again')[0]
-    commands = events(ctl_events, 'command', restored)
-    assert commands[0][2] == 0, 'the first command after the restore is not the safe one'
-    # Expected: 'joint-state stamp jumped forward by ~2 s (> max_dt)'.
-    reason = until(lambda: [line.split('zero effort): ')[1].strip()
-                            for line in ctl_said[said_before:] if 'zero effort): ' in line], 5,
-                   'the reason for the safe command')[0]
-    assert 'stamp' in reason, reason
-    until(lambda: states()[-1][2] - again[2] >= REGULATE, 30,
-          f'{REGULATE} s of control after the restore')
-    after = states()[-1]
-    diag_after = until(lambda: events(ctl_events, 'diag', again[1] + 1.1), 5,
-                       'diagnostics after the restore')
-    # The plant's effort since the restore.  Control cannot be back before hold_off of safe
-    # commands: effort before that is a command from before the cut, which DDS delivered
-    # late; later gaps are the watchdog's (commands more than command_timeout apart).
-    resumable = commands[0][1] + HOLD_OFF / 2
-    plant_after = events(plant_events, 'effort', restored)
-    stale = [(on[1], off[1]) for on, off in zip(plant_after, plant_after[1:])
-             if on[2] == 1 and on[1] < resumable]
-    plant_again = next((e[1] for e in plant_after if e[2] == 1 and e[1] >= resumable), None)
-    assert plant_again, 'no effort at the plant after the restore'
-    gaps = len(events(plant_events, 'effort', plant_again)) // 2
+        again = until(lambda: states(restored), 10, 'control again')[0]
+        commands = events(ctl_events, 'command', restored)
+        assert commands[0][2] == 0, 'the first command after the restore is not the safe one'
+        # Expected: 'joint-state stamp jumped forward by ~2 s (> max_dt)'.
+        reason = until(lambda: [line.split('zero effort): ')[1].strip()
+                                for line in ctl_said[said_before:] if 'zero effort): ' in line], 5,
+                       'the reason for the safe command')[0]
+        assert 'stamp' in reason, reason
+        until(lambda: states()[-1][2] - again[2] >= regulate, 30,
+              f'{regulate} s of control after the restore')
+        after = states()[-1]
+        diag_after = until(lambda: events(ctl_events, 'diag', again[1] + 1.1), 5,
+                           'diagnostics after the restore')
+        # The plant's effort since the restore.  Control cannot be back before hold_off of safe
+        # commands: effort before that is a command from before the cut, which DDS delivered
+        # late; later gaps are the watchdog's (commands more than command_timeout apart).
+        resumable = commands[0][1] + HOLD_OFF / 2
+        plant_after = events(plant_events, 'effort', restored)
+        stale = [(on[1], off[1]) for on, off in zip(plant_after, plant_after[1:])
+                 if on[2] == 1 and on[1] < resumable]
+        plant_again = next((e[1] for e in plant_after if e[2] == 1 and e[1] >= resumable), None)
+        assert plant_again, 'no effort at the plant after the restore'
+        gaps = len(events(plant_events, 'effort', plant_again)) // 2
 
-    assert zero[2] == 0 and zero[1] - cut <= COMMAND_TIMEOUT + 0.1     # watchdog, generous
-    assert again[1] - restored < 5.0
-    assert after[3] < again[3] and after[3] < before[3], 'no better regulation after the cut'
-    assert diag_after[-1][2:] == (0, 'regulating')
+        assert zero[2] == 0 and zero[1] - cut <= COMMAND_TIMEOUT + 0.1     # watchdog, generous
+        assert again[1] - restored < 5.0
+        if cycle == 0:
+            assert after[3] < again[3] and after[3] < before[3], 'no better regulation'
+        assert diag_after[-1][2:] == (0, 'regulating')
+        ms = [f'{(t - restored) * 1e3:.0f}' for t in (commands[0][1], again[1], plant_again)]
+        late = ''.join(f'a command from before the cut from {(on - restored) * 1e3:.0f} to '
+                       f'{(off - restored) * 1e3:.0f} ms, ' for on, off in stale)
+        print(f'\ncycle {cycle}: two hosts (veth, UDP only), link cut for {CUT:.0f} s: first '
+              f'update {first_state[1] - started:.2f} s after the controller start; the plant '
+              f'applies zero '
+              f'effort {(zero[1] - cut) * 1e3:.0f} ms after the cut, the controller reports safe '
+              f'{(warned[0][1] - cut) * 1e3:.0f} ms after it; no commands during the cut '
+              f'(/diagnostics: {", ".join(diag_cut)}); after the restore: {late}zero commands at '
+              f'{ms[0]} ms ({reason}), control again at {ms[1]} ms (effort at the '
+              f'plant at {ms[2]} ms, then {gaps} watchdog gaps); |e| {before[3] * 1e3:.2f} mm at '
+              f'the cut, {again[3] * 1e3:.2f} mm at the restore, {after[3] * 1e3:.2f} mm '
+              f'{regulate:.0f} s later')
+        stale_all += stale
+        before = after
+    # No command from before a cut is ever applied after the restore (docs/safety.md).
+    assert not stale_all, f'{len(stale_all)} stale commands applied: {stale_all}'
     assert sim.poll() is None and controller.poll() is None, 'a node died'
     assert processes.stop(controller) == 0, ''.join(ctl_said[-20:])
     assert processes.stop(sim) == 0, ''.join(sim_said[-20:])
     said = ''.join(ctl_said + sim_said)
     for bad in ('Traceback', '[ERROR]', '[FATAL]'):
         assert bad not in said, said[-3000:]
-    ms = [f'{(t - restored) * 1e3:.0f}' for t in (commands[0][1], again[1], plant_again)]
-    late = ''.join(f'a command from before the cut from {(on - restored) * 1e3:.0f} to '
-                   f'{(off - restored) * 1e3:.0f} ms, ' for on, off in stale)
-    print(f'\ntwo hosts (veth, UDP only), link cut for {CUT:.0f} s: first update '
-          f'{first_state[1] - started:.2f} s after the controller start; the plant applies zero '
-          f'effort {(zero[1] - cut) * 1e3:.0f} ms after the cut, the controller reports safe '
-          f'{(warned[0][1] - cut) * 1e3:.0f} ms after it; no commands during the cut '
-          f'(/diagnostics: {", ".join(diag_cut)}); after the restore: {late}zero commands at '
-          f'{ms[0]} ms ({reason}), control again at {ms[1]} ms (effort at the '
-          f'plant at {ms[2]} ms, then {gaps} watchdog gaps); |e| {before[3] * 1e3:.2f} mm at '
-          f'the cut, {again[3] * 1e3:.2f} mm at the restore, {after[3] * 1e3:.2f} mm '
-          f'{REGULATE:.0f} s later')
