@@ -149,12 +149,12 @@ class SimNode(Node):
             self.get_logger().warn(f'command {np.round(msg.data, 3).tolist()} N m saturated at '
                                    f'the effort limits {limits.tolist()} ({self.saturated} so '
                                    'far)', throttle_duration_sec=2.0)
-        if topics.answered_stamp(msg) is None and not self.stepping.bare:
+        answers = topics.answered_stamp(msg)
+        if answers is None and not self.stepping.bare:
             self.get_logger().warn('the commands name no joint-state stamp: lockstep pairs '
                                    'them by arrival, which can slip by a step (docs/nodes.md, '
                                    '"Modes")')
-        efforts = self.stepping.on_command(command, time.monotonic(), ready,
-                                           topics.answered_stamp(msg))
+        efforts = self.stepping.on_command(command, time.monotonic(), ready, answers)
         if self.stepping.started and not started:
             self.progress_mark = (self.k, time.monotonic())
             self.get_logger().info('controller answered; simulated time starts')
