@@ -92,7 +92,9 @@ def test_lockstep_answers_every_state_with_its_own_command(processes):
             # The probe may match the plant's writer a state or two after the plant matched it.
             first = stamps[0] // 10**6
             assert first <= 10 and stamps == [k * 10**6 for k in range(first, STEPS + 1)], start
-            assert lags.size == len(stamps) - 1 and not lags.any(), \
+            # The probe may also miss a first command or two (it sees the controller in the
+            # graph a moment before its reader matches); a slip would show in every state.
+            assert lags.size >= len(stamps) - 10 and not lags.any(), \
                 f'start {start}: lags {sorted(set(lags.tolist()))}'
     finally:
         node.destroy_node()
