@@ -48,14 +48,14 @@ def test_lockstep_answers_every_state_with_its_own_command(processes):
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     states, commands = [], []
-    node.create_subscription(Float64MultiArray, topics.COMMANDS, commands.append,
-                             topics.PUBLISH_QOS)
+    command_sub = node.create_subscription(Float64MultiArray, topics.COMMANDS, commands.append,
+                                           topics.PUBLISH_QOS)
     probe = {}
 
     def spin():
-        # The probe subscribes to the states only once it hears the controller, so that the
-        # plant (waiting for 2 subscribers) cannot start before the probe sees every command.
-        if not probe and node.count_publishers(topics.COMMANDS):
+        # The probe subscribes to the states only once its command reader has matched the
+        # controller, so the plant (waiting for 2 subscribers) cannot start before it does.
+        if not probe and command_sub.get_publisher_count():       # matched, not just seen
             probe['states'] = node.create_subscription(JointState, topics.JOINT_STATES,
                                                        states.append, topics.PUBLISH_QOS)
         executor.spin_once(timeout_sec=0.01)
@@ -92,8 +92,7 @@ def test_lockstep_answers_every_state_with_its_own_command(processes):
             # The probe may match the plant's writer a state or two after the plant matched it.
             first = stamps[0] // 10**6
             assert first <= 10 and stamps == [k * 10**6 for k in range(first, STEPS + 1)], start
-            # The probe may also miss a first command or two (it sees the controller in the
-            # graph a moment before its reader matches); a slip would show in every state.
+            # A slip would show in every state from the start on.
             assert lags.size >= len(stamps) - 10 and not lags.any(), \
                 f'start {start}: lags {sorted(set(lags.tolist()))}'
     finally:
