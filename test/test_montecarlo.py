@@ -82,8 +82,8 @@ class Understated(DixonRegulator):
 
 def test_understated_bound_fails_the_check(setup):
     config, plants, est, q0, dt = setup
-    _, _, peak, worst = montecarlo.run(config, plants, est, q0, dt, 0.3, 4)
-    assert np.all(worst <= 1.0) and np.all(peak > 0)
+    out = montecarlo.run(config, plants, est, q0, dt, 0.3, 4)
+    assert np.all(out.worst <= 1.0) and np.all(out.peak > 0) and out.finite.all()
     with pytest.raises(montecarlo.BoundExceeded, match='exceeds the a-priori bound'):
         montecarlo.run(config, plants, est, q0, dt, 0.3, 4, controller_class=Understated)
 
@@ -125,3 +125,50 @@ def test_convergence_needs_the_error_to_stay_below_1mm_for_the_hold_time():
     summary = montecarlo.report(final, settle, np.ones(2), 20.0)
     assert summary['converged_fraction'] == 0.25
     assert summary['settle_time_percentiles_s']['50'] == 2.0
+
+
+def diverging(plants, rows):
+    """Return ``plants`` with the masses of ``rows`` at 1e-200 kg: det M underflows to 0."""
+    masses = plants.masses.copy()
+    masses[rows] = 1e-200
+    return montecarlo.TwoLinkBatch(plants.lengths, masses, plants.coulomb_friction)
+
+
+def test_a_diverging_plant_is_a_counted_failure_not_a_settled_one(setup):
+    config, plants, est, q0, dt = setup
+    rows = [1, 4]
+    bad = diverging(plants, rows)
+    # The construction does diverge: the first plant step already leaves the reals.
+    q, qdot = bad.step(q0, np.zeros_like(q0), np.ones_like(q0), dt)
+    assert not np.isfinite(qdot[rows]).all() and np.isfinite(qdot[[0, 2, 3, 5]]).all()
+    out = montecarlo.run(config, bad, est, q0, dt, 1.5, 4)
+    np.testing.assert_array_equal(np.flatnonzero(~out.finite), rows)
+    assert np.isnan(out.settle[rows]).all() and np.isinf(out.final[rows]).all()
+    # The healthy plants are what they are without the diverging ones.
+    good = [0, 2, 3, 5]
+    ref = montecarlo.run(config, plants[good], Estimates(est.phi_hat[good], est.phi_j_hat[good]),
+                         q0[good], dt, 1.5, 4)
+    np.testing.assert_array_equal(out.final[good], ref.final)
+    np.testing.assert_array_equal(out.worst, ref.worst)
+    # A settle time of 0.2 s counts, with HOLD = 1 s of a 1.5 s run; the NaN plants never do.
+    settle = out.settle.copy()
+    settle[good] = 0.2
+    summary = montecarlo.report(out.final, settle, out.worst, 1.5, out.finite)
+    assert summary['converged_fraction'] == pytest.approx(4 / 6)
+    assert summary['nonfinite_plants'] == 2 and summary['nonfinite_first'] == rows
+
+
+def test_command_exits_1_and_names_the_nonfinite_plants(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    draw = montecarlo.draw
+
+    def bad_draw(*args, **kwargs):
+        plants, *rest = draw(*args, **kwargs)
+        return (diverging(plants, [3]), *rest)
+
+    monkeypatch.setattr(montecarlo, 'draw', bad_draw)
+    assert montecarlo.main(['--plants', '5', '--duration', '0.1']) == 1
+    err = capsys.readouterr().err
+    assert '1 plants had a NaN or Inf' in err and '[3]' in err
+    summary = json.loads(next(tmp_path.iterdir()).joinpath('summary.json').read_text())
+    assert summary['nonfinite_plants'] == 1

@@ -21,7 +21,11 @@ Monte-Carlo robustness check: N two-link plants drawn from the parameter boxes.
 All N plants run at once: the controller is the core's regulator.step on
 batched arrays (one row per plant), the plant the closed-form two-link arm
 of PlanarPlant.  Every torque sample is checked against the controller's
-a-priori bound; the command exits with status 1 if one exceeds it.
+a-priori bound; the command exits with status 1 if one exceeds it.  A NaN
+or Inf anywhere in a plant's trace makes that plant a counted failure: it
+never counts as settled, is left out of the peak / bound ratio, is listed in
+``nonfinite_plants`` and makes the command exit with status 1
+(docs/comparison.md, "Non-finite traces").
 """
 
 import argparse
@@ -31,6 +35,7 @@ import functools
 import json
 import sys
 import time
+from typing import NamedTuple
 
 import numpy as np
 
@@ -53,6 +58,16 @@ TOLERANCE, HOLD = 1e-3, 1.0
 
 class BoundExceeded(RuntimeError):
     """A torque sample exceeded the controller's a-priori bound."""
+
+
+class Outcome(NamedTuple):
+    """Per-plant results of ``run``; ``finite`` is False where the trace held a NaN or Inf."""
+
+    final: np.ndarray
+    settle: np.ndarray
+    peak: np.ndarray
+    finite: np.ndarray
+    worst: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -139,24 +154,42 @@ def draw(config, sim_masses, count, rng, friction=True):
 
 
 def run_chunk(controller, plants, q0, dt, steps, progress=None):
-    """Run one chunk; return (final |e|, index of the last sample with |e| >= 1 mm, peak |tau|)."""
+    """
+    Run one chunk; return (final |e|, last sample index with |e| >= 1 mm, peak |tau|, finite).
+
+    ``finite`` (N,) is False for a plant whose trace held a NaN or Inf: a NaN
+    error is not >= 1 mm, so without it such a plant would read as settled.
+    np.maximum propagates NaN into the peak, an Inf stays there, and a
+    non-finite q, qdot or estimate makes e or tau non-finite at the next sample.
+    """
     q, qdot = q0.copy(), np.zeros_like(q0)
     last_above = np.full(len(q0), -1)
     peak = np.zeros_like(q0)
+    finite = np.ones(len(q0), dtype=bool)
     report_every = max(1, int(round(5.0 / dt)))
-    for k in range(steps):
-        q, qdot, tau, e = advance(controller, plants, q, qdot, dt, first=k == 0)
-        np.maximum(peak, np.abs(tau), out=peak)
-        err = np.hypot(e[:, 0], e[:, 1])
-        last_above[err >= TOLERANCE] = k
-        if progress and k % report_every == 0:
-            progress(k * dt)
-    return err, last_above, peak
+    with np.errstate(over='ignore', invalid='ignore', divide='ignore'):   # counted in finite
+        for k in range(steps):
+            q, qdot, tau, e = advance(controller, plants, q, qdot, dt, first=k == 0)
+            np.maximum(peak, np.abs(tau), out=peak)
+            err = np.hypot(e[:, 0], e[:, 1])
+            last_above[err >= TOLERANCE] = k
+            finite &= np.isfinite(err)
+            if progress and k % report_every == 0:
+                progress(k * dt)
+    finite &= np.isfinite(peak).all(1) & np.isfinite(q).all(1) & np.isfinite(qdot).all(1)
+    return err, last_above, peak, finite
 
 
-def check_bound(peak, bound, offset=0):
-    """Raise BoundExceeded naming the worst sample if any peak |tau| exceeds ``bound``."""
-    ratio = peak / bound
+def check_bound(peak, bound, offset=0, finite=None):
+    """
+    Raise BoundExceeded naming the worst sample if any peak |tau| exceeds ``bound``.
+
+    Returns the worst peak / bound per joint over the plants marked ``finite``
+    (all by default); the others are failures counted apart (run_chunk).
+    """
+    if finite is None:
+        finite = np.ones(len(peak), dtype=bool)
+    ratio = np.where(finite[:, None], peak, 0.0) / bound
     if np.any(ratio > 1.0):
         i, j = np.unravel_index(np.argmax(ratio), ratio.shape)
         raise BoundExceeded(f'plant {offset + i}, joint {j + 1}: |tau| = {peak[i, j]:.3f} N m '
@@ -170,36 +203,46 @@ def run(config, plants, estimates, q0, dt, duration, chunk, controller_class=Dix
     """
     Simulate every plant for ``duration``, ``chunk`` plants at a time.
 
-    Returns per-plant arrays (final_error, settle_time (nan if never), peak_tau)
-    and the worst peak / bound ratio per joint.  Raises BoundExceeded.
+    Returns per-plant arrays (final_error, settle_time (nan if never), peak_tau,
+    finite) and the worst peak / bound ratio per joint over the finite plants.
+    A plant with a non-finite trace has settle_time nan and final_error inf.
+    Raises BoundExceeded.
     """
     count, steps = len(q0), int(round(duration / dt)) + 1
     t = np.arange(steps) * dt
     final, settle, peak = np.empty(count), np.empty(count), np.empty((count, 2))
+    finite = np.empty(count, dtype=bool)
     worst = np.zeros(2)
     for start in range(0, count, chunk):
         sl = slice(start, min(start + chunk, count))
         ctrl = controller_class(config, Estimates(estimates.phi_hat[sl],
                                                   estimates.phi_j_hat[sl]))
-        final[sl], last_above, peak[sl] = run_chunk(
+        final[sl], last_above, peak[sl], finite[sl] = run_chunk(
             ctrl, plants[sl], q0[sl], dt, steps, progress and functools.partial(progress, sl))
-        worst = np.maximum(worst, check_bound(peak[sl], ctrl.torque_bound(), start))
+        worst = np.maximum(worst, check_bound(peak[sl], ctrl.torque_bound(), start,
+                                              finite[sl]))
         settle[sl] = [np.nan if k + 1 >= steps else t[k + 1] for k in last_above]
-    return final, settle, peak, worst
+    settle[~finite] = np.nan
+    final[~finite] = np.inf
+    return Outcome(final, settle, peak, finite, worst)
 
 
-def report(final, settle, worst, duration):
-    """Return the summary figures of a run."""
-    converged = settle <= duration - HOLD
+def report(final, settle, worst, duration, finite=None):
+    """Return the summary figures of a run; a non-finite plant is never converged."""
+    finite = np.isfinite(final) if finite is None else np.asarray(finite)
+    converged = (settle <= duration - HOLD) & finite
     pct = (5, 50, 95, 100)
     settle_pct = np.percentile(settle[converged], pct).tolist() if converged.any() \
         else [None] * len(pct)
     return {'plants': int(len(final)),
             'converged_fraction': float(converged.mean()),
             'settle_time_percentiles_s': dict(zip(map(str, pct), settle_pct)),
-            'final_error_percentiles_mm': dict(zip(
-                map(str, pct), (1000 * np.percentile(final, pct)).tolist())),
-            'worst_peak_over_bound': worst.tolist()}
+            'final_error_percentiles_mm': dict(zip(      # over the finite plants
+                map(str, pct), (1000 * np.percentile(final[finite], pct)).tolist()
+                if finite.any() else [None] * len(pct))),
+            'worst_peak_over_bound': worst.tolist(),
+            'nonfinite_plants': int(np.sum(~finite)),
+            'nonfinite_first': [int(i) for i in np.flatnonzero(~finite)[:10]]}
 
 
 def main(argv=None):
@@ -243,13 +286,14 @@ def main(argv=None):
               f'{time.perf_counter() - start:6.1f} s wall', file=sys.stderr, flush=True)
 
     try:
-        final, settle, peak, worst = run(config, plants, estimates, q0, dt, args.duration,
-                                         args.chunk, progress=progress)
+        final, settle, peak, finite, worst = run(config, plants, estimates, q0, dt,
+                                                 args.duration, args.chunk, progress=progress)
     except BoundExceeded as err:
         print(f'error: torque bound violated: {err}', file=sys.stderr)
         return 1
     wall = time.perf_counter() - start
-    summary = {**report(final, settle, worst, args.duration), 'duration_s': args.duration,
+    summary = {**report(final, settle, worst, args.duration, finite),
+               'duration_s': args.duration,
                'dt_s': dt, 'seed': args.seed, 'setpoint': list(args.setpoint),
                'friction': not args.no_friction, 'length_acceptance': acceptance,
                'wall_time_s': wall, 'plant_steps_per_s': args.plants * steps / wall}
@@ -257,14 +301,18 @@ def main(argv=None):
     with open(run_folder / 'plants.csv', 'w', newline='', encoding='utf-8') as stream:
         writer = csv.writer(stream)
         writer.writerow(['L1', 'L2', 'm1', 'm2', 'Fs1', 'Fs2', 'final_error_m',
-                         'settle_time_s', 'peak_tau1', 'peak_tau2'])
+                         'settle_time_s', 'peak_tau1', 'peak_tau2', 'finite'])
         writer.writerows(np.column_stack([plants.lengths, plants.masses,
                                           plants.coulomb_friction, final, settle,
-                                          peak]).tolist())
+                                          peak, finite]).tolist())
     print(json.dumps(summary, indent=2))
     print(f'{wall:.1f} s wall, {summary["plant_steps_per_s"]:.3g} plant-steps/s; converged '
           f'{summary["converged_fraction"]:.1%}; worst peak / bound '
           f'{np.round(worst, 3).tolist()}', file=sys.stderr)
+    if not finite.all():
+        print(f'error: {summary["nonfinite_plants"]} plants had a NaN or Inf in their trace '
+              f'(first: {summary["nonfinite_first"]}); they count as failures', file=sys.stderr)
+        return 1
     return 0
 
 
