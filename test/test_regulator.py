@@ -149,7 +149,7 @@ def test_effort_limit_check_names_the_joint():
         gamma_dynamic=[1, 1], gamma_kinematic=[1, 1], phi_initial=[0, 0], phi_lower=[0, 0],
         phi_upper=[1, 1], phi_j_initial=[1.5, 0.7], phi_j_lower=[0.1, 0.1],
         phi_j_upper=[2, 1], effort_limits=[500.0, 100.0])
-    with pytest.raises(ConfigError, match='^effort_limits: .*joint 1'):
+    with pytest.raises(ConfigError, match='^effort_limits: .*joint 2: bound 146.2 N m'):
         check_effort_limits(config)
     np.testing.assert_allclose(check_effort_limits(config, allow_exceed=True),
                                torque_bound_per_joint(config))

@@ -48,10 +48,111 @@ def torque_bound_per_joint(config):
     since |Y_J(q, Kp Tanh(e))_ik| <= ||Kp Tanh(e)|| Y_J_bound_ik <= ||kp|| Y_J_bound_ik.
     Each entry is no larger than torque_bound_eq29 (term by term).
     """
-    model = config.model
-    dynamic = model.Y_bound() @ config.phi_box.abs_max
-    kinematic = np.linalg.norm(config.kp) * (model.Y_J_bound() @ config.phi_j_box.abs_max)
-    return dynamic + kinematic + config.kv
+    return bound_breakdown(config).total
+
+
+class BoundBreakdown:
+    """
+    The per-joint bound of docs/design.md split into its parts, against the limits.
+
+    tau_bar_i = gravity_i + friction_i + ||Kp|| kinematic_per_kp_i + kv_i, where
+    gravity + friction = sum_j Y_bound_ij phi_bar_j is the dynamic part (the
+    columns of phi named 'Fs..' are the friction ones, the rest gravity),
+    kinematic_per_kp_i = sum_k Y_J_bound_ik phi_bar_J,k the kinematic part per
+    unit of ||Kp||_2, and kv_i the damping part (docs/design.md, "The bound's
+    parts").  ``limits`` (n,) is effort_limits, or None.
+    """
+
+    def __init__(self, config, kp=None, kv=None):
+        model = config.model
+        self.kp = np.asarray(config.kp if kp is None else kp, dtype=float)
+        self.kv = np.asarray(config.kv if kv is None else kv, dtype=float)
+        columns = model.Y_bound() * config.phi_box.abs_max
+        is_friction = np.array([name.startswith('Fs') for name in model.phi_names], dtype=bool)
+        self.friction = columns[:, is_friction].sum(axis=1)
+        self.gravity = columns[:, ~is_friction].sum(axis=1)
+        self.dynamic = columns.sum(axis=1)
+        self.kinematic_per_kp = model.Y_J_bound() @ config.phi_j_box.abs_max
+        self.kp_norm = float(np.linalg.norm(self.kp))
+        self.kinematic = self.kp_norm * self.kinematic_per_kp
+        self.total = self.dynamic + self.kinematic + self.kv
+        self.limits = config.effort_limits
+
+    def over(self):
+        """Return the indices of the joints whose bound exceeds its limit (none without limits)."""
+        if self.limits is None:
+            return np.zeros(0, dtype=int)
+        return np.flatnonzero(self.total > self.limits)
+
+    def kp_room(self):
+        """Return limits - dynamic - kv (n,): what is left for the kinematic part."""
+        return self.limits - self.dynamic - self.kv
+
+    def kp_scale_max(self):
+        """
+        Return the largest s such that s Kp fits every limit with this kv (inf without limits).
+
+        0 when the dynamic and damping parts alone reach a limit: no Kp > 0 fits.
+        """
+        if self.limits is None:
+            return float('inf')
+        room = self.kp_room()
+        if np.any(room <= 0):
+            return 0.0
+        return float(self._scales().min())
+
+    def _scales(self):
+        room = self.kp_room()
+        with np.errstate(divide='ignore'):
+            return np.where(self.kinematic > 0, room / np.where(self.kinematic > 0,
+                                                                self.kinematic, 1.0), np.inf)
+
+    def limiting_joint(self):
+        """Return the index of the joint that sets kp_scale_max (None without limits)."""
+        return None if self.limits is None else int(np.argmin(self._scales()))
+
+    def fixes(self):
+        """Return one sentence per joint over its limit: the part that breaks it and the fix."""
+        lines = []
+        for i in self.over():
+            lim = self.limits[i]
+            head = (f'joint {i + 1}: bound {self.total[i]:.1f} N m > limit {lim:.1f} N m '
+                    f'(dynamic {self.dynamic[i]:.1f} [gravity {self.gravity[i]:.1f}, friction '
+                    f'{self.friction[i]:.1f}] + kinematic {self.kinematic[i]:.1f} '
+                    f'[{self.kinematic_per_kp[i]:.4g} x ||Kp|| {self.kp_norm:.4g}] + '
+                    f'damping kv {self.kv[i]:.1f})')
+            if self.dynamic[i] + self.kv[i] >= lim:
+                shrink = (lim - self.kv[i]) / self.dynamic[i] if self.dynamic[i] > 0 else 0.0
+                lines.append(f'{head}: the dynamic part alone with kv needs '
+                             f'{self.dynamic[i] + self.kv[i]:.1f} N m >= {lim:.1f} N m, so no '
+                             f'Kp fits; narrow the phi box (|phi| to below {shrink:.3f} x its '
+                             f'size; model urdf: mass_scale_upper) or raise effort_limits['
+                             f'{i}] above {self.dynamic[i] + self.kv[i]:.1f}')
+            else:
+                room = lim - self.dynamic[i] - self.kv[i]
+                lines.append(f'{head}: the kinematic part must stay below {room:.1f} N m, so '
+                             f'scale kp by <= {room / self.kinematic[i]:.4f} (||Kp|| <= '
+                             f'{room / self.kinematic_per_kp[i]:.4g}), or narrow the phi_j box')
+        return lines
+
+    def table(self, joint_names=None):
+        """Return the breakdown as Markdown table rows (a header, then one row per joint)."""
+        names = joint_names or [f'joint {i + 1}' for i in range(len(self.total))]
+        rows = ['| joint | gravity | friction | kinematic per unit norm(Kp) | kinematic | '
+                'damping kv | bound | limit | margin |',
+                '|---|---|---|---|---|---|---|---|---|']
+        for i, name in enumerate(names):
+            lim = '' if self.limits is None else f'{self.limits[i]:.1f}'
+            margin = '' if self.limits is None else f'{self.limits[i] - self.total[i]:+.1f}'
+            rows.append(f'| {name} | {self.gravity[i]:.2f} | {self.friction[i]:.2f} | '
+                        f'{self.kinematic_per_kp[i]:.4g} | {self.kinematic[i]:.2f} | '
+                        f'{self.kv[i]:.2f} | {self.total[i]:.2f} | {lim} | {margin} |')
+        return rows
+
+
+def bound_breakdown(config, kp=None, kv=None):
+    """Return the BoundBreakdown of ``config`` (optionally with other kp, kv)."""
+    return BoundBreakdown(config, kp, kv)
 
 
 def check_effort_limits(config, allow_exceed=False):
@@ -59,16 +160,14 @@ def check_effort_limits(config, allow_exceed=False):
     Raise ConfigError (effort_limits) if a per-joint bound exceeds ``config.effort_limits``.
 
     Returns the per-joint bound.  With ``allow_exceed`` the check only reports.
+    The message is the breakdown of ``bound`` (BoundBreakdown.fixes), one line.
     """
-    bound = torque_bound_per_joint(config)
-    limits = config.effort_limits
-    if limits is not None and not allow_exceed and np.any(bound > limits):
-        over = [f'joint {i}: bound {b:.2f} N m > limit {lim:.2f} N m'
-                for i, (b, lim) in enumerate(zip(bound, limits)) if b > lim]
-        raise ConfigError('effort_limits', 'the a-priori torque bound exceeds the limits ('
-                          + '; '.join(over) + '); lower kp or kv, tighten the boxes, or set '
-                          'allow_exceeding_limits')
-    return bound
+    breakdown = bound_breakdown(config)
+    if len(breakdown.over()) and not allow_exceed:
+        raise ConfigError('effort_limits', 'the a-priori torque bound exceeds the limits; '
+                          + '; '.join(breakdown.fixes()) + ' (or set allow_exceeding_limits; '
+                          '`bound PARAMS.yaml` prints the breakdown)')
+    return breakdown.total
 
 
 def delta_2(config):

@@ -133,3 +133,14 @@ def load_scenario(*paths):
         raise ConfigError('joints', f'plant has {plant.n} joints, controller {config.model.n}')
     return Setup(config, estimates, plant, q0, qdot0, dt, ctrl['allow_exceeding_limits'],
                  list(ctrl['joints']))
+
+
+def load_regulator(*paths):
+    """Return (config, estimates, allow_exceeding_limits, joints) from the regulator: section."""
+    paths = [find_config(p) for p in paths]
+    sections = load_sections(*paths)
+    if CONTROLLER_NODE not in sections:
+        raise ConfigError('params_file', f"no '{CONTROLLER_NODE}:' section in {', '.join(paths)}")
+    ctrl = resolve(CONTROLLER_PARAMS, sections[CONTROLLER_NODE], CONTROLLER_NODE)
+    config, estimates = regulator_from_params(ctrl)
+    return config, estimates, ctrl['allow_exceeding_limits'], list(ctrl['joints'])
