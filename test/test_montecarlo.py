@@ -88,11 +88,14 @@ def test_understated_bound_fails_the_check(setup):
         montecarlo.run(config, plants, est, q0, dt, 0.3, 4, controller_class=Understated)
 
 
-def test_command_fails_loudly_on_a_violated_bound(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize('engine', ['numpy', 'compiled'])
+def test_command_fails_loudly_on_a_violated_bound(tmp_path, monkeypatch, capsys, engine):
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
     monkeypatch.setattr(DixonRegulator, 'torque_bound',
                         lambda self: 0.2 * torque_bound_per_joint(self.config))
-    rc = montecarlo.main(['--plants', '8', '--duration', '0.2'])
+    monkeypatch.setattr(montecarlo, 'torque_bound_per_joint',
+                        lambda config: 0.2 * torque_bound_per_joint(config))
+    rc = montecarlo.main(['--plants', '8', '--duration', '0.2', '--engine', engine])
     assert rc == 1
     assert 'torque bound violated' in capsys.readouterr().err
 

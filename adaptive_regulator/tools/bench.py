@@ -31,7 +31,8 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
 4. The lockstep real-time factor at 1 ms steps, against the bare echo (the
    floor) and against the controller; the CPU time per step of each process.
 5. Reference-simulation steps per second (law and plant each step, V after):
-   the median of 5 runs.
+   the median of 5 runs; and the Monte-Carlo throughput (plant_steps_per_s) of the
+   compiled two-link engine, beside the numpy regulator.step path in the same run.
 """
 
 import argparse
@@ -45,6 +46,7 @@ import subprocess
 import sys
 import time
 
+import numba
 import numpy as np
 import rclpy
 from rclpy.experimental import EventsExecutor
@@ -56,12 +58,12 @@ from sensor_msgs.msg import JointState
 from sim_bridge.sim_node import SimNode
 from std_msgs.msg import Float64MultiArray
 
-from . import bench_profile
+from . import bench_profile, engine, montecarlo
 from .processes import private_env
 from .reference import simulate
 from .runs import new_run_dir
 from .scenario import find_config, load_scenario
-from ..core.regulator import DixonRegulator
+from ..core.regulator import DixonRegulator, Estimates
 from ..nodes import topics
 from ..nodes.regulator_node import RegulatorNode
 from ..nodes.spin import spin_node
@@ -303,7 +305,35 @@ def core_figures(core):
                         'python': platform.python_version(), 'load_1min': os.getloadavg()[0]},
             'core_compute_p50_us': float(np.percentile(core, 50)),
             'core_compute_p99_us': float(np.percentile(core, 99)),
-            'reference_steps_per_s': reference_rate()}
+            'reference_steps_per_s': reference_rate(),
+            **montecarlo_rates()}
+
+
+def montecarlo_rates(plants=20000, seconds=1.0, numpy_plants=5000, numpy_seconds=0.2):
+    """
+    Return the Monte-Carlo throughput of the compiled engine and, as the baseline, numpy.
+
+    Both run the paper's two-link arm on plants drawn as `montecarlo` draws them (friction
+    on, seed 0) in this process; the engine's warm-up (compile or cache load) is timed
+    apart and left out of plant_steps_per_s (docs/performance.md).
+    """
+    config, _, plant, _, _, dt, *_ = load_scenario(PARAMS)
+    config = config.with_setpoint(montecarlo.SETPOINT)
+    batch, est, q0, _ = montecarlo.draw(config, plant.link_masses, plants,
+                                        np.random.default_rng(0))
+    warm = engine.warm_up()
+    steps = int(round(seconds / dt)) + 1
+    start = time.perf_counter()
+    engine.run_chunk(config, batch, est, q0, dt, steps)
+    compiled = plants * steps / (time.perf_counter() - start)
+    sub = slice(0, numpy_plants)
+    steps = int(round(numpy_seconds / dt)) + 1
+    start = time.perf_counter()
+    montecarlo.run_chunk(DixonRegulator(config, Estimates(est.phi_hat[sub], est.phi_j_hat[sub])),
+                         batch[sub], q0[sub], dt, steps)
+    baseline = numpy_plants * steps / (time.perf_counter() - start)
+    return {'plant_steps_per_s': compiled, 'plant_steps_per_s_numpy': baseline,
+            'engine_warm_up_s': warm, 'engine_threads': numba.get_num_threads()}
 
 
 def table(result):
@@ -338,6 +368,11 @@ def table(result):
                  f'| lockstep real-time factor (1 ms steps) | {result["lockstep_rtf"]:.2f} |',
                  f'| lockstep, controller / echo | {result["lockstep_ratio_to_echo"]:.2f} |']
     rows.append(f'| reference simulation [steps/s] | {result["reference_steps_per_s"]:.0f} |')
+    rows.append(f'| Monte-Carlo, compiled engine [plant-steps/s] | '
+                f'{result["plant_steps_per_s"]:.3g} ({result["engine_threads"]} threads; '
+                f'warm-up {result["engine_warm_up_s"]:.1f} s) |')
+    rows.append(f'| Monte-Carlo, numpy regulator.step [plant-steps/s] | '
+                f'{result["plant_steps_per_s_numpy"]:.3g} |')
     return '\n'.join(rows)
 
 
@@ -358,7 +393,7 @@ def main(argv=None):
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument('--core', action='store_true',
                       help='only the figures without DDS, in seconds: core_compute_p50_us, '
-                      'core_compute_p99_us (3a) and reference_steps_per_s (5)')
+                      'core_compute_p99_us (3a), reference_steps_per_s and plant_steps_per_s (5)')
     mode.add_argument('--profile', action='store_true',
                       help='instead of the figures, py-spy profiles of the plant and the '
                       'controller in lockstep for --seconds (whole seconds): profile.json, '

@@ -17,12 +17,14 @@ Monte-Carlo robustness check: N two-link plants drawn from the parameter boxes.
 
     montecarlo [PARAMS.yaml ...] [--plants N]
         [--duration S] [--seed S] [--chunk C] [--setpoint X Y] [--no-friction]
+        [--engine compiled|numpy]
 
-All N plants run at once: the controller is the core's regulator.step on
-batched arrays (one row per plant), the plant the closed-form two-link arm
-of PlanarPlant.  Every torque sample is checked against the controller's
-a-priori bound; the command exits with status 1 if one exceeds it.  A NaN
-or Inf anywhere in a plant's trace makes that plant a counted failure: it
+All N plants run at once: by default in the compiled engine of
+tools/engine.py (numba; the same loop written per component), with
+``--engine numpy`` through the core's regulator.step on batched arrays (one
+row per plant); the plant is the closed-form two-link arm of PlanarPlant.
+Every torque sample is checked against the controller's a-priori bound;
+the command exits with status 1 if one exceeds it.  A NaN or Inf anywhere in a plant's trace makes that plant a counted failure: it
 never counts as settled, is left out of the peak / bound ratio, is listed in
 ``nonfinite_plants`` and makes the command exit with status 1
 (docs/comparison.md, "Non-finite traces").
@@ -39,8 +41,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import engine as compiled
 from .runs import new_run_dir
 from .scenario import load_scenario
+from ..core.bounds import torque_bound_per_joint
 from ..core.models import TwoLinkArm
 from ..core.regulator import DixonRegulator, Estimates
 
@@ -199,9 +203,12 @@ def check_bound(peak, bound, offset=0, finite=None):
 
 
 def run(config, plants, estimates, q0, dt, duration, chunk, controller_class=DixonRegulator,
-        progress=None):
+        progress=None, engine='numpy'):
     """
     Simulate every plant for ``duration``, ``chunk`` plants at a time.
+
+    ``engine`` 'numpy' runs regulator.step on batched arrays (``controller_class``),
+    'compiled' the numba kernel of tools/engine.py (the same loop, DixonRegulator only).
 
     Returns per-plant arrays (final_error, settle_time (nan if never), peak_tau,
     finite) and the worst peak / bound ratio per joint over the finite plants.
@@ -215,12 +222,22 @@ def run(config, plants, estimates, q0, dt, duration, chunk, controller_class=Dix
     worst = np.zeros(2)
     for start in range(0, count, chunk):
         sl = slice(start, min(start + chunk, count))
-        ctrl = controller_class(config, Estimates(estimates.phi_hat[sl],
-                                                  estimates.phi_j_hat[sl]))
-        final[sl], last_above, peak[sl], finite[sl] = run_chunk(
-            ctrl, plants[sl], q0[sl], dt, steps, progress and functools.partial(progress, sl))
-        worst = np.maximum(worst, check_bound(peak[sl], ctrl.torque_bound(), start,
-                                              finite[sl]))
+        est = Estimates(estimates.phi_hat[sl], estimates.phi_j_hat[sl])
+        if engine == 'compiled':
+            if controller_class is not DixonRegulator:
+                raise ValueError('engine: the compiled engine runs DixonRegulator only')
+            final[sl], last_above, peak[sl], finite[sl], _ = compiled.run_chunk(
+                config, plants[sl], est, q0[sl], dt, steps)
+            bound = torque_bound_per_joint(config)
+            if progress:
+                progress(sl, duration)
+        else:
+            ctrl = controller_class(config, est)
+            final[sl], last_above, peak[sl], finite[sl] = run_chunk(
+                ctrl, plants[sl], q0[sl], dt, steps,
+                progress and functools.partial(progress, sl))
+            bound = ctrl.torque_bound()
+        worst = np.maximum(worst, check_bound(peak[sl], bound, start, finite[sl]))
         settle[sl] = [np.nan if k + 1 >= steps else t[k + 1] for k in last_above]
     settle[~finite] = np.nan
     final[~finite] = np.inf
@@ -258,6 +275,9 @@ def main(argv=None):
     parser.add_argument('--setpoint', type=float, nargs=2, default=SETPOINT,
                         help='x_d [m] (default: %(default)s)')
     parser.add_argument('--no-friction', action='store_true', help='friction-free plants')
+    parser.add_argument('--engine', choices=('compiled', 'numpy'), default='compiled',
+                        help='compiled: the numba kernel (tools/engine.py); numpy: '
+                        'regulator.step on batched arrays (default: %(default)s)')
     args = parser.parse_args(argv)
     if args.plants < 1 or args.chunk < 1:
         parser.error('--plants and --chunk must be >= 1')
@@ -279,6 +299,10 @@ def main(argv=None):
     steps = int(round(args.duration / dt)) + 1
     print(f'{args.plants} plants x {steps} steps of {dt} s; length draws accepted: '
           f'{acceptance:.1%}', file=sys.stderr)
+    warm = compiled.warm_up() if args.engine == 'compiled' else 0.0
+    if args.engine == 'compiled':
+        print(f'compiled engine ready in {warm:.1f} s (compile or cache load, once per '
+              'process)', file=sys.stderr)
     start = time.perf_counter()
 
     def progress(sl, sim_t):
@@ -287,7 +311,8 @@ def main(argv=None):
 
     try:
         final, settle, peak, finite, worst = run(config, plants, estimates, q0, dt,
-                                                 args.duration, args.chunk, progress=progress)
+                                                 args.duration, args.chunk, progress=progress,
+                                                 engine=args.engine)
     except BoundExceeded as err:
         print(f'error: torque bound violated: {err}', file=sys.stderr)
         return 1
@@ -296,7 +321,8 @@ def main(argv=None):
                'duration_s': args.duration,
                'dt_s': dt, 'seed': args.seed, 'setpoint': list(args.setpoint),
                'friction': not args.no_friction, 'length_acceptance': acceptance,
-               'wall_time_s': wall, 'plant_steps_per_s': args.plants * steps / wall}
+               'wall_time_s': wall, 'plant_steps_per_s': args.plants * steps / wall,
+               'engine': args.engine, 'engine_warm_up_s': warm}
     (run_folder / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     with open(run_folder / 'plants.csv', 'w', newline='', encoding='utf-8') as stream:
         writer = csv.writer(stream)

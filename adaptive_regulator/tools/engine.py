@@ -1,0 +1,206 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A compiled (numba) batch engine for the Monte-Carlo loop of the planar two-link arm.
+
+The readable definition of the law is core/regulator.py; this is the same
+loop written out per plant and per component so that numba can compile it
+(docs/performance.md, "Compiled Monte-Carlo engine").  Per sample k, as
+montecarlo.advance does with regulator.step and TwoLinkBatch.step:
+
+- x = h(q; L) with the true lengths, e = x - x_d (eq. 3, 10);
+- Y = diag(sgn(qdot)) or diag(tanh(qdot / v_s)) (eq. 6 with phi = [Fs1, Fs2]);
+  Y_J(q, xi) = [[a, b], [0, b]], a = c1 xi2 - s1 xi1, b = c12 xi2 - s12 xi1
+  (eq. 50), with xi = Tanh(e) and xi = Kp Tanh(e);
+- Omega_o = -Gamma0 Y^T (qdot + eps Jhat^T Tanh(e)), Omega_1 = Gamma1
+  Y_J(q, Kp Tanh(e))^T qdot (eq. 15, signs of docs/design.md), one Euler step
+  of dt clipped into the boxes (eq. 14, corrected 16; dt = 0 at k = 0);
+- tau = Y phi_hat - Y_J(q, Kp Tanh(e)) phi_J_hat - Kv Tanh(qdot) (eq. 11, 13)
+  with the updated estimates;
+- the plant of eq. (2): M(q) qddot + C(q, qdot) qdot + F_s sgn(qdot) = tau,
+  semi-implicit Euler (TwoLinkBatch).
+
+Plants run in parallel (numba prange over plants, all steps of a plant in
+registers).  The JIT compile is paid once per process (``warm_up``), and the
+compiled code is cached on disk (numba cache=True), so later processes only
+load it; test_engine checks the engine against the regulator.step path.
+"""
+
+import time
+
+import numba
+import numpy as np
+
+TOLERANCE = 1e-3        # the 1 mm of montecarlo.TOLERANCE (docs/comparison.md)
+
+
+BLOCK = 8               # plants stepped in lockstep per thread: independent chains overlap
+
+
+@numba.njit(parallel=True, cache=True, error_model='numpy')
+def _kernel(lengths, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
+            lo, hi, loj, hij, v_s, dt, steps, tol):   # pragma: no cover (compiled)
+    n = lengths.shape[0]
+    final = np.empty(n)
+    last_above = np.full(n, -1, dtype=np.int64)
+    peak = np.zeros((n, 2))
+    finite = np.ones(n, dtype=np.bool_)
+    phi_out = np.empty((n, 2))
+    phij_out = np.empty((n, 2))
+    tol2 = tol * tol
+    blocks = (n + BLOCK - 1) // BLOCK
+    for blk in numba.prange(blocks):
+        first = blk * BLOCK
+        count = min(BLOCK, n - first)
+        # State of the block's plants: q1 q2 w1 w2 | f1 f2 h1 h2 | p1 p2 | e2sum
+        st = np.zeros((BLOCK, 11))
+        last = np.full(BLOCK, -1, dtype=np.int64)
+        ok = np.ones(BLOCK, dtype=np.bool_)
+        for j in range(count):
+            i = first + j
+            st[j, 0], st[j, 1] = q0[i, 0], q0[i, 1]
+            st[j, 4], st[j, 5] = phi0[i, 0], phi0[i, 1]
+            st[j, 6], st[j, 7] = phij0[i, 0], phij0[i, 1]
+        for k in range(steps):
+            h = 0.0 if k == 0 else dt
+            for j in range(count):
+                i = first + j
+                q1, q2, w1, w2 = st[j, 0], st[j, 1], st[j, 2], st[j, 3]
+                f1, f2, h1, h2 = st[j, 4], st[j, 5], st[j, 6], st[j, 7]
+                l1, l2 = lengths[i, 0], lengths[i, 1]
+                s1, co1 = np.sin(q1), np.cos(q1)
+                sin2, cos2 = np.sin(q2), np.cos(q2)
+                s12 = s1 * cos2 + co1 * sin2        # sin(q1 + q2), cos(q1 + q2) by the
+                co12 = co1 * cos2 - s1 * sin2       # addition theorems: 4 trig calls, not 6
+                e1 = l1 * co1 + l2 * co12 - xd[0]
+                e2 = l1 * s1 + l2 * s12 - xd[1]
+                t1, t2 = np.tanh(e1), np.tanh(e2)
+                sgn1, sgn2 = np.sign(w1), np.sign(w2)
+                if v_s > 0.0:
+                    sg1, sg2 = np.tanh(w1 / v_s), np.tanh(w2 / v_s)
+                else:
+                    sg1, sg2 = sgn1, sgn2
+                a_t = co1 * t2 - s1 * t1
+                b_t = co12 * t2 - s12 * t1
+                k1, k2 = kp[0] * t1, kp[1] * t2
+                a_k = co1 * k2 - s1 * k1
+                b_k = co12 * k2 - s12 * k1
+                # Eq. (15) at the current estimates, then eq. (14) with the clip of (16).
+                j1 = a_t * h1 + b_t * h2
+                j2 = b_t * h2
+                o1 = -g0[0] * (sg1 * (w1 + eps * j1))
+                o2 = -g0[1] * (sg2 * (w2 + eps * j2))
+                r1 = g1[0] * (a_k * w1)
+                r2 = g1[1] * (b_k * w1 + b_k * w2)
+                f1 = _clip(f1 + h * o1, lo[0], hi[0])
+                f2 = _clip(f2 + h * o2, lo[1], hi[1])
+                h1 = _clip(h1 + h * r1, loj[0], hij[0])
+                h2 = _clip(h2 + h * r2, loj[1], hij[1])
+                # Eq. (11).
+                tau1 = sg1 * f1 - (a_k * h1 + b_k * h2) - kv[0] * np.tanh(w1)
+                tau2 = sg2 * f2 - b_k * h2 - kv[1] * np.tanh(w2)
+                st[j, 8] = _peak(st[j, 8], abs(tau1))
+                st[j, 9] = _peak(st[j, 9], abs(tau2))
+                err2 = e1 * e1 + e2 * e2        # |e|^2 >= tol^2: |e| >= 1 mm, no hypot call
+                st[j, 10] = err2
+                if err2 >= tol2:
+                    last[j] = k
+                if not np.isfinite(err2):
+                    ok[j] = False
+                # The plant, eq. (2) (TwoLinkBatch.step).
+                c0, c1, c2 = coef[i, 0], coef[i, 1], coef[i, 2]
+                m12 = c2 + c1 * cos2
+                m11 = c0 + 2 * c1 * cos2
+                hh = c1 * sin2
+                u1 = tau1 - fs[i, 0] * sgn1
+                u2 = tau2 - fs[i, 1] * sgn2
+                u1 = u1 + hh * (2 * w1 + w2) * w2
+                u2 = u2 - hh * w1 * w1
+                det = m11 * c2 - m12 * m12
+                w1 = w1 + dt * ((c2 * u1 - m12 * u2) / det)
+                w2 = w2 + dt * ((m11 * u2 - m12 * u1) / det)
+                st[j, 0], st[j, 1] = q1 + dt * w1, q2 + dt * w2
+                st[j, 2], st[j, 3] = w1, w2
+                st[j, 4], st[j, 5], st[j, 6], st[j, 7] = f1, f2, h1, h2
+        for j in range(count):
+            i = first + j
+            final[i] = np.sqrt(st[j, 10])
+            last_above[i] = last[j]
+            peak[i, 0], peak[i, 1] = st[j, 8], st[j, 9]
+            fin = ok[j]
+            for c in range(10):
+                fin = fin and np.isfinite(st[j, c])
+            finite[i] = fin
+            phi_out[i, 0], phi_out[i, 1] = st[j, 4], st[j, 5]
+            phij_out[i, 0], phij_out[i, 1] = st[j, 6], st[j, 7]
+    return final, last_above, peak, finite, phi_out, phij_out
+
+
+@numba.njit(inline='always')
+def _clip(value, lower, upper):   # pragma: no cover (compiled)
+    """np.minimum(np.maximum(v, lower), upper): a NaN stays NaN, as in Box.clip."""
+    if value < lower:
+        value = lower
+    if value > upper:
+        value = upper
+    return value
+
+
+@numba.njit(inline='always')
+def _peak(current, value):   # pragma: no cover (compiled)
+    """np.maximum(current, value): a NaN propagates, as in run_chunk's peak."""
+    if value > current or value != value:
+        return value
+    return current
+
+
+def run_chunk(config, plants, estimates, q0, dt, steps):
+    """
+    Run ``plants`` (TwoLinkBatch) under ``config`` for ``steps`` samples from rest at q0.
+
+    Returns (final |e|, last index with |e| >= 1 mm, peak |tau| (N, 2), finite (N,),
+    final Estimates), as montecarlo.run_chunk does for the regulator.step path.
+    """
+    from ..core.regulator import Estimates
+    c = np.column_stack(plants._c)
+    f = np.ascontiguousarray
+    final, last, peak, finite, phi, phij = _kernel(
+        f(plants.lengths, dtype=float), f(c, dtype=float), f(plants.coulomb_friction, dtype=float),
+        f(estimates.phi_hat, dtype=float), f(estimates.phi_j_hat, dtype=float),
+        f(q0, dtype=float), config.setpoint.astype(float), config.kp, config.kv,
+        float(config.epsilon), config.gamma_dynamic, config.gamma_kinematic,
+        config.phi_box.lower, config.phi_box.upper, config.phi_j_box.lower,
+        config.phi_j_box.upper, float(config.sign_smoothing), float(dt), int(steps), TOLERANCE)
+    return final, last, peak, finite, Estimates(phi, phij)
+
+
+_WARM = {}
+
+
+def warm_up():
+    """Compile (or load from the cache) the kernel once per process; return the seconds taken."""
+    if 'seconds' not in _WARM:
+        start = time.perf_counter()
+        z2, z1 = np.zeros((1, 2)), np.zeros(2)
+        one = np.ones(2)
+        _kernel(np.ones((1, 2)), np.ones((1, 3)), z2, z2, np.ones((1, 2)), z2, z1, one, one,
+                1.0, one, one, z1, one, z1, 2 * one, 0.0, 1e-3, 2, TOLERANCE)
+        _WARM['seconds'] = time.perf_counter() - start
+    return _WARM['seconds']
+
+
+def set_threads(count):
+    """Use ``count`` threads (at most numba.config.NUMBA_NUM_THREADS) for the kernel."""
+    numba.set_num_threads(max(1, min(int(count), numba.config.NUMBA_NUM_THREADS)))
