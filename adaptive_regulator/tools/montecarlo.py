@@ -24,8 +24,9 @@ tools/engine.py (numba; the same loop written per component), with
 ``--engine numpy`` through the core's regulator.step on batched arrays (one
 row per plant); the plant is the closed-form two-link arm of PlanarPlant.
 Every torque sample is checked against the controller's a-priori bound;
-the command exits with status 1 if one exceeds it.  A NaN or Inf anywhere in a plant's trace makes that plant a counted failure: it
-never counts as settled, is left out of the peak / bound ratio, is listed in
+the command exits with status 1 if one exceeds it.  A NaN or Inf anywhere
+in a plant's trace makes that plant a counted failure: it never counts as
+settled, is left out of the peak / bound ratio, is listed in
 ``nonfinite_plants`` and makes the command exit with status 1
 (docs/comparison.md, "Non-finite traces").
 """
