@@ -50,6 +50,7 @@ setup(
             'demo = adaptive_regulator.tools.demo:main',
             'bench = adaptive_regulator.tools.bench:main',
             'bound = adaptive_regulator.tools.bound:main',
+            'tune = adaptive_regulator.tools.tune:main',
         ],
     },
 )

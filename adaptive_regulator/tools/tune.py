@@ -1,0 +1,464 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Gain tuning over the uncertainty boxes: the gains that settle most plants inside the limits.
+
+    tune PARAMS.yaml [MORE.yaml ...] [--plants N] [--holdout N] [--duration T]
+        [--trials K] [--seed S] [--setpoint X Y] [--no-friction] [--nominal]
+
+Optuna's TPE sampler (seeded: same seed, same result) searches kp per task
+axis, kv per joint, epsilon, Gamma0 and Gamma1 per entry, all on log scales
+(docs/tuning.md).  A candidate whose a-priori bound (core/bounds.py) exceeds
+effort_limits is never simulated: it is recorded as infeasible and Optuna's
+constraint handling steers away from it.  The others run on N plants drawn
+as `montecarlo` draws them, in the compiled engine (tools/engine.py); the
+objective is the fraction that settle to 1 mm within T, then the p95 settle
+time.  The best set is reported on a held-out draw of another seed, beside
+the input gains and the static-Jacobian baseline (tools/baselines.py) with the
+tuned gains, and written to a run folder: tuned.yaml, tune.md, tune.png and
+trials.jsonl.  The two-link arm only ('two_link' model, the Monte-Carlo plant).
+"""
+
+import argparse
+from dataclasses import replace
+import json
+import sys
+import time
+import warnings
+
+import numpy as np
+import optuna
+import yaml
+
+from . import engine, montecarlo
+from .runs import new_run_dir
+from .scenario import find_config, load_scenario
+from ..core.bounds import bound_breakdown
+from ..core.errors import ConfigError
+from ..core.models import TwoLinkArm
+from ..core.regulator import Estimates
+
+# Log-scale search ranges (docs/tuning.md).  A Gamma at its lower end is adaptation off:
+# over T = 20 s it moves an estimate by far less than its box.
+RANGES = {'kp': (1.0, 1e3), 'kv': (1e-2, 1e3), 'epsilon': (1e-4, 10.0),
+          'gamma_dynamic': (1e-4, 1e5), 'gamma_kinematic': (1e-9, 1e1)}
+GAINS = tuple(RANGES)
+HELD_OUT_SEED_OFFSET = 1_000_003        # the held-out draw's seed: --seed + this
+
+
+def ranges(config):
+    """
+    Return {parameter name: (lower, upper)} of the search, per entry.
+
+    The upper ends of kp and kv are cut to what the limits can hold at all (the bound
+    is at least dynamic + kv, and at least dynamic + ||Kp|| kinematic per unit): a
+    value above them could never be feasible.  A cut never goes below the lower end.
+    """
+    sizes = {'kp': config.model.m, 'kv': config.model.n, 'epsilon': 1,
+             'gamma_dynamic': config.model.p, 'gamma_kinematic': config.model.p2}
+    b = bound_breakdown(config)
+    room = None if config.effort_limits is None else config.effort_limits - b.dynamic
+    out = {}
+    for name, size in sizes.items():
+        lo, hi = RANGES[name]
+        for i in range(size):
+            upper = hi
+            if room is not None and name == 'kv':
+                upper = min(hi, room[i])
+            if room is not None and name == 'kp':
+                per_unit = b.kinematic_per_kp
+                upper = min(hi, float(np.min(np.where(per_unit > 0, room / np.where(
+                    per_unit > 0, per_unit, 1.0), np.inf))))
+            out[f'{name}_{i}' if size > 1 else name] = (lo, max(lo * 1.0001, upper))
+    return out
+
+
+def sample(trial, config):
+    """Return the gains of one Optuna trial as {name: array}."""
+    values = {key: trial.suggest_float(key, lo, hi, log=True)
+              for key, (lo, hi) in ranges(config).items()}
+    return _gains_from(values, config)
+
+
+def _gains_from(values, config):
+    """Return {gain: array} from Optuna's flat {name or name_i: value}."""
+    sizes = {'kp': config.model.m, 'kv': config.model.n, 'epsilon': 1,
+             'gamma_dynamic': config.model.p, 'gamma_kinematic': config.model.p2}
+    return {name: np.array([values[name] if size == 1 else values[f'{name}_{i}']
+                            for i in range(size)]) for name, size in sizes.items()}
+
+
+def with_gains(config, gains):
+    """Return ``config`` with kp, kv, epsilon, Gamma0, Gamma1 from ``gains``."""
+    return replace(config, kp=np.asarray(gains['kp'], float), kv=np.asarray(gains['kv'], float),
+                   epsilon=float(np.ravel(gains['epsilon'])[0]),
+                   gamma_dynamic=np.asarray(gains['gamma_dynamic'], float),
+                   gamma_kinematic=np.asarray(gains['gamma_kinematic'], float))
+
+
+def gains_of(config):
+    """Return the gains of ``config`` as {name: list}."""
+    return {'kp': config.kp.tolist(), 'kv': config.kv.tolist(), 'epsilon': [config.epsilon],
+            'gamma_dynamic': config.gamma_dynamic.tolist(),
+            'gamma_kinematic': config.gamma_kinematic.tolist()}
+
+
+def evaluate(config, draw, dt, duration):
+    """
+    Run the plants of ``draw`` (plants, estimates, q0) for ``duration``; return the figures.
+
+    converged: |e| < 1 mm from the settle time on, for at least the last HOLD s, with a
+    finite trace (montecarlo.report); settle: settle times [s] (nan: never).
+    """
+    plants, est, q0 = draw
+    steps = int(round(duration / dt)) + 1
+    final, last, peak, finite, est_end = engine.run_chunk(config, plants, est, q0, dt, steps)
+    settle = np.where(last + 1 >= steps, np.nan, (last + 1) * dt)
+    settle[~finite] = np.nan
+    converged = (settle <= duration - montecarlo.HOLD) & finite
+    bound = bound_breakdown(config).total
+    worst = (np.where(finite[:, None], peak, 0.0) / bound).max(axis=0)
+    times = settle[converged]
+    return {'converged': float(converged.mean()), 'settle': settle,
+            'p50': float(np.percentile(times, 50)) if times.size else None,
+            'p95': float(np.percentile(times, 95)) if times.size else None,
+            'worst_peak_over_bound': worst.tolist(), 'nonfinite': int((~finite).sum()),
+            'moved_phi': _moved(est.phi_hat, est_end.phi_hat, config.phi_box),
+            'moved_phi_j': _moved(est.phi_j_hat, est_end.phi_j_hat, config.phi_j_box)}
+
+
+def _moved(start, end, box):
+    """Return the mean |change| of each estimate over the run, as a fraction of its box."""
+    width = np.where(box.upper > box.lower, box.upper - box.lower, 1.0)
+    change = np.abs(end - start) / width
+    return np.nanmean(np.where(np.isfinite(change), change, np.nan), axis=0).tolist()
+
+
+def score(figures, duration, plants):
+    """
+    Return the objective to maximise: the converged fraction, then (less) the p95 settle.
+
+    The p95 term is below half a plant's worth (0.5 / plants), so a set that settles
+    one more plant always ranks higher.
+    """
+    p95 = duration if figures['p95'] is None else figures['p95']
+    return figures['converged'] - 0.5 / plants * p95 / duration
+
+
+def static(config, draw, friction_guess):
+    """Return (config, draw) of the static-Jacobian baseline: Gamma0 = Gamma1 = 0 (held)."""
+    plants, est, q0 = draw
+    phi = est.phi_hat if friction_guess else np.zeros_like(est.phi_hat)
+    if not friction_guess and not config.phi_box.contains(np.zeros(config.model.p)):
+        return None
+    held = replace(config, gamma_dynamic=np.zeros(config.model.p),
+                   gamma_kinematic=np.zeros(config.model.p2))
+    return held, (plants, Estimates(phi, est.phi_j_hat), q0)
+
+
+def nominal_draw(plant, estimates, q0):
+    """Return the YAML's own nominal scenario (the sim: plant, the initial estimates) as a draw."""
+    return (montecarlo.TwoLinkBatch(plant.link_lengths[None], plant.link_masses[None],
+                                    plant.coulomb_friction[None]),
+            Estimates(estimates.phi_hat[None], estimates.phi_j_hat[None]), q0[None])
+
+
+def adaptation_kept(gains):
+    """Return a sentence per Gamma entry: kept, or at its lower end (adaptation off)."""
+    out = []
+    for name in ('gamma_dynamic', 'gamma_kinematic'):
+        lo, hi = RANGES[name]
+        for i, value in enumerate(gains[name]):
+            decades = np.log10(value / lo)
+            state = 'at its lower end: adaptation off' if decades < 1.0 else \
+                f'{decades:.1f} decades above the lower end: kept'
+            out.append(f'{name}[{i}] = {value:.3g} ({state})')
+    return out
+
+
+class Progress:
+    """Prints one line per trial: trials done, best so far, time left."""
+
+    def __init__(self, trials, stream=None):
+        self.trials, self.stream, self.start = trials, stream, time.perf_counter()
+
+    def __call__(self, study, trial):
+        """Optuna callback after each trial."""
+        done = len(study.trials)
+        elapsed = time.perf_counter() - self.start
+        feasible = [t for t in study.trials if t.user_attrs.get('feasible')]
+        best = max(feasible, key=lambda t: t.value) if feasible else None
+        text = (f'best {best.user_attrs["converged"]:.1%} settled, p95 '
+                f'{_fmt(best.user_attrs["p95"])} s (trial {best.number})') if best else \
+            'no feasible trial yet'
+        print(f'trial {done}/{self.trials}: {text}; {elapsed:.0f} s elapsed, about '
+              f'{elapsed / done * (self.trials - done):.0f} s left',
+              file=self.stream or sys.stderr, flush=True)
+
+
+def _fmt(value):
+    return 'n/a' if value is None else f'{value:.2f}'
+
+
+def search(config, draw, dt, duration, trials, seed, log, progress=None):
+    """
+    Run the Optuna study; return (best gains, study).
+
+    ``log`` gets one dict per trial (trials.jsonl).  Infeasible candidates (bound over
+    the limits) are scored without simulation and marked by the constraint.
+    """
+    plants = len(draw[2])
+    limits = config.effort_limits
+
+    def objective(trial):
+        gains = sample(trial, config)
+        candidate = with_gains(config, gains)
+        bound = bound_breakdown(candidate).total
+        excess = float(np.max(bound / limits - 1.0)) if limits is not None else -1.0
+        trial.set_constraint('bound_over_limits', excess)     # <= 0: feasible (TPE uses it)
+        record = {'trial': trial.number, 'gains': {k: v.tolist() for k, v in gains.items()},
+                  'bound': bound.tolist(), 'feasible': excess <= 0}
+        trial.set_user_attr('feasible', excess <= 0)
+        if excess > 0:          # never simulated
+            value = -1.0 - excess
+            trial.set_user_attr('converged', None)
+            trial.set_user_attr('p95', None)
+        else:
+            start = time.perf_counter()
+            figures = evaluate(candidate, draw, dt, duration)
+            value = score(figures, duration, plants)
+            trial.set_user_attr('converged', figures['converged'])
+            trial.set_user_attr('p95', figures['p95'])
+            record.update({'converged': figures['converged'], 'p50': figures['p50'],
+                           'p95': figures['p95'], 'nonfinite': figures['nonfinite'],
+                           'wall_s': time.perf_counter() - start})
+        record['value'] = value
+        log(record)
+        return value
+
+    # multivariate: kp, kv, epsilon and the Gammas act together (docs/tuning.md).
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', optuna.exceptions.ExperimentalWarning)
+        sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(direction='maximize', sampler=sampler)
+    # The input gains first, when they fit the search ranges: the search starts from them.
+    start_gains = {}
+    box = ranges(config)
+    for name, values in gains_of(config).items():
+        keys = [name] if len(values) == 1 else [f'{name}_{i}' for i in range(len(values))]
+        start_gains.update({k: float(np.clip(v, *box[k])) for k, v in zip(keys, values)})
+    study.enqueue_trial(start_gains)
+    study.optimize(objective, n_trials=trials, callbacks=[progress] if progress else [])
+    feasible = [t for t in study.trials if t.user_attrs.get('feasible')]
+    if not feasible:
+        raise ConfigError('effort_limits', 'no candidate fits the limits; see `bound '
+                          'PARAMS.yaml` for the part that breaks them')
+    best = max(feasible, key=lambda t: t.value)
+    return _gains_from(best.params, config), study
+
+
+def tuned_yaml(paths, gains, comments):
+    """Return the text of the input files merged, with the gains replaced (ROS form)."""
+    data = {}
+    for path in paths:
+        with open(path, encoding='utf-8') as stream:
+            for key, body in (yaml.safe_load(stream) or {}).items():
+                data.setdefault(key, {'ros__parameters': {}})['ros__parameters'].update(
+                    body['ros__parameters'])
+    section = next(k for k in data if k.lstrip('/') == 'regulator')
+    params = data[section]['ros__parameters']
+    for name, values in gains.items():
+        values = [float(f'{v:.6g}') for v in np.ravel(values)]
+        params[name] = values[0] if name == 'epsilon' else values
+    head = ''.join(f'# {line}\n' for line in comments)
+    return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+
+
+def _row(name, fig):
+    return (f'| {name} | {fig["converged"]:.1%} | {_fmt(fig["p50"])} | {_fmt(fig["p95"])} | '
+            f'{", ".join(f"{w:.3f}" for w in fig["worst_peak_over_bound"])} | '
+            f'{fig["nonfinite"]} |')
+
+
+def plot(path, before, after, history):
+    """Write the settle-time distributions (held-out) and the search history."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    bins = np.linspace(0, max(1.0, np.nanmax(np.r_[before['settle'], after['settle'], 1.0])),
+                       41)
+    for name, figs in (('input gains', before), ('tuned', after)):
+        times = figs['settle'][np.isfinite(figs['settle'])]
+        axes[0].hist(times, bins=bins, alpha=0.6,
+                     label=f'{name}: {figs["converged"]:.1%} settled')
+    axes[0].set_xlabel('settle time to 1 mm [s] (held-out plants)')
+    axes[0].set_ylabel('plants')
+    axes[0].legend()
+    trial = [h['trial'] for h in history if h['feasible']]
+    value = [h['converged'] for h in history if h['feasible']]
+    axes[1].plot(trial, value, '.', color='tab:blue', label='feasible trial')
+    bad = [h['trial'] for h in history if not h['feasible']]
+    axes[1].plot(bad, np.zeros(len(bad)), 'x', color='tab:red', ms=4,
+                 label='bound over the limits (not simulated)')
+    axes[1].plot(trial, np.maximum.accumulate(value) if value else [], '-', color='k',
+                 label='best so far')
+    axes[1].set_xlabel('trial')
+    axes[1].set_ylabel('settled fraction (search draw)')
+    axes[1].legend(loc='lower right')
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv=None):
+    """Command-line entry point; returns the process exit code."""
+    parser = argparse.ArgumentParser(prog='tune', description=__doc__.split('\n\n')[0])
+    parser.add_argument('params', nargs='+', help='parameter YAML (regulator: and sim:)')
+    parser.add_argument('--plants', type=int, default=500, help='plants of the search draw')
+    parser.add_argument('--holdout', type=int, default=1000, help='plants of the held-out draw')
+    parser.add_argument('--duration', type=float, default=20.0, help='T [s]')
+    parser.add_argument('--trials', type=int, default=300)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--setpoint', type=float, nargs=2, default=montecarlo.SETPOINT,
+                        help='x_d of the drawn plants [m] (default: %(default)s)')
+    parser.add_argument('--no-friction', action='store_true', help='friction-free plants')
+    parser.add_argument('--nominal', action='store_true',
+                        help="tune for the YAML's own nominal scenario instead of the draw")
+    args = parser.parse_args(argv)
+    if min(args.plants, args.holdout, args.trials) < 1 or args.duration <= montecarlo.HOLD:
+        parser.error('--plants, --holdout, --trials must be >= 1 and --duration > 1 s')
+    try:
+        paths = [find_config(p) for p in args.params]
+        config, est0, plant, q0, _, dt, *_ = load_scenario(*paths)
+        if not isinstance(config.model, TwoLinkArm):
+            raise ConfigError('model', "tune runs the 'two_link' arm (the Monte-Carlo plant); "
+                              'URDF arms are not supported yet (docs/tuning.md)')
+        if plant.friction_model != 'sign' or plant.gravity or np.any(plant.viscous_friction):
+            raise ConfigError('friction_model', "the tuning plant is horizontal, with 'sign' "
+                              'Coulomb friction only')
+        if config.effort_limits is None:
+            raise ConfigError('effort_limits', 'tune needs the limits the bound must fit')
+        drawn = config.with_setpoint(args.setpoint)
+        masses, friction = plant.link_masses, not args.no_friction
+        search_draw = montecarlo.draw(drawn, masses, args.plants,
+                                      np.random.default_rng(args.seed), friction)[:3]
+        held_rng = np.random.default_rng(args.seed + HELD_OUT_SEED_OFFSET)
+        held = montecarlo.draw(drawn, masses, args.holdout, held_rng, friction)[:3]
+        other = montecarlo.draw(drawn, masses, args.holdout,
+                                np.random.default_rng(args.seed + HELD_OUT_SEED_OFFSET),
+                                not friction)[:3]
+    except ValueError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    nominal = nominal_draw(plant, est0, q0)
+    folder = new_run_dir('tune')
+    warm = engine.warm_up()
+    print(f'compiled engine ready in {warm:.1f} s; {args.trials} trials on {args.plants} '
+          f'plants x {args.duration:g} s', file=sys.stderr, flush=True)
+    start = time.perf_counter()
+    with open(folder / 'trials.jsonl', 'w', encoding='utf-8') as trials_file:
+        history = []
+
+        def log(record):
+            history.append(record)
+            trials_file.write(json.dumps(record) + '\n')
+            trials_file.flush()
+
+        target, target_draw = (config, nominal) if args.nominal else (drawn, search_draw)
+        try:
+            gains, _ = search(target, target_draw, dt, args.duration, args.trials, args.seed,
+                              log, Progress(args.trials))
+        except ConfigError as err:
+            print(f'error: {err}', file=sys.stderr)
+            return 1
+    search_wall = time.perf_counter() - start
+    tuned = with_gains(drawn, gains)
+    figs = {'before': evaluate(drawn, held, dt, args.duration),
+            'after': evaluate(tuned, held, dt, args.duration),
+            'before_other': evaluate(drawn, other, dt, args.duration),
+            'after_other': evaluate(tuned, other, dt, args.duration),
+            'nominal_before': evaluate(config, nominal, dt, args.duration),
+            'nominal_after': evaluate(with_gains(config, gains), nominal, dt, args.duration)}
+    for key, guess in (('static_zero', False), ('static_guess', True)):
+        baseline = static(tuned, held, guess)
+        figs[key] = None if baseline is None else evaluate(*baseline, dt, args.duration)
+    wall = time.perf_counter() - start
+    before_b, after_b = bound_breakdown(drawn), bound_breakdown(tuned)
+    kind = 'friction' if friction else 'friction-free'
+    other_kind = 'friction-free' if friction else 'friction'
+    kept = adaptation_kept(gains)
+    lines = [f'# tune: {" + ".join(args.params)}', '',
+             f'{args.trials} trials on {args.plants} {kind} plants (seed {args.seed}), '
+             f'T = {args.duration:g} s, dt = {dt:g} s; reported on {args.holdout} held-out '
+             f'plants (seed {args.seed + HELD_OUT_SEED_OFFSET}); x_d = {list(args.setpoint)}; '
+             f'search {search_wall:.0f} s, all {wall:.0f} s wall.' +
+             (' Tuned for the nominal scenario (--nominal).' if args.nominal else ''), '',
+             '| held-out plants | converged | settle p50 [s] | settle p95 [s] | '
+             'worst peak / bound | non-finite |', '|---|---|---|---|---|---|',
+             _row(f'input gains, {kind}', figs['before']),
+             _row(f'tuned, {kind}', figs['after']),
+             _row(f'input gains, {other_kind}', figs['before_other']),
+             _row(f'tuned, {other_kind}', figs['after_other'])]
+    for key, name in (('static_zero', 'static Jacobian, tuned gains, friction estimate 0'),
+                      ('static_guess', 'static Jacobian, tuned gains, friction estimate at '
+                       'its initial guess')):
+        lines.append(_row(name, figs[key]) if figs[key] else f'| {name} | n/a (0 not in box) |')
+    lines += ['', f'Nominal scenario of the YAML (x_d = {config.setpoint.tolist()}): settle time '
+              f'{_fmt(figs["nominal_before"]["p50"])} s with the input gains, '
+              f'{_fmt(figs["nominal_after"]["p50"])} s tuned (n/a: not settled within T).', '',
+              '## Gains', '', '| gain | input | tuned |', '|---|---|---|']
+    for name in GAINS:
+        lines.append(f'| {name} | {[float(f"{v:.4g}") for v in gains_of(drawn)[name]]} | '
+                     f'{[float(f"{v:.4g}") for v in np.ravel(gains[name])]} |')
+    lines += ['', '## Adaptation the tuned set keeps', '']
+    lines += [f'- {line}' for line in kept]
+    lines += [f'- mean change of phi_hat over T on the held-out plants, per box width: '
+              f'{np.round(figs["after"]["moved_phi"], 4).tolist()}; of phi_J_hat: '
+              f'{np.round(figs["after"]["moved_phi_j"], 4).tolist()}']
+    adapt, held_best = figs['after']['converged'], max(
+        (figs[k]['converged'] for k in ('static_zero', 'static_guess') if figs[k]), default=0)
+    lines.append(f'- adaptation {"earns" if adapt > held_best else "does not earn"} its place '
+                 f'here: {adapt:.1%} settle adaptive, {held_best:.1%} with the best static '
+                 'Jacobian baseline.')
+    lines += ['', '## Bound against the limits (tuned)', ''] + after_b.table()
+    lines += ['', f'Input gains: bound {np.round(before_b.total, 1).tolist()} N m; tuned: '
+              f'{np.round(after_b.total, 1).tolist()} N m; limits '
+              f'{config.effort_limits.tolist()} N m.', '', '![tune](tune.png)']
+    (folder / 'tune.md').write_text('\n'.join(lines) + '\n')
+    comments = [f'tuned by `tune {" ".join(argv if argv is not None else sys.argv[1:])}`',
+                f'held-out {kind}: {figs["before"]["converged"]:.1%} -> '
+                f'{figs["after"]["converged"]:.1%} settle to 1 mm within {args.duration:g} s; '
+                f'{other_kind}: {figs["before_other"]["converged"]:.1%} -> '
+                f'{figs["after_other"]["converged"]:.1%}',
+                f'a-priori bound {np.round(after_b.total, 1).tolist()} N m <= effort_limits '
+                f'{config.effort_limits.tolist()} N m', 'see tune.md beside this file']
+    (folder / 'tuned.yaml').write_text(tuned_yaml(paths, gains, comments))
+    plot(folder / 'tune.png', figs['before'], figs['after'], history)
+    summary = {key: {k: v for k, v in fig.items() if k != 'settle'} if fig else None
+               for key, fig in figs.items()}
+    summary.update({'gains': {k: np.ravel(v).tolist() for k, v in gains.items()},
+                    'bound': after_b.total.tolist(), 'search_wall_s': search_wall,
+                    'wall_s': wall, 'engine_warm_up_s': warm, 'trials': args.trials,
+                    'plants': args.plants, 'holdout': args.holdout, 'seed': args.seed})
+    (folder / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    print('\n'.join(lines[:14]))
+    print(f'wrote {folder.resolve() / "tuned.yaml"} and tune.md', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

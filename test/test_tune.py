@@ -1,0 +1,148 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The `tune` command: the hard bound constraint, seeded reproducibility, its outputs."""
+
+import json
+
+from adaptive_regulator.core.regulator import Estimates
+from adaptive_regulator.tools import baselines, engine, montecarlo, tune
+from adaptive_regulator.tools.scenario import load_scenario
+import numpy as np
+import pytest
+import yaml
+
+PAPER = 'config/paper_two_link.yaml'
+
+
+@pytest.fixture(scope='module')
+def paper():
+    config, _, plant, _, _, dt, *_ = load_scenario(PAPER)
+    config = config.with_setpoint(montecarlo.SETPOINT)
+    draw = montecarlo.draw(config, plant.link_masses, 12, np.random.default_rng(8))[:3]
+    engine.warm_up()
+    return config, draw, dt
+
+
+def by_hand(gains):
+    """Return the paper box's bound, written out: Fs <= 1, L1 <= 2, L2 <= 1 (test_bound)."""
+    norm = np.hypot(*gains['kp'])
+    return np.array([1 + 3 * norm + gains['kv'][0], 1 + norm + gains['kv'][1]])
+
+
+def test_candidates_over_the_limits_are_never_simulated(paper, monkeypatch):
+    config, draw, dt = paper
+    simulated = []
+    run = engine.run_chunk
+
+    def counting(cfg, *args):
+        simulated.append((cfg.kp.copy(), cfg.kv.copy()))
+        return run(cfg, *args)
+
+    monkeypatch.setattr(engine, 'run_chunk', counting)
+    records = []
+    tune.search(config, draw, dt, 1.5, 12, 3, records.append)
+    feasible = [r for r in records if r['feasible']]
+    assert len(simulated) == len(feasible) and 0 < len(feasible) < len(records)
+    for record in records:
+        over = np.any(by_hand(record['gains']) > config.effort_limits)
+        assert record['feasible'] == (not over)
+    for kp, kv in simulated:
+        assert np.all(by_hand({'kp': kp, 'kv': kv}) <= config.effort_limits)
+
+
+def test_same_seed_same_result(paper):
+    config, draw, dt = paper
+    runs = []
+    for _ in range(2):
+        records = []
+        gains, _ = tune.search(config, draw, dt, 1.5, 6, 11, records.append)
+        runs.append((gains, [(r['gains'], r['value']) for r in records]))
+    assert runs[0][1] == runs[1][1]
+    for name in tune.GAINS:
+        np.testing.assert_array_equal(runs[0][0][name], runs[1][0][name])
+    other = []
+    tune.search(config, draw, dt, 1.5, 6, 12, other.append)
+    assert [r['gains'] for r in other] != [g for g, _ in runs[0][1]]
+
+
+def test_score_ranks_one_more_plant_above_any_p95():
+    settled_more = {'converged': 0.51, 'p95': 19.9}
+    faster = {'converged': 0.50, 'p95': 0.1}
+    assert tune.score(settled_more, 20.0, 100) > tune.score(faster, 20.0, 100)
+    assert tune.score({'converged': 0.5, 'p95': 3.0}, 20.0, 100) > tune.score(faster | {
+        'p95': 4.0}, 20.0, 100)
+
+
+def test_static_baseline_is_the_static_jacobian_controller(paper):
+    config, (plants, est, q0), dt = paper
+    held, (_, est0, _) = tune.static(config, (plants, est, q0), friction_guess=False)
+    np.testing.assert_array_equal(est0.phi_hat, 0.0)
+    steps = 801
+    out = engine.run_chunk(held, plants, est0, q0, dt, steps)
+    ref = montecarlo.run_chunk(baselines.StaticJacobian(config, est0), plants, q0, dt, steps)
+    assert np.abs(out[0] - ref[0]).max() <= 1e-9
+    np.testing.assert_array_equal(out[4].phi_j_hat, est.phi_j_hat)     # nothing adapts
+
+
+def test_adaptation_at_the_lower_end_is_called_off():
+    lines = tune.adaptation_kept({'gamma_dynamic': [30.0, 1e-4 * 3],
+                                  'gamma_kinematic': [1e-9 * 2, 0.5]})
+    assert 'kept' in lines[0] and 'adaptation off' in lines[1]
+    assert 'adaptation off' in lines[2] and 'kept' in lines[3]
+
+
+def test_command_writes_the_run_folder(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    limits = tmp_path / 'limits.yaml'
+    limits.write_text(yaml.safe_dump({'regulator': {'ros__parameters': {
+        'effort_limits': [450.0, 150.0]}}}))      # the input gains (trial 0) fit them
+    assert tune.main([PAPER, str(limits), '--plants', '10', '--holdout', '10',
+                      '--duration', '2', '--trials', '5']) == 0
+    folder = next(p for p in tmp_path.iterdir() if p.is_dir())
+    records = [json.loads(line) for line in (folder / 'trials.jsonl').read_text().splitlines()]
+    assert [r['trial'] for r in records] == list(range(5))
+    summary = json.loads((folder / 'summary.json').read_text())
+    # tuned.yaml is a parameter file the tools read, with the tuned gains inside the limits.
+    config = load_scenario(str(folder / 'tuned.yaml'))[0]
+    np.testing.assert_allclose(config.kp, summary['gains']['kp'], rtol=1e-5)
+    np.testing.assert_array_equal(config.effort_limits, [450.0, 150.0])
+    assert np.all(by_hand({'kp': config.kp, 'kv': config.kv}) <= [450.0, 150.0])
+    best = max((r for r in records if r['feasible']), key=lambda r: r['value'])
+    np.testing.assert_allclose(summary['gains']['kv'], best['gains']['kv'])
+    text = (folder / 'tune.md').read_text()
+    assert 'static Jacobian, tuned gains, friction estimate 0' in text
+    assert '## Adaptation the tuned set keeps' in text
+    assert (folder / 'tune.png').stat().st_size > 0
+    assert 'trial 5/5' in capsys.readouterr().err
+
+
+def test_command_refuses_a_urdf_arm_in_one_line(capsys):
+    assert tune.main(['config/kuka_iiwa.yaml', '--trials', '1']) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('error: model: ') and err.count('\n') == 1
+
+
+def test_estimates_type_is_kept(paper):
+    assert isinstance(paper[1][1], Estimates)
+
+
+def test_no_candidate_inside_the_limits_is_one_clear_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    limits = tmp_path / 'limits.yaml'
+    limits.write_text(yaml.safe_dump({'regulator': {'ros__parameters': {
+        'effort_limits': [1.5, 1.5]}}}))         # below the friction part (1 N m) + kv
+    assert tune.main([PAPER, str(limits), '--plants', '4', '--holdout', '4',
+                      '--duration', '2', '--trials', '3']) == 1
+    assert 'error: effort_limits: no candidate fits the limits' in capsys.readouterr().err
