@@ -101,6 +101,10 @@ def test_adaptation_at_the_lower_end_is_called_off():
                                   'gamma_kinematic': [1e-9 * 2, 0.5]})
     assert 'kept' in lines[0] and 'adaptation off' in lines[1]
     assert 'adaptation off' in lines[2] and 'kept' in lines[3]
+    moved = tune.adaptation_kept({'gamma_dynamic': [30.0], 'gamma_kinematic': [0.5]},
+                                 {'gamma_dynamic': [0.3], 'gamma_kinematic': [0.002]})
+    assert 'in effect off' not in moved[0] and moved[1].endswith('0.2% of its box over T: '
+                                                                 'in effect off)')
 
 
 def test_command_writes_the_run_folder(tmp_path, monkeypatch, capsys):

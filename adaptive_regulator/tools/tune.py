@@ -175,8 +175,14 @@ def nominal_draw(plant, estimates, q0):
             Estimates(estimates.phi_hat[None], estimates.phi_j_hat[None]), q0[None])
 
 
-def adaptation_kept(gains):
-    """Return a sentence per Gamma entry: kept, or at its lower end (adaptation off)."""
+def adaptation_kept(gains, moved=None):
+    """
+    Return a sentence per Gamma entry: kept, or at its lower end (adaptation off).
+
+    ``moved`` ({'gamma_dynamic': [...], 'gamma_kinematic': [...]}, optional) is the mean
+    change of each estimate over T as a fraction of its box: below 1 % the adaptation is
+    in effect off even above the lower end.
+    """
     out = []
     for name in ('gamma_dynamic', 'gamma_kinematic'):
         lo, hi = RANGES[name]
@@ -184,6 +190,10 @@ def adaptation_kept(gains):
             decades = np.log10(value / lo)
             state = 'at its lower end: adaptation off' if decades < 1.0 else \
                 f'{decades:.1f} decades above the lower end: kept'
+            if moved is not None and decades >= 1.0:
+                share = moved[name][i]
+                state += (f', and the estimate moves {share:.1%} of its box over T'
+                          + (': in effect off' if share < 0.01 else ''))
             out.append(f'{name}[{i}] = {value:.3g} ({state})')
     return out
 
@@ -400,7 +410,8 @@ def main(argv=None):
     before_b, after_b = bound_breakdown(drawn), bound_breakdown(tuned)
     kind = 'friction' if friction else 'friction-free'
     other_kind = 'friction-free' if friction else 'friction'
-    kept = adaptation_kept(gains)
+    kept = adaptation_kept(gains, {'gamma_dynamic': figs['after']['moved_phi'],
+                                   'gamma_kinematic': figs['after']['moved_phi_j']})
     lines = [f'# tune: {" + ".join(args.params)}', '',
              f'{args.trials} trials on {args.plants} {kind} plants (seed {args.seed}), '
              f'T = {args.duration:g} s, dt = {dt:g} s; reported on {args.holdout} held-out '
