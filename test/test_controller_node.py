@@ -167,7 +167,7 @@ def test_a_box_update_must_hold_the_current_estimates(rig):
 
 def test_refuses_to_start_when_the_bound_exceeds_the_limits(ros):
     over = [Parameter('effort_limits', value=[100.0, 100.0])]
-    with pytest.raises(ConfigError, match='^effort_limits: .*joint 0'):
+    with pytest.raises(ConfigError, match='^effort_limits: .*joint 1: bound 434.7 N m'):
         RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS],
                       parameter_overrides=over)
     node = RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS],
