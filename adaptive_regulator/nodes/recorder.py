@@ -40,8 +40,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import remove_ros_args
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import StoragePlugin
 
+from .bag_writer import JazzyWriter
 from .spin import spin_node
 from .topics import TYPESTORE
 
@@ -106,7 +107,7 @@ class Recorder(Node):
                 message_class(msgtype)      # a typo fails here, with exit code 2
             self.pending[self.resolve_topic_name(name)] = msgtype or None
         self.bag_path = bag_path
-        self.writer = Writer(bag_path, version=9, storage_plugin=StoragePlugin[storage.upper()])
+        self.writer = JazzyWriter(bag_path, version=9, storage_plugin=StoragePlugin[storage.upper()])
         self.writer.open()
         if storage == 'sqlite3':
             # rosbags commits only at close; committing here bounds what a SIGKILL loses.

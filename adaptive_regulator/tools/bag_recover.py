@@ -33,7 +33,9 @@ import pathlib
 import sqlite3
 import sys
 
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import Reader, StoragePlugin
+
+from ..nodes.bag_writer import JazzyWriter
 
 
 def recover(bag, output=None):
@@ -50,7 +52,7 @@ def recover(bag, output=None):
     with sqlite3.connect(databases[0]) as db:    # a read rolls back a hot journal
         db.execute('SELECT count(*) FROM messages').fetchone()
     with Reader(databases[0]) as reader, \
-            Writer(output, version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:
+            JazzyWriter(output, version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:
         copies = {conn.id: writer.add_connection(
             conn.topic, conn.msgtype, msgdef=conn.msgdef.data, rihs01=conn.digest,
             serialization_format=conn.ext.serialization_format,
