@@ -49,6 +49,7 @@ setup(
             'montecarlo = adaptive_regulator.tools.montecarlo:main',
             'demo = adaptive_regulator.tools.demo:main',
             'bench = adaptive_regulator.tools.bench:main',
+            'lifecycle = adaptive_regulator.tools.lifecycle:main',
         ],
     },
 )

@@ -38,7 +38,7 @@ class JazzyWriter(Writer):
     Each copy is rewritten here, through the YAML, as the bag is closed.
     """
 
-    def open(self):
+    def open(self):  # noqa: A003 (the method of rosbags.rosbag2.Writer)
         """Open the bag; a sqlite3 bag's schema table names the distribution at once."""
         super().open()
         if hasattr(self.storage, 'conn'):

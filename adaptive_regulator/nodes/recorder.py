@@ -107,7 +107,8 @@ class Recorder(Node):
                 message_class(msgtype)      # a typo fails here, with exit code 2
             self.pending[self.resolve_topic_name(name)] = msgtype or None
         self.bag_path = bag_path
-        self.writer = JazzyWriter(bag_path, version=9, storage_plugin=StoragePlugin[storage.upper()])
+        self.writer = JazzyWriter(bag_path, version=9,
+                                  storage_plugin=StoragePlugin[storage.upper()])
         self.writer.open()
         if storage == 'sqlite3':
             # rosbags commits only at close; committing here bounds what a SIGKILL loses.

@@ -16,7 +16,9 @@
 The controller node: JointState + measured pose in, bounded effort commands out.
 
 One command per new joint state (event-driven), computed with the newest
-pose; the adaptation integrates over the dt between joint-state stamps.
+pose; the adaptation integrates over the dt between joint-state stamps.  A
+managed (lifecycle) node, configured and activated at start-up unless
+``autostart`` is false (docs/nodes.md#lifecycle).
 Run: ``ros2 run adaptive_regulator controller --ros-args --params-file F.yaml``
 (or the ``controller`` console script on a pip install).
 """
@@ -29,7 +31,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -52,29 +54,27 @@ def _stamp(msg):
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
-class RegulatorNode(Node):
-    """Dixon (2007) adaptive regulator as a ROS 2 node (default name 'regulator')."""
+class RegulatorNode(LifecycleNode):
+    """
+    Dixon (2007) adaptive regulator as a managed ROS 2 node (default name 'regulator').
+
+    unconfigured: parameters declared; configure: the whole configuration checked,
+    the model and bound built, saved estimates loaded; active: commands flow;
+    deactivate: the safe command once, then nothing, estimates kept; cleanup and
+    shutdown: estimates saved (docs/nodes.md#lifecycle).
+    """
 
     def __init__(self, **kwargs):
         super().__init__(CONTROLLER_NODE, **kwargs)
         self._values = declare_table(self, CONTROLLER_PARAMS)
-        config, estimates = regulator_from_params(self._values)
-        self._bound = check_effort_limits(config, self._values['allow_exceeding_limits'])
+        self._reg = self._bound = self._refusal = None
+        self._active = False
         self._estimates_file = self._values['estimates_file']
-        saved = estimates_file.load(self._estimates_file, config) if self._estimates_file \
-            else None
-        if saved is not None:
-            estimates = saved
-            self.get_logger().info(f'estimates loaded from {self._estimates_file}: phi_hat '
-                                   f'{saved.phi_hat.tolist()}, '
-                                   f'phi_j_hat {saved.phi_j_hat.tolist()}')
-        self._reg = DixonRegulator(config, estimates)
         self._joints = list(self._values['joints'])
         self._index_cache = {}
         self._x = self._x_stamp = None
         self._safe = np.zeros(len(self._joints))
-        self._guard = InputGuard(self._values['pose_timeout'], self._values['hold_off'],
-                                 self._values['max_dt'], self._values['joint_state_timeout'])
+        self._guard = self._new_guard()
         self._state_time = time.monotonic()     # wall-clock arrival of the last joint state
         self._peak = np.zeros(len(self._joints))
         self._next_progress = 0.0
@@ -100,9 +100,39 @@ class RegulatorNode(Node):
         if self._estimates_file:
             self.create_timer(self._values['save_period'], self._save_estimates)
 
-        model = config.model
         self._cmd = Float64MultiArray()
         self._state = Float64MultiArray()
+        if self._values['autostart']:
+            # A refusal here is the process's one line and exit code 2 (nodes/spin.py).
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise self._refusal
+            self.trigger_activate()
+
+    # --- lifecycle (docs/nodes.md#lifecycle) ------------------------------------------
+
+    def _new_guard(self):
+        v = self._values
+        return InputGuard(v['pose_timeout'], v['hold_off'], v['max_dt'], v['joint_state_timeout'])
+
+    def on_configure(self, state):
+        """Check the whole configuration, build the model and bound, load saved estimates."""
+        try:
+            config, estimates = regulator_from_params(self._values)
+            bound = check_effort_limits(config, self._values['allow_exceeding_limits'])
+            saved = estimates_file.load(self._estimates_file, config) \
+                if self._estimates_file else None
+        except ConfigError as err:
+            self._refusal = err
+            if not self._values['autostart']:
+                self.get_logger().error(f'configure refused: {err}')
+            return TransitionCallbackReturn.FAILURE
+        if saved is not None:
+            estimates = saved
+            self.get_logger().info(f'estimates loaded from {self._estimates_file}: phi_hat '
+                                   f'{saved.phi_hat.tolist()}, '
+                                   f'phi_j_hat {saved.phi_j_hat.tolist()}')
+        self._reg, self._bound, self._refusal = DixonRegulator(config, estimates), bound, None
+        model = config.model
         labels = topics.state_labels(model.m, model.p, model.p2, model.n)
         self._state.layout.dim = [MultiArrayDimension(label=','.join(labels), size=len(labels),
                                                       stride=len(labels))]
@@ -111,6 +141,39 @@ class RegulatorNode(Node):
             f'torque bound {np.round(self._bound, 2).tolist()} N m (effort_limits '
             f'{self._values["effort_limits"]})')
         self.get_logger().info(f'phi_J = {list(model.phi_j_names)}, phi = {list(model.phi_names)}')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state):
+        """Let commands flow; the inputs are judged afresh, as at a start."""
+        self._guard = self._new_guard()
+        self._state_time = time.monotonic()
+        self._active = True
+        self.get_logger().info('active: commanding')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state):
+        """Publish the safe command once, then nothing; the estimates stay."""
+        self._active = False
+        self._publish_command(self._safe)
+        self.get_logger().info('inactive: safe command (zero effort) sent once; estimates kept')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state):
+        """Save the estimates (if estimates_file is set) and drop the configuration."""
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state):
+        """Save the estimates (if estimates_file is set); nothing is commanded any more."""
+        self._active = False
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _release(self):
+        if self._reg is not None and self._estimates_file:
+            self._save_estimates()
+            self.get_logger().info(f'estimates saved to {self._estimates_file}')
+        self._reg = self._bound = None
 
     # --- measurements -----------------------------------------------------------------
 
@@ -121,7 +184,7 @@ class RegulatorNode(Node):
                                       throttle_duration_sec=2.0)
             return
         p = msg.pose.position
-        x = [p.x, p.y, p.z][:self._reg.config.model.m]
+        x = [p.x, p.y, p.z][:len(self._values['setpoint'])]
         if not all(map(math.isfinite, x)):
             self.get_logger().warning('pose ignored: NaN or Inf values', throttle_duration_sec=2.0)
             return
@@ -138,6 +201,8 @@ class RegulatorNode(Node):
         return self._index_cache[key]
 
     def _watch_joint_states(self):
+        if not self._active:
+            return
         # No command of its own: in lockstep it would count as the answer to a state, and
         # the plant's watchdog already applies zero effort when commands stop.
         lost = self._guard.stale(time.monotonic() - self._state_time)
@@ -146,6 +211,8 @@ class RegulatorNode(Node):
             self._publish_diagnostics()
 
     def _on_joint_state(self, msg):
+        if not self._active:
+            return
         self._state_time = time.monotonic()
         idx = self._indices(msg)
         t = _stamp(msg)
@@ -185,7 +252,7 @@ class RegulatorNode(Node):
                                       f"task_frame '{self._values['task_frame']}'")
             return
         p = msg.point
-        point = [p.x, p.y, p.z][:self._reg.config.model.m]
+        point = [p.x, p.y, p.z][:len(self._values['setpoint'])]
         if self.set_parameters([Parameter('setpoint', value=point)])[0].successful:
             self.get_logger().info(f'new setpoint {point} m')
 
@@ -193,10 +260,14 @@ class RegulatorNode(Node):
         """
         Return (values, config, bound) after ``params``; raise ConfigError if it is refused.
 
-        The running estimates must fit the new boxes and the new bound the limits.
+        Configured, the running estimates must fit the new boxes and the new bound
+        the limits.  Unconfigured, only types and ranges are checked: configure
+        checks the whole (config and bound are then None).
         """
         changed = {p.name: p.value for p in params}
         values = resolve(CONTROLLER_PARAMS, plain({**self._values, **changed}), self.get_name())
+        if self._reg is None:
+            return values, None, None
         config, _ = regulator_from_params(values, self._reg.estimates, '/'.join(sorted(changed)))
         return values, config, check_effort_limits(config, values['allow_exceeding_limits'])
 
@@ -211,32 +282,40 @@ class RegulatorNode(Node):
 
     def _apply_parameters(self, params):
         """Post-set callback: apply an update that _validate_parameters accepted."""
-        self._values, self._reg.config, self._bound = self._updated(params)
+        self._values, config, bound = self._updated(params)
+        if self._reg is None:
+            return
+        self._reg.config, self._bound = config, bound
         self.get_logger().info(f'parameters updated; torque bound '
                                f'{np.round(self._bound, 2).tolist()} N m')
 
     def _save_estimates(self):
-        estimates_file.save(self._estimates_file, self._reg.estimates)
+        if self._reg is not None:
+            estimates_file.save(self._estimates_file, self._reg.estimates)
 
     def destroy_node(self):
-        """Save the estimates (if estimates_file is set), then destroy the node."""
-        if self._estimates_file:
-            self._save_estimates()
-            self.get_logger().info(f'estimates saved to {self._estimates_file}')
+        """Save the estimates (if configured and estimates_file is set), then destroy the node."""
+        self._release()
         super().destroy_node()
 
     # --- health -----------------------------------------------------------------------
 
     def _publish_diagnostics(self):
-        config = self._reg.config
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f'{self.get_name()}: regulator',
                                   hardware_id='adaptive_regulator')
-        status.message = self._guard.reason or 'regulating'
-        if self._guard.reason:
+        if self._reg is None:
             status.level = DiagnosticStatus.WARN
+            status.message = 'unconfigured' + (f': {self._refusal}' if self._refusal else '')
+        elif not self._active:
+            status.message = 'inactive: no commands'
+        else:
+            status.message = self._guard.reason or 'regulating'
+            if self._guard.reason:
+                status.level = DiagnosticStatus.WARN
+        bound = [] if self._reg is None else torque_bound_per_joint(self._reg.config)
         status.values = [KeyValue(key='updates', value=str(self._updates)),
                          KeyValue(key='torque_bound_per_joint',
-                                  value=str(np.round(torque_bound_per_joint(config), 3).tolist())),
+                                  value=str(np.round(bound, 3).tolist())),
                          KeyValue(key='effort_limits', value=str(self._values['effort_limits'])),
                          KeyValue(key='peak_abs_effort',
                                   value=str(np.round(self._peak, 3).tolist()))]

@@ -110,6 +110,8 @@ CONTROLLER_PARAMS = (
           'watchdog [s, wall clock].', 1e-3, 60.0, read_only=True),
     Param('max_dt', 0.1, 'A joint-state stamp jumping forward by more than this gives the safe '
           'command instead of one long adaptation step [s].', 1e-6, 10.0),
+    Param('autostart', True, 'Configure and activate at start-up; false: start unconfigured '
+          'and wait for the lifecycle transitions (docs/nodes.md#lifecycle).', read_only=True),
 )
 
 # The plant reads its parameters once, at start-up: all are read-only, so that a run-time
