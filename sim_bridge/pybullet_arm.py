@@ -73,6 +73,11 @@ class PyBulletArm:
                                       flags=pybullet.URDF_USE_INERTIA_FROM_FILE, **self._call)
         self.tip, self.joints = self._chain(tip_link)
         self.n = len(self.joints)
+        # calculateMassMatrix takes and gives every movable joint of the body, in index order.
+        self._movable = [j for j in range(pybullet.getNumJoints(self.body, **self._call))
+                         if pybullet.getJointInfo(self.body, j, **self._call)[2]
+                         != pybullet.JOINT_FIXED]
+        self._chain_dofs = [self._movable.index(j) for j in self.joints]
         self.joint_names = [pybullet.getJointInfo(self.body, j, **self._call)[1].decode()
                             for j in self.joints]
         if len(q0) != self.n or len(qdot0) != self.n:
@@ -151,6 +156,13 @@ class PyBulletArm:
         # multiplyTransforms are single precision (errors ~1e-7 m).
         rotation = quaternion_matrix(com_quat) @ quaternion_matrix(inertial_quat).T
         return np.asarray(com) + rotation @ (self.tool_offset - np.asarray(inertial_pos))
+
+    def mass_matrix(self, q):
+        """Return M(q) of the arm's joints (PyBullet's, over all movable joints of the body)."""
+        full = np.zeros(len(self._movable))
+        full[self._chain_dofs] = q
+        matrix = np.array(pybullet.calculateMassMatrix(self.body, full.tolist(), **self._call))
+        return matrix[np.ix_(self._chain_dofs, self._chain_dofs)]
 
     def close(self):
         """Disconnect the PyBullet client."""

@@ -95,3 +95,14 @@ def test_smoothed_sign():
     qdot = np.array([0.02, -0.5])
     np.testing.assert_allclose(np.diag(model.Y(np.zeros(2), qdot, v_s=0.1)), np.tanh(qdot / 0.1))
     np.testing.assert_array_equal(np.diag(model.Y(np.zeros(2), np.array([0.0, -1e-9]))), [0, -1])
+
+
+@pytest.mark.parametrize('model', MODELS)
+def test_chain_points_are_the_links_end_to_end(model):
+    """The drawn arm: link j from point j to point j + 1, the last point h(q; phi_J)."""
+    rng = np.random.default_rng(11)
+    q, phi_j = rng.uniform(-np.pi, np.pi, model.n), rng.uniform(0.2, 2.0, model.n)
+    points = model.chain_points(q, phi_j)
+    np.testing.assert_array_equal(points[0], [0.0, 0.0])
+    np.testing.assert_allclose(np.linalg.norm(np.diff(points, axis=0), axis=1), phi_j)
+    np.testing.assert_allclose(points[-1], model.forward_kinematics(q, phi_j), atol=1e-12)

@@ -142,3 +142,30 @@ def test_urdf_arm_chain_pose_and_gravity():
     with pytest.raises(ConfigError, match='^tip_link:'):
         PyBulletArm(urdf, 'no_such_link', tool, [0.0, 0.0, -9.81],
                     JointFriction(np.zeros(7), np.zeros(7)), q0, np.zeros(7), DT)
+
+
+def test_mass_matrix_is_the_analytic_one(make_arm):
+    """The M(q) of PyBullet, which V of a URDF arm uses, is the analytic plant's."""
+    plant = make_plant(gravity=9.81)
+    arm = make_arm(plant)
+    for q in np.random.default_rng(5).uniform(-np.pi, np.pi, (20, 3)):
+        np.testing.assert_allclose(arm.mass_matrix(q), plant.mass_matrix(q), rtol=1e-9,
+                                   atol=1e-12)
+
+
+def test_urdf_chain_points_are_pybullets_link_frames():
+    """The arm a URDF model draws for the true phi_J: PyBullet's link frames, then the tool."""
+    urdf, tool = urdf_file('pybullet_data/kuka_iiwa/model.urdf'), [0.01, -0.02, 0.1]
+    model = UrdfArm(urdf_path=urdf, base_link='lbr_iiwa_link_0', tip_link='lbr_iiwa_link_7',
+                    tool_offset=tool)
+    q0 = np.random.default_rng(4).uniform(-1.5, 1.5, 7)
+    arm = PyBulletArm(urdf, 'lbr_iiwa_link_7', tool, [0.0, 0.0, 0.0],
+                      JointFriction(np.zeros(7), np.zeros(7)), q0, np.zeros(7), DT)
+    try:
+        frames = [pybullet.getLinkState(arm.body, j, computeForwardKinematics=True,
+                                        physicsClientId=arm.client)[4] for j in arm.joints]
+        points = model.chain_points(q0, model.phi_j_values())
+        np.testing.assert_allclose(points[1:-1], frames, atol=1e-6)    # single precision
+        np.testing.assert_allclose(points[-1], arm.end_effector_position(), atol=1e-12)
+    finally:
+        arm.close()

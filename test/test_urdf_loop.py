@@ -14,6 +14,7 @@
 
 """The KUKA iiwa of pybullet_data (7 joints, gravity) regulated to a 3-D point over DDS."""
 
+from dataclasses import replace
 import os
 
 from adaptive_regulator.core.bounds import torque_bound_per_joint
@@ -25,6 +26,7 @@ from adaptive_regulator.tools.analysis import headline, summarize
 from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
 from adaptive_regulator.tools.demo import run_demo
 from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.truth import true_terms
 import numpy as np
 import pytest
 import rclpy
@@ -70,10 +72,14 @@ def test_a_mass_box_update_must_hold_the_current_estimates(ros_env):
 @pytest.mark.dds
 def test_iiwa_reaches_a_3d_setpoint_over_dds(ros_env, tmp_path):
     bag = run_demo([IIWA], 8.0, tmp_path, int(os.environ['ROS_DOMAIN_ID']), timeout=240)
-    config, *_ = load_scenario(IIWA)
-    trace = load_trace(bag, config)
+    config, _, plant, *_ = load_scenario(IIWA)
+    trace = load_trace(bag, config, plant)
     summary = summarize(trace, config)
-    print(f'iiwa over DDS: {headline(summary)}')
+    print(f'iiwa over DDS: {headline(summary)}; largest step increase of V '
+          f'{summary["lyapunov_max_increase"]}')
+    # V with PyBullet's M(q): a number, and the true values are there for the plot.
+    assert np.isfinite(summary['lyapunov_max_increase']) and 'lyapunov_unavailable' not in summary
+    np.testing.assert_allclose(trace['phi_j_true'], config.model.phi_j_values())
     assert trace['samples_dropped'] == 0
     assert summary['initial_error_norm'] > 0.5
     assert summary['final_error_norm'] < 1e-3
@@ -82,6 +88,22 @@ def test_iiwa_reaches_a_3d_setpoint_over_dds(ros_env, tmp_path):
     commands = np.array([m.data for _, m in read_topics(bag)[topics.COMMANDS]])
     assert len(commands) >= 8000
     assert np.all(np.abs(commands) <= bound)
+
+
+def test_v_needs_the_plant_of_the_controllers_urdf(tmp_path):
+    """Where V cannot be computed the summary says why, beside lyapunov_max_increase."""
+    config, _, plant, *_ = load_scenario(IIWA)
+    other = tmp_path / 'copy.urdf'
+    other.write_text(open(plant.urdf_path, encoding='utf-8').read())
+    mass, phi, phi_j, why_not = true_terms(config, replace(plant, urdf_path=str(other)),
+                                           np.zeros((1, 7)))
+    assert mass is None and why_not.endswith(f"is not the controller's {plant.urdf_path}")
+    trace = {'t': np.array([0.0, 1.0]), 'e': np.ones((2, 3)), 'tau': np.zeros((2, 7)),
+             'phi_hat': np.tile(config.phi_box.lower, (2, 1)),
+             'phi_j_hat': np.tile(config.phi_j_box.lower, (2, 1)), 'V_unavailable': why_not}
+    summary = summarize(trace, config)
+    assert summary['lyapunov_max_increase'] is None
+    assert summary['lyapunov_unavailable'] == why_not
 
 
 def test_reference_simulation_refuses_a_urdf_arm(capsys):

@@ -89,6 +89,10 @@ class RobotModel(ABC):
     def max_reach(self, phi_j_abs):
         """Upper bound on ||h(q; phi_J)|| over all q and all |phi_J| <= phi_j_abs."""
 
+    @abstractmethod
+    def chain_points(self, q, phi_j):
+        """Return the base, joint and end-effector points (k, m) of the arm phi_J defines."""
+
     def jacobian(self, q, phi_j):
         """Return J(q) (..., m, n), rebuilt from Y_J: column l of J^T is Y_J(q, e_l) phi_J."""
         eye = np.eye(self.m)
@@ -128,6 +132,16 @@ class PlanarArm(RobotModel):
         """Return h(q; L) = sum_j L_j [cos s_j, sin s_j], s_j = q_1 + .. + q_j."""
         sin, cos = self._angles(q)
         return np.stack([(cos * phi_j).sum(-1), (sin * phi_j).sum(-1)], axis=-1)
+
+    def chain_points(self, q, phi_j):
+        """Return [0, L_1 u_1, L_1 u_1 + L_2 u_2, ...], u_j = [cos s_j, sin s_j]."""
+        sin, cos = self._angles(np.asarray(q, dtype=float))
+        return self._cumulate(np.stack([cos * phi_j, sin * phi_j], axis=-1))
+
+    @staticmethod
+    def _cumulate(links):
+        """Return the points reached by the link vectors ``links`` (n, 2), from the base."""
+        return np.concatenate([np.zeros((1, 2)), np.cumsum(links, axis=0)])
 
     def Y_J(self, q, xi):  # noqa: N802
         """Y_J[i, j] = [j >= i] (-sin s_j xi_1 + cos s_j xi_2), eq. (50) in general form."""
@@ -219,6 +233,12 @@ class RotatedPlanarArm(PlanarArm):
         sin, cos = self._angles(q)
         a, b = phi_j[..., :self.n], phi_j[..., self.n:]
         return np.stack([(a * cos - b * sin).sum(-1), (a * sin + b * cos).sum(-1)], axis=-1)
+
+    def chain_points(self, q, phi_j):
+        """Return the points of the arm as the camera sees it, link by link."""
+        sin, cos = self._angles(np.asarray(q, dtype=float))
+        a, b = phi_j[:self.n], phi_j[self.n:]
+        return self._cumulate(np.stack([a * cos - b * sin, a * sin + b * cos], axis=-1))
 
     def Y_J(self, q, xi):  # noqa: N802
         """Return Y_J: the a columns of PlanarArm, b columns [j >= i] (-cos s_j, -sin s_j) xi."""

@@ -48,6 +48,15 @@ class JointFriction:
         return friction_torque(self, qdot)
 
 
+@dataclass(frozen=True)
+class UrdfPlant(JointFriction):
+    """A URDF arm's plant: its friction here, its body in the file (M(q) from PyBullet)."""
+
+    urdf_path: str = ''
+    tip_link: str = ''
+    tool_offset: tuple = (0.0, 0.0, 0.0)
+
+
 def friction_torque(plant, qdot):
     """Return F_s sgn(qdot) (or F_s tanh(qdot / v_s)) + F_v qdot for ``plant``'s friction."""
     if plant.friction_model == 'tanh':

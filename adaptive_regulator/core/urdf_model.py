@@ -94,6 +94,7 @@ class UrdfArm(RobotModel):
                  friction=False, samples=128, seed=0):
         robot = yourdfpy.URDF.load(urdf_path, load_meshes=False,
                                    build_scene_graph=False, load_collision_meshes=False).robot
+        self.urdf_path, self.base_link = str(urdf_path), base_link
         self.camera_rotation = np.asarray(camera_rotation, dtype=float)
         rc = self.camera_rotation
         if rc.shape != (3, 3) or not np.allclose(rc @ rc.T, np.eye(3), atol=1e-9) \
@@ -301,6 +302,19 @@ class UrdfArm(RobotModel):
         cols = self._frame_columns(self._rotations(q))[..., self._j_used]
         lengths = self._j_weights @ np.asarray(phi_j, dtype=float)[..., None]
         return (self._constant + (cols @ lengths)[..., 0]) @ self.camera_rotation.T
+
+    def chain_points(self, q, phi_j):
+        """
+        Return the origins of frames 0..N and the end effector (N + 2, 3), in the task frame.
+
+        Frame f + 1 sits at p_f + R_f t_f, with the translations t_f of ``phi_j``
+        (the uncertain components estimated, the others the URDF's).
+        """
+        translations = self._translations(phi_j).reshape(-1, 3)          # t_0 .. t_N (tool)
+        rot = self._rotations(np.asarray(q, dtype=float))                 # R_0 .. R_N
+        steps = (rot @ translations[:, :, None])[:, :, 0]
+        points = np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+        return points @ self.camera_rotation.T
 
     def Y_J(self, q, xi):  # noqa: N802
         """Return Y_J[i, k] = sum_fj w_fj,k (R_c^T xi x z_i) . R_f e_j (Property 6)."""

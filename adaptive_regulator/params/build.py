@@ -25,7 +25,7 @@ import pybullet_data
 
 from ..core.errors import ConfigError, vector
 from ..core.models import build_model
-from ..core.plant import FRICTION_MODELS, JointFriction, PlanarPlant
+from ..core.plant import FRICTION_MODELS, PlanarPlant, UrdfPlant
 from ..core.regulator import check_estimates, RegulatorConfig
 from ..core.urdf_model import rpy_matrix, UrdfArm
 
@@ -107,8 +107,9 @@ def plant_from_params(values):
     """
     Build (plant, q0, qdot0, dt) from plant parameter values.
 
-    plant is a PlanarPlant for the built-in arm and a JointFriction (the URDF
-    holds the rest) for a urdf_path arm, whose joint count PyBulletArm checks.
+    plant is a PlanarPlant for the built-in arm and a UrdfPlant (friction and the
+    file, which holds the rest) for a urdf_path arm, whose joint count PyBulletArm
+    checks.
     """
     urdf = bool(values['urdf_path'])
     n = len(values['initial_positions'] if urdf else values['joints'])
@@ -128,7 +129,8 @@ def plant_from_params(values):
     friction = (arrays['coulomb_friction'], arrays['viscous_friction'])
     options = (values['friction_model'], float(values['friction_smoothing']))
     if urdf:
-        plant = JointFriction(*friction, *options)
+        plant = UrdfPlant(*friction, *options, urdf_file(values['urdf_path']),
+                          values['tip_link'], tuple(arrays['tool_offset']))
     else:
         plant = PlanarPlant(arrays['link_lengths'], arrays['link_masses'], *friction,
                             float(values['gravity']), *options)

@@ -58,6 +58,8 @@ def summarize(trace, config):
     if 'V' in trace:
         summary['lyapunov_max_increase'] = float(np.diff(trace['V']).max())
         summary['lyapunov_initial'] = float(trace['V'][0])
+    else:
+        summary['lyapunov_unavailable'] = trace.get('V_unavailable', 'no true plant')
     return summary
 
 

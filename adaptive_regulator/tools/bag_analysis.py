@@ -35,8 +35,8 @@ from rosbags.highlevel import AnyReader, AnyReaderError
 from .analysis import headline, summarize, write_outputs
 from .reference import inertia_bounds
 from .scenario import load_scenario
+from .truth import true_terms
 from ..core.bounds import gain_conditions
-from ..core.plant import PlanarPlant
 from ..core.regulator import Estimates, lyapunov
 from ..nodes.topics import COMMANDS, JOINT_STATES, POSE, split_state, STATE, TYPESTORE
 
@@ -107,8 +107,9 @@ def load_trace(bag_path, config, plant=None, joints=None):
     """
     Return the trace of a bag as the reference simulation builds it.
 
-    ``joints`` orders q and qdot by name; with the true analytic ``plant`` (a
-    PlanarPlant) the trace also holds V, phi_true and phi_j_true.  A joint state
+    ``joints`` orders q and qdot by name; with the true ``plant`` (a PlanarPlant,
+    or a UrdfPlant of the controller's URDF: tools/truth.py) the trace also holds
+    V, phi_true and phi_j_true, else 'V_unavailable' says why not.  A joint state
     re-published with the same stamp (the lockstep plant's state 0) counts once,
     as its last copy.
     'samples_dropped' counts the joint states left out for lack of a command,
@@ -151,9 +152,10 @@ def load_trace(bag_path, config, plant=None, joints=None):
     }
     for key in ('e', 'phi_hat', 'phi_j_hat'):
         trace[key] = np.array([records[i][key] for i in near[keep]], dtype=float)
-    if isinstance(plant, PlanarPlant):      # V needs the analytic M(q)
-        phi, phi_j = plant.true_phi(config.model)
-        mass = np.array([plant.mass_matrix(qk) for qk in trace['q']])
+    mass, phi, phi_j, why_not = true_terms(config, plant, trace['q'])
+    if why_not:
+        trace['V_unavailable'] = why_not
+    else:
         trace['V'] = lyapunov(config, Estimates(trace['phi_hat'], trace['phi_j_hat']),
                               trace['q'], trace['qdot'], trace['x'], mass, phi, phi_j)
         trace['phi_true'], trace['phi_j_true'] = phi, phi_j

@@ -40,11 +40,14 @@ def plot_run(trace, summary, path, title=''):
         for sign in (1, -1):
             axes[2].axhline(sign * bound[i], color=line.get_color(), ls='--', lw=0.8)
     axes[2].set_ylabel('tau [N m]  (Fig. 2)')
-    peak = max(summary['max_abs_effort'])
-    axes[2].set_ylim(-1.3 * peak, 1.3 * peak)
-    off_scale = min(bound) > 1.3 * peak
-    axes[2].legend(loc='upper right', title='a-priori bound ' + (
-        f'{[round(b, 1) for b in bound]} N m, off scale' if off_scale else 'dashed'))
+    # The bound is often 10x the peak: linear up to the peak, logarithmic beyond, so that
+    # both the torques and the bound lines are on the axis.
+    peak = max(max(summary['max_abs_effort']), 1e-9)
+    top = 1.3 * max(max(bound), peak)
+    axes[2].set_yscale('symlog', linthresh=peak)
+    axes[2].set_ylim(-top, top)
+    axes[2].legend(loc='upper right', fontsize='small', title='dashed: a-priori bound '
+                   f'{[round(b, 1) for b in bound]} N m (log scale beyond the peak)')
     for key, style in (('phi_hat', '-'), ('phi_j_hat', '-.')):
         for i in range(trace[key].shape[1]):
             axes[3].plot(t, trace[key][:, i], ls=style, label=f'{key}[{i}]')
