@@ -18,7 +18,10 @@ Start the plant and the regulator with one parameter file; optionally record a b
 Full ROS 2 installs only (launch and launch_ros are not on PyPI):
 
     ros2 launch adaptive_regulator regulation.launch.py \
-        [params_file:=F.yaml] [record:=true] [bag:=DIR] [discovery_range:=SUBNET]
+        [params_file:=F.yaml] [record:=true] [bag:=DIR] [discovery_range:=SUBNET] [rviz:=true]
+
+robot_state_publisher, when installed, turns the plant's URDF and /joint_states
+into /tf; a static transform puts the URDF's root link in the task frame.
 
 The constants below are plain data so that tests can read them without launch.
 """
@@ -31,15 +34,45 @@ PACKAGE = 'adaptive_regulator'
 NODES = (('sim', 'sim'), ('controller', 'regulator'))
 DEFAULT_PARAMS = 'config/paper_two_link.yaml'  # relative to the package's share directory
 RECORDED_TOPICS = ('/joint_states', '/end_effector/pose', '/effort_controller/commands',
-                   '/regulator/state', '/clock', '/diagnostics')
+                   '/regulator/state', '/clock', '/diagnostics', '/regulator/markers',
+                   '/sim/markers', '/robot_description')
+RVIZ_CONFIG = 'config/regulation.rviz'  # relative to the package's share directory
+TASK_FRAME = 'world'
 DISCOVERY_RANGE = 'LOCALHOST'  # unless ROS_AUTOMATIC_DISCOVERY_RANGE or discovery_range say
+
+
+def robot_state_publisher(context):
+    """Return robot_state_publisher on the plant's URDF and the task frame's transform."""
+    from adaptive_regulator.params.schema import PLANT_NODE, PLANT_PARAMS, resolve
+    from adaptive_regulator.tools.scenario import load_sections
+    from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
+    from launch.actions import LogInfo
+    from launch_ros.actions import Node
+    from sim_bridge.arm_urdf import robot_description, root_link
+    try:
+        get_package_share_directory('robot_state_publisher')
+    except PackageNotFoundError:
+        return [LogInfo(msg='robot_state_publisher is not installed: no /tf; the markers on '
+                        '/regulator/markers and /sim/markers still show the arm')]
+    sections = load_sections(context.launch_configurations['params_file'])
+    values = resolve(PLANT_PARAMS, sections.get(PLANT_NODE, {}), PLANT_NODE)
+    roll, pitch, yaw = (str(a) for a in values['camera_rpy'])
+    return [
+        Node(package='robot_state_publisher', executable='robot_state_publisher',
+             output='screen', parameters=[{'robot_description': robot_description(values)}]),
+        # The task frame is the camera's: p_task = R(camera_rpy) p_base.
+        Node(package='tf2_ros', executable='static_transform_publisher', output='screen',
+             arguments=['--frame-id', TASK_FRAME, '--child-frame-id', root_link(values),
+                        '--roll', roll, '--pitch', pitch, '--yaw', yaw]),
+    ]
 
 
 def generate_launch_description():
     """Return the plant, the regulator and, with record:=true, ros2 bag record."""
     from ament_index_python.packages import get_package_share_directory
     from launch import LaunchDescription
-    from launch.actions import DeclareLaunchArgument, ExecuteProcess, SetEnvironmentVariable
+    from launch.actions import (DeclareLaunchArgument, ExecuteProcess, OpaqueFunction,
+                                SetEnvironmentVariable)
     from launch.conditions import IfCondition
     from launch.substitutions import EnvironmentVariable, LaunchConfiguration
     from launch_ros.actions import Node
@@ -50,10 +83,15 @@ def generate_launch_description():
     record = ExecuteProcess(
         cmd=['ros2', 'bag', 'record', '-o', LaunchConfiguration('bag'), *RECORDED_TOPICS],
         output='screen', condition=IfCondition(LaunchConfiguration('record')))
+    share = get_package_share_directory(PACKAGE)
+    rviz = ExecuteProcess(cmd=['rviz2', '-d', os.path.join(share, RVIZ_CONFIG)], output='screen',
+                          condition=IfCondition(LaunchConfiguration('rviz')))
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file', description='Parameter file with regulator: and sim: sections.',
-            default_value=os.path.join(get_package_share_directory(PACKAGE), DEFAULT_PARAMS)),
+            default_value=os.path.join(share, DEFAULT_PARAMS)),
+        DeclareLaunchArgument('rviz', default_value='false',
+                              description='Start RViz with the shipped view.'),
         DeclareLaunchArgument('record', default_value='false',
                               description='Record the loop with ros2 bag record.'),
         DeclareLaunchArgument('bag', default_value=time.strftime('regulation_%Y_%m_%d-%H_%M_%S'),
@@ -65,5 +103,7 @@ def generate_launch_description():
         SetEnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE',
                                LaunchConfiguration('discovery_range')),
         *nodes,
+        OpaqueFunction(function=robot_state_publisher),
         record,
+        rviz,
     ])

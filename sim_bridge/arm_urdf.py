@@ -14,6 +14,9 @@
 
 """URDF of a planar n-link arm of uniform rods, revolute about z, moving in the x-y plane."""
 
+from adaptive_regulator.params.build import urdf_file
+import yourdfpy
+
 # Mass 0 marks the fixed base (PyBullet warns about a link without inertial data).
 _BASE = """<?xml version="1.0"?>
 <robot name="planar_arm">
@@ -65,3 +68,21 @@ def planar_arm_urdf(link_lengths, link_masses, joint_names):
         parent, offset = child, length
     parts.append('</robot>\n')
     return ''.join(parts)
+
+
+def robot_description(values):
+    """Return the URDF text of the plant of parameter ``values``: the file's or the built-in's."""
+    if values['urdf_path']:
+        with open(urdf_file(values['urdf_path']), encoding='utf-8') as stream:
+            return stream.read()
+    return planar_arm_urdf(values['link_lengths'], values['link_masses'], values['joints'])
+
+
+def root_link(values):
+    """Return the name of the root link of the plant's URDF (the built-in arm's is 'base')."""
+    if not values['urdf_path']:
+        return 'base'
+    robot = yourdfpy.URDF.load(urdf_file(values['urdf_path']), load_meshes=False,
+                               build_scene_graph=False, load_collision_meshes=False).robot
+    children = {joint.child for joint in robot.joints}
+    return next(link.name for link in robot.links if link.name not in children)

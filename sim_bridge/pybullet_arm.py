@@ -157,6 +157,12 @@ class PyBulletArm:
         rotation = quaternion_matrix(com_quat) @ quaternion_matrix(inertial_quat).T
         return np.asarray(com) + rotation @ (self.tool_offset - np.asarray(inertial_pos))
 
+    def chain_points(self):
+        """Return the base, the frames of the joints' links and the tool point (base frame)."""
+        frames = [pybullet.getLinkState(self.body, j, computeForwardKinematics=True,
+                                        **self._call)[4] for j in self.joints]
+        return np.array([[0.0, 0.0, 0.0], *frames, self.end_effector_position()])
+
     def mass_matrix(self, q):
         """Return M(q) of the arm's joints (PyBullet's, over all movable joints of the body)."""
         full = np.zeros(len(self._movable))

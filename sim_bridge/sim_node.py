@@ -31,7 +31,7 @@ import time
 
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.urdf_model import rpy_matrix
-from adaptive_regulator.nodes import topics
+from adaptive_regulator.nodes import markers, topics
 from adaptive_regulator.nodes.parameters import declare_table
 from adaptive_regulator.nodes.spin import spin_node
 from adaptive_regulator.params.build import plant_from_params, urdf_file
@@ -44,8 +44,10 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
+from visualization_msgs.msg import MarkerArray
 
+from .arm_urdf import robot_description
 from .pybullet_arm import PyBulletArm
 from .stepping import MAX_LAG_STEPS, MODES, Stepping
 
@@ -110,6 +112,12 @@ class SimNode(Node):
         period = self.dt if self.mode == 'realtime' else min(WAIT_PERIOD,
                                                              values['lockstep_timeout'])
         self.timer = self.create_timer(period, self.on_tick)
+        # What robot_state_publisher turns into /tf with /joint_states (docs/nodes.md#sim),
+        # and the true arm as markers for viewers without /tf: a timer, off the step path.
+        self.create_publisher(String, topics.ROBOT_DESCRIPTION, topics.DESCRIPTION_QOS).publish(
+            String(data=robot_description(values)))
+        self.marker_pub = self.create_publisher(MarkerArray, '~/markers', 10)
+        self.create_timer(1.0 / markers.RATE, self.publish_markers)
         self.get_logger().info(
             f'mode {self.mode}, dt {self.dt} s, joints {self.joint_names}, friction '
             f"'{plant.friction_model}', pose every {self.pose_every} steps")
@@ -199,6 +207,13 @@ class SimNode(Node):
         # Last: no node here waits on /clock, and the controller waits on the state.
         self.clock_msg.clock = now
         self.clock_pub.publish(self.clock_msg)
+
+    def publish_markers(self):
+        """Publish the true arm, in the pose's frame, as the camera sees it."""
+        points = self.arm.chain_points() @ self.camera_rotation.T
+        stamp_now = stamp(round(self.k * self.dt * 1e9))
+        self.marker_pub.publish(markers.array(markers.arm('true', self.pose_frame_id,
+                                                          stamp_now, points)))
 
     def destroy_node(self):
         """Close the PyBullet client, then destroy the node."""

@@ -14,16 +14,20 @@
 
 """End to end over DDS: PyBullet plant and controller as separate processes, in lockstep."""
 
+from collections import Counter
 import os
 
 from adaptive_regulator.nodes import topics
 from adaptive_regulator.tools.analysis import summarize
 from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
-from adaptive_regulator.tools.demo import run_demo
+from adaptive_regulator.tools.demo import RECORDED, run_demo
 from adaptive_regulator.tools.reference import simulate
 from adaptive_regulator.tools.scenario import load_scenario
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
+import yaml
 
 BASE = 'config/paper_two_link.yaml'
 TOOL = 'config/unknown_tool_length.yaml'
@@ -59,9 +63,40 @@ def test_paper_scenario_over_dds_matches_the_reference(ros_env, tmp_path):
 
 @pytest.mark.dds
 def test_unknown_tool_length_still_converges(ros_env, tmp_path):
-    _, config, trace, dds, ref = loop_and_reference(tmp_path, [BASE, TOOL], 25.0)
+    bag, config, trace, dds, ref = loop_and_reference(tmp_path, [BASE, TOOL], 25.0)
     assert config.phi_j_box.contains(np.array([1.8, 0.972]))   # the box holds the truth
     assert dds['initial_error_norm'] > 0.1
     assert dds['final_error_norm'] < 1e-3
     assert dds['effort_within_bound']
     assert dds['settle_time_1mm'] == pytest.approx(ref['settle_time_1mm'], rel=0.10)
+    check_bag_with_the_official_reader(bag, config, trace)
+
+
+def check_bag_with_the_official_reader(bag, config, trace):
+    """Decode every message of every topic with mcap and mcap-ros2-support; check the markers."""
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    expected = {t['topic_metadata']['name']: t['message_count']
+                for t in info['topics_with_message_count']}
+    counts, last = Counter(), {}
+    with open(bag / info['relative_file_paths'][0], 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] += 1
+            last[channel.topic] = decoded
+    assert set(counts) == set(RECORDED) and dict(counts) == expected
+    assert last[topics.ROBOT_DESCRIPTION].data.startswith('<?xml')
+    assert '<robot name="planar_arm">' in last[topics.ROBOT_DESCRIPTION].data
+    shown = {(m.ns, m.id): m for m in last[topics.MARKERS].markers}
+    assert sorted(shown) == [('believed', 0), ('believed', 1), ('believed', 2),
+                             ('measured', 0), ('setpoint', 0)]
+    position = shown['setpoint', 0].pose.position
+    np.testing.assert_array_equal([position.x, position.y], config.setpoint)
+    measured = shown['measured', 0].pose.position
+    assert np.hypot(*(np.array([measured.x, measured.y]) - config.setpoint)) < 1e-3
+    # The believed arm's links are the final estimates (they barely move at the end).
+    believed = np.array([[p.x, p.y] for p in shown['believed', 0].points])
+    np.testing.assert_allclose(np.linalg.norm(np.diff(believed, axis=0), axis=1),
+                               trace['phi_j_hat'][-1], rtol=1e-3)
+    # The true arm ends at the measured end effector (a noise-free pose, the arm at rest).
+    true = last[topics.PLANT_MARKERS].markers[0].points
+    np.testing.assert_allclose([true[-1].x, true[-1].y], [measured.x, measured.y], atol=1e-4)

@@ -17,16 +17,22 @@
 import ast
 import importlib
 import importlib.util
+import io
 import pathlib
 import sys
 import types
 
 from adaptive_regulator.nodes import topics
+from adaptive_regulator.params.schema import PLANT_PARAMS, resolve
+from adaptive_regulator.tools.scenario import load_sections
 import pytest
+from sim_bridge.arm_urdf import robot_description, root_link
 import yaml
+import yourdfpy
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 LAUNCH_FILE = ROOT / 'launch' / 'regulation.launch.py'
+PACKAGE = 'adaptive_regulator'
 
 
 def load_launch_file():
@@ -55,12 +61,16 @@ class Recorded:
         return (type(self), self.args, self.kwargs) == (type(other), other.args, other.kwargs)
 
 
-def stub_launch(monkeypatch):
+class PackageNotFoundError(KeyError):
+    """Stands in for ament_index_python's."""
+
+
+def stub_launch(monkeypatch, installed=(PACKAGE,)):
     """Put stand-ins for launch, launch_ros and ament_index_python into sys.modules."""
     classes = {}
     names = {'launch': ['LaunchDescription'],
-             'launch.actions': ['DeclareLaunchArgument', 'ExecuteProcess',
-                                'SetEnvironmentVariable'],
+             'launch.actions': ['DeclareLaunchArgument', 'ExecuteProcess', 'LogInfo',
+                                'OpaqueFunction', 'SetEnvironmentVariable'],
              'launch.conditions': ['IfCondition'],
              'launch.substitutions': ['EnvironmentVariable', 'LaunchConfiguration'],
              'launch_ros.actions': ['Node']}
@@ -73,7 +83,13 @@ def stub_launch(monkeypatch):
     for package in ('launch_ros', 'ament_index_python'):
         monkeypatch.setitem(sys.modules, package, types.ModuleType(package))
     packages = types.ModuleType('ament_index_python.packages')
-    packages.get_package_share_directory = lambda package: str(ROOT)
+
+    def share(package):
+        if package not in installed:
+            raise PackageNotFoundError(package)
+        return str(ROOT)
+    packages.get_package_share_directory = share
+    packages.PackageNotFoundError = PackageNotFoundError
     monkeypatch.setitem(sys.modules, 'ament_index_python.packages', packages)
     return classes
 
@@ -102,7 +118,18 @@ def test_description_starts_installed_nodes_on_the_shipped_parameters(monkeypatc
                                         classes['LaunchConfiguration']('bag')]
     assert sorted(record.kwargs['cmd'][5:]) == sorted([
         topics.JOINT_STATES, topics.POSE, topics.COMMANDS, topics.CLOCK, topics.DIAGNOSTICS,
-        f'/{controller}/state'])
+        f'/{controller}/state', f'/{controller}/markers', topics.PLANT_MARKERS,
+        topics.ROBOT_DESCRIPTION])
+    # RViz on request, with the view that setup.py installs.
+    rviz = [a for a in actions if isinstance(a, classes['ExecuteProcess'])][1]
+    assert rviz.kwargs['condition'] == classes['IfCondition'](
+        classes['LaunchConfiguration']('rviz'))
+    view = pathlib.Path(rviz.kwargs['cmd'][2])
+    assert rviz.kwargs['cmd'][:2] == ['rviz2', '-d'] and view.is_file()
+    assert "glob('config/*.rviz')" in (ROOT / 'setup.py').read_text()
+    shown = yaml.safe_load(view.read_text())['Visualization Manager']['Displays']
+    assert {d['Topic']['Value'] for d in shown if 'Topic' in d} == {
+        f'/{controller}/markers', topics.PLANT_MARKERS}
     # Discovery stays on this machine unless the environment or the argument says otherwise.
     env = next(a for a in actions if isinstance(a, classes['SetEnvironmentVariable']))
     assert env.args == ('ROS_AUTOMATIC_DISCOVERY_RANGE',
@@ -120,4 +147,38 @@ def test_generate_launch_description(monkeypatch):
     description = load_launch_file().generate_launch_description()
     assert isinstance(description, launch.LaunchDescription)
     arguments = {arg.name: arg for arg in description.get_launch_arguments()}
-    assert sorted(arguments) == ['bag', 'discovery_range', 'params_file', 'record']
+    assert sorted(arguments) == ['bag', 'discovery_range', 'params_file', 'record', 'rviz']
+
+
+@pytest.mark.parametrize('params', ['config/paper_two_link.yaml', 'config/kuka_iiwa.yaml'])
+def test_robot_state_publisher_gets_the_plants_urdf_when_installed(monkeypatch, params):
+    """robot_state_publisher: the URDF the plant publishes, its root link in the task frame."""
+    classes = stub_launch(monkeypatch, installed=(PACKAGE, 'robot_state_publisher'))
+    module = load_launch_file()
+    opaque = next(a for a in module.generate_launch_description().args[0]
+                  if isinstance(a, classes['OpaqueFunction']))
+    context = types.SimpleNamespace(launch_configurations={'params_file': str(ROOT / params)})
+    rsp, static = opaque.kwargs['function'](context)
+    values = resolve(PLANT_PARAMS, load_sections(str(ROOT / params))['sim'], 'sim')
+    description = rsp.kwargs['parameters'][0]['robot_description']
+    assert rsp.kwargs['executable'] == 'robot_state_publisher'
+    assert description == robot_description(values)
+    robot = yourdfpy.URDF.load(io.StringIO(description), load_meshes=False,
+                               build_scene_graph=False, load_collision_meshes=False).robot
+    movable = [j.name for j in robot.joints if j.type != 'fixed']
+    if not values['urdf_path']:
+        assert movable == values['joints']
+    args = static.kwargs['arguments']
+    assert args[:4] == ['--frame-id', 'world', '--child-frame-id', root_link(values)]
+    assert root_link(values) not in {j.child for j in robot.joints}
+
+
+def test_without_robot_state_publisher_the_launch_says_so(monkeypatch):
+    classes = stub_launch(monkeypatch)
+    module = load_launch_file()
+    opaque = next(a for a in module.generate_launch_description().args[0]
+                  if isinstance(a, classes['OpaqueFunction']))
+    context = types.SimpleNamespace(launch_configurations={
+        'params_file': str(ROOT / 'config/paper_two_link.yaml')})
+    [log] = opaque.kwargs['function'](context)
+    assert isinstance(log, classes['LogInfo']) and 'not installed' in log.kwargs['msg']

@@ -29,7 +29,9 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from sim_bridge.arm_urdf import planar_arm_urdf
+from std_msgs.msg import Float64MultiArray, String
+from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.dds
 
@@ -108,6 +110,19 @@ def test_lockstep_waits_for_commands_and_steps_once_per_command(processes, probe
     assert pose.header.frame_id == 'world' and step_of(pose) == 0
     tip = PlanarArm(2).forward_kinematics(np.array([0.5, -0.5]), np.array([1.80, 0.81]))
     np.testing.assert_allclose([pose.pose.position.x, pose.pose.position.y], tip, atol=1e-12)
+    # Published once at start-up, and still delivered to a reader that comes later (transient
+    # local, as robot_state_publisher offers it): the built-in arm's URDF.
+    described, shown = [], []
+    probe.node.create_subscription(String, topics.ROBOT_DESCRIPTION, described.append,
+                                   topics.DESCRIPTION_QOS)
+    probe.node.create_subscription(MarkerArray, topics.PLANT_MARKERS, shown.append, 10)
+    probe.spin_until(lambda: described and shown, 10, 'the description and the true arm')
+    assert described[0].data == planar_arm_urdf([1.80, 0.81], [3.0, 1.5], ['joint1', 'joint2'])
+    true_arm = shown[-1].markers[0]
+    assert true_arm.header.frame_id == 'world'
+    np.testing.assert_allclose([true_arm.points[-1].x, true_arm.points[-1].y], tip, atol=1e-12)
+    np.testing.assert_allclose([true_arm.points[2].x, true_arm.points[2].y],
+                               1.80 * np.array([np.cos(0.5), np.sin(0.5)]), atol=1e-6)
 
     # The first command may be lost while the sim's subscription still matches ours.
     probe.spin_until(lambda: probe.send([0.0, 0.0]) or probe.spin_for(0.2)

@@ -27,6 +27,7 @@ import math
 import sys
 import time
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
 import numpy as np
@@ -35,8 +36,9 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from visualization_msgs.msg import MarkerArray
 
-from . import estimates_file, topics
+from . import estimates_file, markers, topics
 from .input_guard import InputGuard
 from .parameters import declare_table, plain
 from .spin import spin_node
@@ -73,6 +75,7 @@ class RegulatorNode(LifecycleNode):
         self._joints = list(self._values['joints'])
         self._index_cache = {}
         self._x = self._x_stamp = None
+        self._q = self._q_stamp = None          # the last joint state acted on, for the markers
         self._safe = np.zeros(len(self._joints))
         self._guard = self._new_guard()
         self._state_time = time.monotonic()     # wall-clock arrival of the last joint state
@@ -84,6 +87,7 @@ class RegulatorNode(LifecycleNode):
                                               topics.PUBLISH_QOS)
         self._state_pub = self.create_publisher(Float64MultiArray, '~/state', topics.PUBLISH_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 10)
         # The pose first: when both are ready, executors take them in creation order,
         # and the plant publishes the pose of step k before its joint state.
         topics.subscribe_decoded(self, PoseStamped, topics.POSE, self._on_pose,
@@ -97,6 +101,7 @@ class RegulatorNode(LifecycleNode):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_timer(WATCH_PERIOD, self._watch_joint_states)
+        self.create_timer(1.0 / markers.RATE, self._publish_markers)
         if self._estimates_file:
             self.create_timer(self._values['save_period'], self._save_estimates)
 
@@ -226,6 +231,7 @@ class RegulatorNode(LifecycleNode):
                                       throttle_duration_sec=1.0)
             return
         tau, e = self._reg.step(q, qdot, self._x, dt)
+        self._q, self._q_stamp = q, msg.header.stamp
         self._publish_command(tau)
         est = self._reg.estimates
         self._state.data = np.concatenate(([t], e, est.phi_hat, est.phi_j_hat, self._bound,
@@ -297,6 +303,19 @@ class RegulatorNode(LifecycleNode):
         """Save the estimates (if configured and estimates_file is set), then destroy the node."""
         self._release()
         super().destroy_node()
+
+    def _publish_markers(self):
+        """Setpoint, measured end effector, believed arm: a timer, off the control path."""
+        if self._reg is None or self._q is None:
+            return
+        config, frame = self._reg.config, self._values['task_frame']
+        stamp = Time(sec=int(self._q_stamp.sec), nanosec=int(self._q_stamp.nanosec))
+        believed = config.model.chain_points(self._q, self._reg.estimates.phi_j_hat)
+        shown = markers.arm('believed', frame, stamp, believed)
+        shown.append(markers.point('setpoint', frame, stamp, config.setpoint))
+        if self._x is not None:
+            shown.append(markers.point('measured', frame, stamp, self._x))
+        self._marker_pub.publish(markers.array(shown))
 
     # --- health -----------------------------------------------------------------------
 

@@ -24,7 +24,7 @@ t is the stamp of the joint state answered [s].  layout.dim[0].label holds
 the comma-separated component names, so a reader needs no other schema.
 """
 
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.serde import SerdeError
 from rosbags.typesys import get_typestore, Stores
 
@@ -34,6 +34,9 @@ COMMANDS = '/effort_controller/commands'
 CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
 STATE = '/regulator/state'   # the controller's ~/state under its default name
+MARKERS = '/regulator/markers'      # the controller's ~/markers: what it believes
+PLANT_MARKERS = '/sim/markers'      # the plant's ~/markers: the true arm
+ROBOT_DESCRIPTION = '/robot_description'
 
 # Publishers are reliable (ros2_control's forward_command_controller and rosbag2
 # subscribe reliably); subscribers are best-effort, which matches both kinds.
@@ -43,6 +46,10 @@ PUBLISH_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST)
+# What robot_state_publisher expects of /robot_description: the last text, kept for late joiners.
+DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             history=HistoryPolicy.KEEP_LAST,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # The CDR codec of the Jazzy message types (rosbags): the recorder writes bags with it, and
 # the nodes decode their raw subscriptions with it.  It builds a message several times

@@ -45,7 +45,12 @@ RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
             topics.COMMANDS: 'std_msgs/msg/Float64MultiArray',
             topics.STATE: 'std_msgs/msg/Float64MultiArray',
             topics.CLOCK: 'rosgraph_msgs/msg/Clock',
-            topics.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray'}
+            topics.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+            topics.MARKERS: 'visualization_msgs/msg/MarkerArray',
+            topics.PLANT_MARKERS: 'visualization_msgs/msg/MarkerArray',
+            # No type: subscribed once the plant offers it, transient local as offered, so
+            # the one description it publishes at start-up is delivered late (docs/recording.md).
+            topics.ROBOT_DESCRIPTION: None}
 
 
 def _echo(proc, name, lines):
@@ -83,8 +88,10 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None):
     try:
         recorder, said = start('record', ['adaptive_regulator.nodes.recorder', '-o', str(bag),
                                           '--storage', storage,
-                                          *(f'{t}:{m}' for t, m in RECORDED.items())])
-        _wait_for_line(recorder, said, 'recording')
+                                          *(f'{t}:{m}' if m else t
+                                            for t, m in RECORDED.items())])
+        # Every typed topic is subscribed once the description alone is awaited.
+        _wait_for_line(recorder, said, f'waiting for {topics.ROBOT_DESCRIPTION}')
         start('controller', ['adaptive_regulator.nodes.regulator_node', *ros_args])
         # The plant waits for the controller and the recorder on /joint_states; the
         # recorder must also have matched the controller's outputs before time starts.
