@@ -26,6 +26,7 @@ from adaptive_regulator.nodes import topics
 from adaptive_regulator.tools import bag_analysis, bag_recover
 from adaptive_regulator.tools.analysis import summarize
 from adaptive_regulator.tools.bag_analysis import load_trace
+from adaptive_regulator.tools.plotting import plot_run
 from adaptive_regulator.tools.scenario import load_scenario
 from conftest import wait_for
 from geometry_msgs.msg import PoseStamped
@@ -300,6 +301,17 @@ def test_load_trace_of_a_hand_made_bag(tmp_path):
     np.testing.assert_array_equal(trace['qdot'][0], [0.1, 0.0])
     np.testing.assert_allclose(trace['x'][:, 0], [2.0 + 1e-3 * (k - k % 2) for k in ks])
     assert trace['V'].shape == (len(ks),) and np.all(np.isfinite(trace['V']))
+    # The filmstrip: the true and the believed arm at the measured q of its instants.
+    film = trace['filmstrip']
+    assert film['t'][0] == trace['t'][0] and film['t'][-1] == trace['t'][-1]
+    first = np.flatnonzero(trace['t'] == film['t'][1])[0]
+    for arm, lengths in ((film['true'][1], trace['phi_j_true']),
+                         (film['believed'][1], trace['phi_j_hat'][first])):
+        np.testing.assert_allclose(np.linalg.norm(np.diff(arm, axis=0), axis=1), lengths)
+        np.testing.assert_allclose(arm[-1], config.model.forward_kinematics(trace['q'][first],
+                                                                            lengths))
+    plot_run(trace, summarize(trace, config), tmp_path / 'plot.png')
+    assert (tmp_path / 'plot.png').stat().st_size > 0
 
     summary = summarize(trace, config)
     assert summary['samples'] == STEPS - 1

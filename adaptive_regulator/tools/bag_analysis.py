@@ -42,6 +42,7 @@ from ..nodes.topics import COMMANDS, JOINT_STATES, POSE, split_state, STATE, TYP
 
 STAMP_TOLERANCE = 1e-6  # [s] float t of a ~/state record vs the joint-state stamp
 SEARCH_WINDOW = 100     # commands to look ahead for the one a record answered
+FILMSTRIP = (0.0, 0.02, 0.08, 0.25, 1.0)   # instants of the filmstrip, as parts of the run
 
 
 def _ns(header):
@@ -159,7 +160,23 @@ def load_trace(bag_path, config, plant=None, joints=None):
         trace['V'] = lyapunov(config, Estimates(trace['phi_hat'], trace['phi_j_hat']),
                               trace['q'], trace['qdot'], trace['x'], mass, phi, phi_j)
         trace['phi_true'], trace['phi_j_true'] = phi, phi_j
+        trace['filmstrip'] = filmstrip(trace, config)
     return trace
+
+
+def filmstrip(trace, config, fractions=FILMSTRIP):
+    """
+    Return the true and the believed arm at a few instants, for the plot.
+
+    The believed arm is the chain of phi_j_hat (what the controller thinks the
+    arm is), the true arm that of phi_j_true, both at the measured q.
+    """
+    model, t = config.model, trace['t']
+    picks = np.searchsorted(t, t[0] + np.asarray(fractions) * (t[-1] - t[0])).clip(0, len(t) - 1)
+    return {'t': t[picks], 'setpoint': config.setpoint,
+            'true': [model.chain_points(trace['q'][i], trace['phi_j_true']) for i in picks],
+            'believed': [model.chain_points(trace['q'][i], trace['phi_j_hat'][i])
+                         for i in picks]}
 
 
 def main(argv=None):

@@ -22,9 +22,22 @@ import numpy as np  # noqa: E402
 
 
 def plot_run(trace, summary, path, title=''):
-    """Write a four-panel PNG: |e| (log), e components, torques with +-bound, estimates."""
+    """
+    Write a PNG: |e| (log), e components, torques with +-bound, estimates; the filmstrip.
+
+    The filmstrip (a row of small views of the true and the believed arm) is
+    drawn when the trace has one (tools/bag_analysis.py filmstrip).
+    """
     t = trace['t']
-    fig, axes = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
+    film = trace.get('filmstrip')
+    columns = len(film['t']) if film else 1
+    fig = plt.figure(figsize=(9, 14 if film else 11))
+    grid = fig.add_gridspec(5 if film else 4, columns,
+                            height_ratios=[1, 1, 1, 1, 1.4] if film else None)
+    axes = [fig.add_subplot(grid[0, :])]
+    axes += [fig.add_subplot(grid[i, :], sharex=axes[0]) for i in (1, 2, 3)]
+    for ax in axes[:3]:
+        ax.tick_params(labelbottom=False)
     err = np.linalg.norm(trace['e'], axis=1)
     axes[0].semilogy(t, np.maximum(err, 1e-9), color='k')
     axes[0].axhline(1e-3, color='tab:red', ls=':', label='1 mm')
@@ -57,7 +70,33 @@ def plot_run(trace, summary, path, title=''):
     axes[3].set_ylabel('estimates (dotted: true)')
     axes[3].set_xlabel('t [s]')
     axes[3].legend(loc='upper right', fontsize='small', ncol=2)
+    if film:
+        draw_filmstrip([fig.add_subplot(grid[4, j]) for j in range(columns)], film)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def draw_filmstrip(axes, film):
+    """Draw the true arm (blue) and the believed arm (orange) over x_d, one instant per axis."""
+    points = np.concatenate(film['true'] + film['believed'] + [film['setpoint'][None]])
+    # The two task axes the arms move most along (x, y for a planar arm).
+    shown = np.sort(np.argsort(np.ptp(points, axis=0))[-2:])
+    low, high = points[:, shown].min(axis=0), points[:, shown].max(axis=0)
+    pad = 0.08 * (high - low).max()
+    for ax, t, true, believed in zip(axes, film['t'], film['true'], film['believed']):
+        for arm, color, label in ((true, 'tab:blue', 'true arm'),
+                                  (believed, 'tab:orange', 'believed arm')):
+            ax.plot(*arm[:, shown].T, '-o', color=color, ms=3, lw=2, label=label)
+        ax.plot(*film['setpoint'][shown], '*', color='tab:green', ms=11, label='x_d')
+        ax.set_xlim(low[0] - pad, high[0] + pad)
+        ax.set_ylim(low[1] - pad, high[1] + pad)
+        ax.set_aspect('equal')
+        ax.set_title(f't = {t:.1f} s', fontsize='small')
+        ax.tick_params(labelsize='x-small')
+        ax.set_xlabel('xyz'[shown[0]] + ' [m]', fontsize='small')
+    axes[0].set_ylabel('xyz'[shown[1]] + ' [m]', fontsize='small')
+    handles, labels = axes[0].get_legend_handles_labels()
+    axes[0].figure.legend(handles, labels, loc='lower center', ncol=3, fontsize='small',
+                          title='the true arm and the arm the controller believes (phi_J_hat)')
