@@ -28,7 +28,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.rviz')),
         ('share/' + package_name + '/launch', glob('launch/*.py')),
     ],
     install_requires=['setuptools'],
@@ -51,6 +51,7 @@ setup(
             'bench = adaptive_regulator.tools.bench:main',
             'bound = adaptive_regulator.tools.bound:main',
             'tune = adaptive_regulator.tools.tune:main',
+            'lifecycle = adaptive_regulator.tools.lifecycle:main',
         ],
     },
 )

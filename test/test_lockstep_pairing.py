@@ -85,7 +85,7 @@ def test_lockstep_answers_every_state_with_its_own_command(processes):
             node.destroy_subscription(probe.pop('states'))
             wait_for(lambda: spin() or not node.count_publishers(topics.COMMANDS), 10,
                      interval=0.0, what='the controller to leave the graph')
-            unique = {topics.stamp_ns(m.header): m for m in states}
+            unique = {topics.stamp_ns(m.header.stamp): m for m in states}
             stamps = sorted(unique)
             lags = answer_lags(stamps, [tuple(unique[s].effort) for s in stamps],
                                [(tuple(m.data), topics.answered_stamp(m)) for m in commands])

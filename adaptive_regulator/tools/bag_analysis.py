@@ -35,14 +35,15 @@ from rosbags.highlevel import AnyReader, AnyReaderError
 from .analysis import headline, summarize, write_outputs
 from .reference import inertia_bounds
 from .scenario import load_scenario
+from .truth import true_terms
 from ..core.bounds import gain_conditions
-from ..core.plant import PlanarPlant
 from ..core.regulator import Estimates, lyapunov
 from ..nodes.topics import (answered_stamp, COMMANDS, JOINT_STATES, POSE, split_state, STATE,
                             TYPESTORE)
 
 STAMP_TOLERANCE = 1e-6  # [s] float t of a ~/state record vs the joint-state stamp
 SEARCH_WINDOW = 100     # commands to look ahead for the one a record answered
+FILMSTRIP = (0.0, 0.02, 0.08, 0.25, 1.0)   # instants of the filmstrip, as parts of the run
 
 
 def _ns(header):
@@ -132,8 +133,9 @@ def load_trace(bag_path, config, plant=None, joints=None):
     """
     Return the trace of a bag as the reference simulation builds it.
 
-    ``joints`` orders q and qdot by name; with the true analytic ``plant`` (a
-    PlanarPlant) the trace also holds V, phi_true and phi_j_true.  A joint state
+    ``joints`` orders q and qdot by name; with the true ``plant`` (a PlanarPlant,
+    or a UrdfPlant of the controller's URDF: tools/truth.py) the trace also holds
+    V, phi_true and phi_j_true, else 'V_unavailable' says why not.  A joint state
     re-published with the same stamp (the lockstep plant's state 0) counts once,
     as its last copy.
     'samples_dropped' counts the joint states left out for lack of a command,
@@ -179,13 +181,30 @@ def load_trace(bag_path, config, plant=None, joints=None):
     }
     for key in ('e', 'phi_hat', 'phi_j_hat'):
         trace[key] = np.array([records[i][key] for i in near[keep]], dtype=float)
-    if isinstance(plant, PlanarPlant):      # V needs the analytic M(q)
-        phi, phi_j = plant.true_phi(config.model)
-        mass = np.array([plant.mass_matrix(qk) for qk in trace['q']])
+    mass, phi, phi_j, why_not = true_terms(config, plant, trace['q'])
+    if why_not:
+        trace['V_unavailable'] = why_not
+    else:
         trace['V'] = lyapunov(config, Estimates(trace['phi_hat'], trace['phi_j_hat']),
                               trace['q'], trace['qdot'], trace['x'], mass, phi, phi_j)
         trace['phi_true'], trace['phi_j_true'] = phi, phi_j
+        trace['filmstrip'] = filmstrip(trace, config)
     return trace
+
+
+def filmstrip(trace, config, fractions=FILMSTRIP):
+    """
+    Return the true and the believed arm at a few instants, for the plot.
+
+    The believed arm is the chain of phi_j_hat (what the controller thinks the
+    arm is), the true arm that of phi_j_true, both at the measured q.
+    """
+    model, t = config.model, trace['t']
+    picks = np.searchsorted(t, t[0] + np.asarray(fractions) * (t[-1] - t[0])).clip(0, len(t) - 1)
+    return {'t': t[picks], 'setpoint': config.setpoint,
+            'true': [model.chain_points(trace['q'][i], trace['phi_j_true']) for i in picks],
+            'believed': [model.chain_points(trace['q'][i], trace['phi_j_hat'][i])
+                         for i in picks]}
 
 
 def main(argv=None):

@@ -48,7 +48,12 @@ RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
             topics.COMMANDS: 'std_msgs/msg/Float64MultiArray',
             topics.STATE: 'std_msgs/msg/Float64MultiArray',
             topics.CLOCK: 'rosgraph_msgs/msg/Clock',
-            topics.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray'}
+            topics.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+            topics.MARKERS: 'visualization_msgs/msg/MarkerArray',
+            topics.PLANT_MARKERS: 'visualization_msgs/msg/MarkerArray',
+            # No type: subscribed once the plant offers it, transient local as offered, so
+            # the one description it publishes at start-up is delivered late (docs/recording.md).
+            topics.ROBOT_DESCRIPTION: None}
 
 
 LAST_LINES = 10          # of a process that exited early, shown in the error
@@ -143,9 +148,12 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
     try:
         recorder = Child('record', ['adaptive_regulator.nodes.recorder', '-o', str(bag),
                                     '--storage', storage,
-                                    *(f'{t}:{m}' for t, m in RECORDED.items())], env)
+                                    *(f'{t}:{m}' if m else t for t, m in RECORDED.items())],
+                         env)
         children.append(recorder)
-        _wait(children, lambda: recorder.said('recording'), 60.0, "the recorder's start")
+        # Every typed topic is subscribed once the description alone is awaited.
+        _wait(children, lambda: recorder.said(f'waiting for {topics.ROBOT_DESCRIPTION}'), 60.0,
+              "the recorder's start")
         children.append(Child('controller', ['adaptive_regulator.nodes.regulator_node',
                                              *ros_args], env))
         # The plant waits for the controller and the recorder on /joint_states; the
