@@ -58,7 +58,8 @@ RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
 
 LAST_LINES = 10          # of a process that exited early, shown in the error
 POLL = 0.05              # [s] between checks that the processes still run
-EARLY_EXIT_GRACE = 1.5   # [s] the processes have to stop after a failure, then SIGKILL
+STOP_GRACE = 0.5         # [s] after a failure: for the loop's processes to stop
+RECORDER_GRACE = 1.0     # [s] after a failure: for the recorder to close its bag
 
 
 def _echo(proc, name, lines):
@@ -108,19 +109,25 @@ def _wait(children, done, timeout, what):
 
 def _stop(children, clean):
     """
-    Stop every running child with SIGINT, then SIGKILL what is still running.
+    Stop every running child with SIGINT, the recorder last; SIGKILL what is late.
 
-    After a clean run one at a time, the recorder last (it must see everything), 20 s
-    each; after a failure all at once, EARLY_EXIT_GRACE seconds in all.
+    The recorder goes last: it must see everything, and the others wait at exit for
+    its acknowledgements (nodes/spin.py).  After a clean run each has 20 s.  After a
+    failure the loop's processes have STOP_GRACE seconds together, then the recorder
+    RECORDER_GRACE to close its bag, so that the demo ends within 2 s.
     """
-    running = [c for c in reversed(children) if c.proc.poll() is None]
-    for child in running:
+    recorder, *loop = children
+    loop = [child for child in loop if child.proc.poll() is None]
+    for child in reversed(loop):
         os.killpg(child.proc.pid, signal.SIGINT)
         if clean:
             _wait_or_kill(child, 20.0)
-    deadline = time.monotonic() + EARLY_EXIT_GRACE
-    for child in running:
+    deadline = time.monotonic() + STOP_GRACE
+    for child in loop:
         _wait_or_kill(child, max(0.0, deadline - time.monotonic()))
+    if recorder.proc.poll() is None:
+        os.killpg(recorder.proc.pid, signal.SIGINT)
+        _wait_or_kill(recorder, 20.0 if clean else RECORDER_GRACE)
 
 
 def _wait_or_kill(child, seconds):
@@ -138,7 +145,7 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
     ``plant_args`` are more ``-p name:=value`` arguments of the plant (after the
     lockstep defaults).  Raises RuntimeError if a process exits before its time
     (with its exit code and last log lines; the others are stopped within
-    EARLY_EXIT_GRACE seconds) or if a step does not happen within its timeout.
+    STOP_GRACE + RECORDER_GRACE seconds) or if a step does not happen within its timeout.
     """
     env = private_env(domain_id)
     ros_args = ['--ros-args'] + [a for c in configs for a in ('--params-file', c)]
@@ -154,8 +161,12 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
         # Every typed topic is subscribed once the description alone is awaited.
         _wait(children, lambda: recorder.said(f'waiting for {topics.ROBOT_DESCRIPTION}'), 60.0,
               "the recorder's start")
-        children.append(Child('controller', ['adaptive_regulator.nodes.regulator_node',
-                                             *ros_args], env))
+        controller = Child('controller', ['adaptive_regulator.nodes.regulator_node',
+                                          *ros_args], env)
+        children.append(controller)
+        # No plant before the controller has configured and activated (a refusal ends here).
+        _wait(children, lambda: controller.said('active: commanding'), 60.0,
+              "the controller's activation")
         # The plant waits for the controller and the recorder on /joint_states; the
         # recorder must also have matched the controller's outputs before time starts.
         for topic in (topics.COMMANDS, topics.STATE):
