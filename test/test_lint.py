@@ -12,9 +12,16 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ament linters as tests: flake8, pep257 and the copyright header."""
+"""
+The ament linters as tests: flake8, pep257 and the copyright header.
+
+Each linter runs in a fresh interpreter: flake8 forks its workers, and a fork of
+this process, after earlier tests started threads (rclpy, numba), can crash.
+"""
 
 import pathlib
+import subprocess
+import sys
 
 import pytest
 
@@ -23,17 +30,24 @@ PATHS = [str(ROOT / p) for p in ('adaptive_regulator', 'sim_bridge', 'test', 'la
                                  'setup.py')]
 
 
+def run_linter(module, function):
+    """Run ``module.function(argv=PATHS)`` in a new interpreter; return (exit code, output)."""
+    code = f'import sys; from {module} import {function}; sys.exit({function}(argv={PATHS!r}))'
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=600)
+    return proc.returncode, proc.stdout + proc.stderr
+
+
 @pytest.mark.linter
 def test_flake8():
-    from ament_flake8.main import main_with_errors
-    rc, errors = main_with_errors(argv=PATHS)
-    assert rc == 0, f'{len(errors)} flake8 errors:\n' + '\n'.join(errors)
+    rc, output = run_linter('ament_flake8.main', 'main')
+    assert rc == 0, f'flake8 errors:\n{output}'
 
 
 @pytest.mark.linter
 def test_pep257():
-    from ament_pep257.main import main
-    assert main(argv=PATHS) == 0, 'pep257 errors, see the output above'
+    rc, output = run_linter('ament_pep257.main', 'main')
+    assert rc == 0, f'pep257 errors:\n{output}'
 
 
 @pytest.mark.linter
