@@ -39,7 +39,7 @@ def make_config(model, rng):
 
 
 def projection_16(box, estimate, omega):
-    """Return proj{Omega} as corrected in notes section 1: stop only motion leaving the box."""
+    """Return proj{Omega} as corrected in docs/design.md: stop only motion leaving the box."""
     blocked = (((estimate >= box.upper) & (omega > 0))
                | ((estimate <= box.lower) & (omega < 0)))
     return np.where(blocked, 0.0, omega)
