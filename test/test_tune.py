@@ -14,6 +14,7 @@
 
 """The `tune` command: the hard bound constraint, seeded reproducibility, its outputs."""
 
+from dataclasses import replace
 import json
 
 from adaptive_regulator.core.regulator import Estimates
@@ -51,10 +52,12 @@ def test_candidates_over_the_limits_are_never_simulated(paper, monkeypatch):
         return run(cfg, *args)
 
     monkeypatch.setattr(engine, 'run_chunk', counting)
+    config = replace(config, effort_limits=np.array([200.0, 60.0]))     # the input gains: over
     records = []
-    tune.search(config, draw, dt, 1.5, 12, 3, records.append)
+    tune.search(config, [draw], dt, 1.5, 12, 3, records.append)
     feasible = [r for r in records if r['feasible']]
-    assert len(simulated) == len(feasible) and 0 < len(feasible) < len(records)
+    assert 0 < len(feasible) < len(records)
+    assert {tuple(kp) for kp, _ in simulated} == {tuple(r['gains']['kp']) for r in feasible}
     for record in records:
         over = np.any(by_hand(record['gains']) > config.effort_limits)
         assert record['feasible'] == (not over)
@@ -67,22 +70,54 @@ def test_same_seed_same_result(paper):
     runs = []
     for _ in range(2):
         records = []
-        gains, _ = tune.search(config, draw, dt, 1.5, 6, 11, records.append)
+        gains, _ = tune.search(config, [draw], dt, 1.5, 6, 11, records.append)
         runs.append((gains, [(r['gains'], r['value']) for r in records]))
     assert runs[0][1] == runs[1][1]
     for name in tune.GAINS:
         np.testing.assert_array_equal(runs[0][0][name], runs[1][0][name])
     other = []
-    tune.search(config, draw, dt, 1.5, 6, 12, other.append)
+    tune.search(config, [draw], dt, 1.5, 6, 12, other.append)
     assert [r['gains'] for r in other] != [g for g, _ in runs[0][1]]
 
 
 def test_score_ranks_one_more_plant_above_any_p95():
     settled_more = {'converged': 0.51, 'p95': 19.9}
     faster = {'converged': 0.50, 'p95': 0.1}
-    assert tune.score(settled_more, 20.0, 100) > tune.score(faster, 20.0, 100)
-    assert tune.score({'converged': 0.5, 'p95': 3.0}, 20.0, 100) > tune.score(faster | {
-        'p95': 4.0}, 20.0, 100)
+    assert tune.score([settled_more], 20.0, 100) > tune.score([faster], 20.0, 100)
+    assert tune.score([{'converged': 0.5, 'p95': 3.0}], 20.0, 100) > tune.score([faster | {
+        'p95': 4.0}], 20.0, 100)
+
+
+def test_score_of_two_draws_is_set_by_the_worse_one():
+    good, bad = {'converged': 0.95, 'p95': 5.0}, {'converged': 0.40, 'p95': 5.0}
+    even = {'converged': 0.60, 'p95': 5.0}
+    assert tune.score([good, bad], 20.0, 100) < tune.score([even, even], 20.0, 100)
+    assert tune.score([good, bad], 20.0, 100) == tune.score([bad, good], 20.0, 100)
+
+
+def test_pruned_trials_stop_early_and_never_win(paper, monkeypatch):
+    """A constructed engine: the share of plants that settle grows with kv[0]."""
+    config, draw, dt = paper
+    count = len(draw[2])
+
+    def fake(cfg, part, dt, steps, executor=None):
+        plants, est, q0 = part
+        share = np.clip(np.log10(cfg.kv[0]) / 3 + 0.5, 0.0, 1.0)
+        rank = (np.arange(len(q0)) + 0.5) / len(q0)
+        last = np.where(rank < share, -1, steps - 1)       # settled at once, or never
+        return (np.zeros(len(q0)), last, np.zeros((len(q0), 2)), np.ones(len(q0), bool), est)
+
+    monkeypatch.setattr(tune, 'simulate', fake)
+    monkeypatch.setattr(tune, 'PRUNE_AFTER', 3)
+    records = []
+    gains, _ = tune.search(config, [draw], dt, 1.5, 30, 5, records.append, stages=4)
+    pruned = [r for r in records if r.get('pruned')]
+    complete = [r for r in records if r['feasible'] and not r.get('pruned')]
+    assert pruned and all(r['plants'] < count for r in pruned)
+    assert all(r['plants'] == count for r in complete)
+    best = max(complete, key=lambda r: r['value'])
+    assert all(r['value'] <= best['value'] for r in pruned)
+    np.testing.assert_allclose(gains['kv'], best['gains']['kv'])
 
 
 def test_static_baseline_is_the_static_jacobian_controller(paper):

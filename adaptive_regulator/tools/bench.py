@@ -62,6 +62,7 @@ from .processes import claim_domain, private_env
 from .reference import simulate
 from .runs import new_run_dir
 from .scenario import find_config, load_scenario
+from .workers import pool
 from ..core.regulator import DixonRegulator, Estimates
 from ..nodes import topics
 from ..nodes.regulator_node import RegulatorNode
@@ -325,13 +326,20 @@ def montecarlo_rates(plants=20000, seconds=1.0, numpy_plants=5000, numpy_seconds
     start = time.perf_counter()
     engine.run_chunk(config, batch, est, q0, dt, steps)
     compiled = plants * steps / (time.perf_counter() - start)
+    pieces = -(-plants // montecarlo.PIECE)
+    with pool() as executor:            # the path of montecarlo and tune: local workers
+        engine.run_pieces(executor, config, batch, est, q0, dt, 2, pieces)   # start them
+        start = time.perf_counter()
+        engine.run_pieces(executor, config, batch, est, q0, dt, steps, pieces)
+        workers = plants * steps / (time.perf_counter() - start)
     sub = slice(0, numpy_plants)
     steps = int(round(numpy_seconds / dt)) + 1
     start = time.perf_counter()
     montecarlo.run_chunk(DixonRegulator(config, Estimates(est.phi_hat[sub], est.phi_j_hat[sub])),
                          batch[sub], q0[sub], dt, steps)
     baseline = numpy_plants * steps / (time.perf_counter() - start)
-    return {'plant_steps_per_s': compiled, 'plant_steps_per_s_numpy': baseline,
+    return {'plant_steps_per_s': compiled, 'plant_steps_per_s_workers': workers,
+            'plant_steps_per_s_numpy': baseline,
             'engine_warm_up_s': warm, 'engine_threads': numba.get_num_threads()}
 
 
@@ -370,6 +378,8 @@ def table(result):
     rows.append(f'| Monte-Carlo, compiled engine [plant-steps/s] | '
                 f'{result["plant_steps_per_s"]:.3g} ({result["engine_threads"]} threads; '
                 f'warm-up {result["engine_warm_up_s"]:.1f} s) |')
+    rows.append(f'| Monte-Carlo, compiled engine on local workers [plant-steps/s] | '
+                f'{result["plant_steps_per_s_workers"]:.3g} |')
     rows.append(f'| Monte-Carlo, numpy regulator.step [plant-steps/s] | '
                 f'{result["plant_steps_per_s_numpy"]:.3g} |')
     return '\n'.join(rows)

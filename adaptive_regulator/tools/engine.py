@@ -49,7 +49,10 @@ TOLERANCE = 1e-3        # the 1 mm of montecarlo.TOLERANCE (docs/comparison.md)
 BLOCK = 8               # plants stepped in lockstep per thread: independent chains overlap
 
 
-@numba.njit(parallel=True, cache=True, error_model='numpy')
+# fastmath without 'nnan'/'ninf' (a NaN must stay visible) and without 'reassoc' (the sums
+# keep regulator.step's order): FMA contraction, x / y as x * (1 / y), the sign of zero.
+@numba.njit(parallel=True, cache=True, error_model='numpy',
+            fastmath={'contract', 'nsz', 'arcp'})
 def _kernel(lengths, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
             lo, hi, loj, hij, v_s, dt, steps, tol):   # pragma: no cover (compiled)
     n = lengths.shape[0]
@@ -86,10 +89,10 @@ def _kernel(lengths, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
                 co12 = co1 * cos2 - s1 * sin2       # addition theorems: 4 trig calls, not 6
                 e1 = l1 * co1 + l2 * co12 - xd[0]
                 e2 = l1 * s1 + l2 * s12 - xd[1]
-                t1, t2 = np.tanh(e1), np.tanh(e2)
+                t1, t2 = _tanh(e1), _tanh(e2)
                 sgn1, sgn2 = np.sign(w1), np.sign(w2)
                 if v_s > 0.0:
-                    sg1, sg2 = np.tanh(w1 / v_s), np.tanh(w2 / v_s)
+                    sg1, sg2 = _tanh(w1 / v_s), _tanh(w2 / v_s)
                 else:
                     sg1, sg2 = sgn1, sgn2
                 a_t = co1 * t2 - s1 * t1
@@ -109,8 +112,8 @@ def _kernel(lengths, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
                 h1 = _clip(h1 + h * r1, loj[0], hij[0])
                 h2 = _clip(h2 + h * r2, loj[1], hij[1])
                 # Eq. (11).
-                tau1 = sg1 * f1 - (a_k * h1 + b_k * h2) - kv[0] * np.tanh(w1)
-                tau2 = sg2 * f2 - b_k * h2 - kv[1] * np.tanh(w2)
+                tau1 = sg1 * f1 - (a_k * h1 + b_k * h2) - kv[0] * _tanh(w1)
+                tau2 = sg2 * f2 - b_k * h2 - kv[1] * _tanh(w2)
                 st[j, 8] = _peak(st[j, 8], abs(tau1))
                 st[j, 9] = _peak(st[j, 9], abs(tau2))
                 err2 = e1 * e1 + e2 * e2        # |e|^2 >= tol^2: |e| >= 1 mm, no hypot call
@@ -149,6 +152,15 @@ def _kernel(lengths, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
 
 
 @numba.njit(inline='always')
+def _tanh(x):   # pragma: no cover (compiled)
+    """Return tanh(x) as expm1(2x) / (expm1(2x) + 2): one libm call (docs/performance.md)."""
+    if abs(x) > 20.0:       # tanh(20) = 1 to double precision; expm1 would overflow later
+        return 1.0 if x > 0 else -1.0
+    u = np.expm1(2.0 * x)
+    return u / (u + 2.0)
+
+
+@numba.njit(inline='always')
 def _clip(value, lower, upper):   # pragma: no cover (compiled)
     """np.minimum(np.maximum(v, lower), upper): a NaN stays NaN, as in Box.clip."""
     if value < lower:
@@ -184,6 +196,36 @@ def run_chunk(config, plants, estimates, q0, dt, steps):
         config.phi_box.lower, config.phi_box.upper, config.phi_j_box.lower,
         config.phi_j_box.upper, float(config.sign_smoothing), float(dt), int(steps), TOLERANCE)
     return final, last, peak, finite, Estimates(phi, phij)
+
+
+def run_task(task):
+    """
+    Run one piece of plants in a worker process (tools/workers.py); return run_chunk's result.
+
+    ``task`` is the tuple (config, plants, estimates, q0, dt, steps).
+    One numba thread: the workers, not numba's threads, share out the cores; the
+    kernel is compiled or loaded once per process.
+    """
+    set_threads(1)
+    warm_up()
+    return run_chunk(*task)
+
+
+def run_pieces(executor, config, plants, estimates, q0, dt, steps, pieces):
+    """
+    Run the plants in ``pieces`` slices mapped over ``executor``; return run_chunk's result.
+
+    Each plant is independent of the others, so the result does not depend on the split.
+    """
+    from ..core.regulator import Estimates
+    from .workers import split
+    tasks = [(config, plants[sl], Estimates(estimates.phi_hat[sl], estimates.phi_j_hat[sl]),
+              q0[sl], dt, steps) for sl in split(len(q0), pieces)]
+    parts = list(executor.map(run_task, tasks))
+    final, last, peak, finite = (np.concatenate([p[i] for p in parts]) for i in range(4))
+    est = Estimates(np.concatenate([p[4].phi_hat for p in parts]),
+                    np.concatenate([p[4].phi_j_hat for p in parts]))
+    return final, last, peak, finite, est
 
 
 _WARM = {}

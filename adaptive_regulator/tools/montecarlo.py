@@ -32,6 +32,7 @@ settled, is left out of the peak / bound ratio, is listed in
 """
 
 import argparse
+import contextlib
 import csv
 from dataclasses import dataclass
 import functools
@@ -45,7 +46,9 @@ import numpy as np
 from . import engine as compiled
 from .runs import new_run_dir
 from .scenario import load_scenario
+from .workers import pool
 from ..core.bounds import torque_bound_per_joint
+from ..core.errors import ConfigError
 from ..core.models import TwoLinkArm
 from ..core.regulator import DixonRegulator, Estimates
 
@@ -59,6 +62,7 @@ REACH_MARGIN = 0.1
 SETPOINT = (1.2, 0.5)
 # Converged: |e| < 1 mm from the settle time on, for at least the last HOLD seconds.
 TOLERANCE, HOLD = 1e-3, 1.0
+PIECE = 64          # plants per task handed to a worker (tools/workers.py)
 
 
 class BoundExceeded(RuntimeError):
@@ -204,12 +208,14 @@ def check_bound(peak, bound, offset=0, finite=None):
 
 
 def run(config, plants, estimates, q0, dt, duration, chunk, controller_class=DixonRegulator,
-        progress=None, engine='numpy'):
+        progress=None, engine='numpy', executor=None):
     """
     Simulate every plant for ``duration``, ``chunk`` plants at a time.
 
     ``engine`` 'numpy' runs regulator.step on batched arrays (``controller_class``),
-    'compiled' the numba kernel of tools/engine.py (the same loop, DixonRegulator only).
+    'compiled' the numba kernel of tools/engine.py (the same loop, DixonRegulator only),
+    in this process or, given ``executor`` (tools/workers.py), in pieces of PIECE plants
+    on its workers.
 
     Returns per-plant arrays (final_error, settle_time (nan if never), peak_tau,
     finite) and the worst peak / bound ratio per joint over the finite plants.
@@ -227,8 +233,10 @@ def run(config, plants, estimates, q0, dt, duration, chunk, controller_class=Dix
         if engine == 'compiled':
             if controller_class is not DixonRegulator:
                 raise ValueError('engine: the compiled engine runs DixonRegulator only')
-            final[sl], last_above, peak[sl], finite[sl], _ = compiled.run_chunk(
-                config, plants[sl], est, q0[sl], dt, steps)
+            args = (config, plants[sl], est, q0[sl], dt, steps)
+            final[sl], last_above, peak[sl], finite[sl], _ = (
+                compiled.run_chunk(*args) if executor is None else
+                compiled.run_pieces(executor, *args, -(-(sl.stop - sl.start) // PIECE)))
             bound = torque_bound_per_joint(config)
             if progress:
                 progress(sl, duration)
@@ -279,9 +287,14 @@ def main(argv=None):
     parser.add_argument('--engine', choices=('compiled', 'numpy'), default='compiled',
                         help='compiled: the numba kernel (tools/engine.py); numpy: '
                         'regulator.step on batched arrays (default: %(default)s)')
+    parser.add_argument('--workers', type=int, default=None,
+                        help='local worker processes of the compiled engine (default: one '
+                        'per core)')
+    parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
+                        help='run the compiled engine on this Dask cluster instead')
     args = parser.parse_args(argv)
-    if args.plants < 1 or args.chunk < 1:
-        parser.error('--plants and --chunk must be >= 1')
+    if args.plants < 1 or args.chunk < 1 or (args.workers is not None and args.workers < 1):
+        parser.error('--plants, --chunk and --workers must be >= 1')
     try:
         config, _, plant, _, _, dt, *_ = load_scenario(*args.params)
         if not isinstance(config.model, TwoLinkArm):
@@ -300,10 +313,6 @@ def main(argv=None):
     steps = int(round(args.duration / dt)) + 1
     print(f'{args.plants} plants x {steps} steps of {dt} s; length draws accepted: '
           f'{acceptance:.1%}', file=sys.stderr)
-    warm = compiled.warm_up() if args.engine == 'compiled' else 0.0
-    if args.engine == 'compiled':
-        print(f'compiled engine ready in {warm:.1f} s (compile or cache load, once per '
-              'process)', file=sys.stderr)
     start = time.perf_counter()
 
     def progress(sl, sim_t):
@@ -311,19 +320,28 @@ def main(argv=None):
               f'{time.perf_counter() - start:6.1f} s wall', file=sys.stderr, flush=True)
 
     try:
-        final, settle, peak, finite, worst = run(config, plants, estimates, q0, dt,
-                                                 args.duration, args.chunk, progress=progress,
-                                                 engine=args.engine)
+        with contextlib.ExitStack() as stack:
+            executor = None
+            if args.engine == 'compiled':
+                executor = stack.enter_context(pool(args.scheduler, args.workers))
+                print(f'compiled engine on {args.scheduler or "local worker processes"}',
+                      file=sys.stderr)
+            final, settle, peak, finite, worst = run(
+                config, plants, estimates, q0, dt, args.duration, args.chunk,
+                progress=progress, engine=args.engine, executor=executor)
     except BoundExceeded as err:
         print(f'error: torque bound violated: {err}', file=sys.stderr)
         return 1
+    except ConfigError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
     wall = time.perf_counter() - start
     summary = {**report(final, settle, worst, args.duration, finite),
                'duration_s': args.duration,
                'dt_s': dt, 'seed': args.seed, 'setpoint': list(args.setpoint),
                'friction': not args.no_friction, 'length_acceptance': acceptance,
                'wall_time_s': wall, 'plant_steps_per_s': args.plants * steps / wall,
-               'engine': args.engine, 'engine_warm_up_s': warm}
+               'engine': args.engine, 'workers': args.scheduler or 'local'}
     (run_folder / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     with open(run_folder / 'plants.csv', 'w', newline='', encoding='utf-8') as stream:
         writer = csv.writer(stream)

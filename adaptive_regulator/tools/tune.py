@@ -16,16 +16,19 @@
 Gain tuning over the uncertainty boxes: the gains that settle most plants inside the limits.
 
     tune PARAMS.yaml [MORE.yaml ...] [--plants N] [--holdout N] [--duration T]
-        [--trials K] [--seed S] [--setpoint X Y] [--no-friction] [--nominal]
+        [--trials K] [--seed S] [--setpoint X Y] [--friction on|off|both] [--nominal]
+        [--workers N | --scheduler tcp://HOST:PORT]
 
-Optuna's TPE sampler (seeded: same seed, same result) searches kp per task
+Optuna's CMA-ES sampler (seeded: same seed, same result) searches kp per task
 axis, kv per joint, epsilon, Gamma0 and Gamma1 per entry, all on log scales
 (docs/tuning.md).  A candidate whose a-priori bound (core/bounds.py) exceeds
-effort_limits is never simulated: it is recorded as infeasible and Optuna's
-constraint handling steers away from it.  The others run on N plants drawn
-as `montecarlo` draws them, in the compiled engine (tools/engine.py); the
-objective is the fraction that settle to 1 mm within T, then the p95 settle
-time.  The best set is reported on a held-out draw of another seed, beside
+effort_limits is never simulated: it scores below every feasible one, by its
+excess.  The others run on N plants drawn as `montecarlo` draws them, in the
+compiled engine (tools/engine.py) on local worker processes or a Dask
+cluster (tools/workers.py), in slices after each of which a poor trial is
+pruned; the objective is the fraction that settle to 1 mm within T (the
+smaller over both friction cases with --friction both), then the p95 settle
+time.  The best set is reported on held-out draws of another seed, beside
 the input gains and the static-Jacobian baseline (tools/baselines.py) with the
 tuned gains, and written to a run folder: tuned.yaml, tune.md, tune.png and
 trials.jsonl.  The two-link arm only ('two_link' model, the Monte-Carlo plant).
@@ -45,6 +48,7 @@ import yaml
 from . import engine, montecarlo
 from .runs import new_run_dir
 from .scenario import find_config, load_scenario
+from .workers import pool, split
 from ..core.bounds import bound_breakdown
 from ..core.errors import ConfigError
 from ..core.models import TwoLinkArm
@@ -56,6 +60,10 @@ RANGES = {'kp': (1.0, 1e3), 'kv': (1e-2, 1e3), 'epsilon': (1e-4, 10.0),
           'gamma_dynamic': (1e-4, 1e5), 'gamma_kinematic': (1e-9, 1e1)}
 GAINS = tuple(RANGES)
 HELD_OUT_SEED_OFFSET = 1_000_003        # the held-out draw's seed: --seed + this
+PIECE = 64              # plants per task handed to a worker (tools/workers.py)
+STAGES = 5              # slices of the search draw, each followed by a pruning decision
+KEEP_PERCENT = 25.0     # a trial below the best quarter at a slice is pruned ...
+PRUNE_AFTER = 10        # ... once this many trials have finished (docs/tuning.md)
 
 
 def ranges(config):
@@ -115,16 +123,36 @@ def gains_of(config):
             'gamma_kinematic': config.gamma_kinematic.tolist()}
 
 
-def evaluate(config, draw, dt, duration):
+def take(draw, index):
+    """Return the plants ``index`` (a slice) of ``draw`` (plants, estimates, q0)."""
+    plants, est, q0 = draw
+    return plants[index], Estimates(est.phi_hat[index], est.phi_j_hat[index]), q0[index]
+
+
+def simulate(config, draw, dt, steps, executor=None):
     """
-    Run the plants of ``draw`` (plants, estimates, q0) for ``duration``; return the figures.
+    Run the plants of ``draw`` for ``steps`` samples; return engine.run_chunk's result.
+
+    In this process on numba's threads, or in pieces of PIECE plants mapped over
+    ``executor`` (tools/workers.py): the result is the same.
+    """
+    plants, est, q0 = draw
+    if executor is None:
+        return engine.run_chunk(config, plants, est, q0, dt, steps)
+    return engine.run_pieces(executor, config, plants, est, q0, dt, steps,
+                             -(-len(q0) // PIECE))
+
+
+def figures(config, draw, result, dt, duration):
+    """
+    Return the figures of one simulated ``draw`` (``result`` of simulate) over ``duration``.
 
     converged: |e| < 1 mm from the settle time on, for at least the last HOLD s, with a
     finite trace (montecarlo.report); settle: settle times [s] (nan: never).
     """
-    plants, est, q0 = draw
+    est = draw[1]
     steps = int(round(duration / dt)) + 1
-    final, last, peak, finite, est_end = engine.run_chunk(config, plants, est, q0, dt, steps)
+    final, last, peak, finite, est_end = result
     settle = np.where(last + 1 >= steps, np.nan, (last + 1) * dt)
     settle[~finite] = np.nan
     converged = (settle <= duration - montecarlo.HOLD) & finite
@@ -139,6 +167,19 @@ def evaluate(config, draw, dt, duration):
             'moved_phi_j': _moved(est.phi_j_hat, est_end.phi_j_hat, config.phi_j_box)}
 
 
+def evaluate(config, draw, dt, duration, executor=None):
+    """Run the plants of ``draw`` (plants, estimates, q0) for ``duration``; return figures."""
+    steps = int(round(duration / dt)) + 1
+    return figures(config, draw, simulate(config, draw, dt, steps, executor), dt, duration)
+
+
+def _join(results):
+    """Concatenate simulate results of consecutive slices of one draw."""
+    est = Estimates(np.concatenate([r[4].phi_hat for r in results]),
+                    np.concatenate([r[4].phi_j_hat for r in results]))
+    return tuple(np.concatenate([r[i] for r in results]) for i in range(4)) + (est,)
+
+
 def _moved(start, end, box):
     """Return the mean |change| of each estimate over the run, as a fraction of its box."""
     width = np.where(box.upper > box.lower, box.upper - box.lower, 1.0)
@@ -146,15 +187,16 @@ def _moved(start, end, box):
     return np.nanmean(np.where(np.isfinite(change), change, np.nan), axis=0).tolist()
 
 
-def score(figures, duration, plants):
+def score(each, duration, plants):
     """
-    Return the objective to maximise: the converged fraction, then (less) the p95 settle.
+    Return the objective to maximise over the draws' figures ``each`` (one per draw).
 
-    The p95 term is below half a plant's worth (0.5 / plants), so a set that settles
-    one more plant always ranks higher.
+    The smallest converged fraction of the draws first (one set that settles every
+    draw), then (less) the largest p95 settle time: its term is below half a plant's
+    worth (0.5 / plants), so a set that settles one more plant always ranks higher.
     """
-    p95 = duration if figures['p95'] is None else figures['p95']
-    return figures['converged'] - 0.5 / plants * p95 / duration
+    p95 = max(duration if f['p95'] is None else f['p95'] for f in each)
+    return min(f['converged'] for f in each) - 0.5 / plants * p95 / duration
 
 
 def static(config, draw, friction_guess):
@@ -199,7 +241,7 @@ def adaptation_kept(gains, moved=None):
 
 
 class Progress:
-    """Prints one line per trial: trials done, best so far, time left."""
+    """Prints one line per trial: trials done (pruned), best so far, time left."""
 
     def __init__(self, trials, stream=None):
         self.trials, self.stream, self.start = trials, stream, time.perf_counter()
@@ -208,13 +250,15 @@ class Progress:
         """Optuna callback after each trial."""
         done = len(study.trials)
         elapsed = time.perf_counter() - self.start
-        feasible = [t for t in study.trials if t.user_attrs.get('feasible')]
-        best = max(feasible, key=lambda t: t.value) if feasible else None
+        pruned = sum(t.state == optuna.trial.TrialState.PRUNED for t in study.trials)
+        complete = [t for t in study.trials if t.user_attrs.get('feasible')
+                    and t.state == optuna.trial.TrialState.COMPLETE]
+        best = max(complete, key=lambda t: t.value) if complete else None
         text = (f'best {best.user_attrs["converged"]:.1%} settled, p95 '
                 f'{_fmt(best.user_attrs["p95"])} s (trial {best.number})') if best else \
-            'no feasible trial yet'
-        print(f'trial {done}/{self.trials}: {text}; {elapsed:.0f} s elapsed, about '
-              f'{elapsed / done * (self.trials - done):.0f} s left',
+            'no feasible trial finished yet'
+        print(f'trial {done}/{self.trials} ({pruned} pruned): {text}; {elapsed:.0f} s '
+              f'elapsed, about {elapsed / done * (self.trials - done):.0f} s left',
               file=self.stream or sys.stderr, flush=True)
 
 
@@ -222,48 +266,69 @@ def _fmt(value):
     return 'n/a' if value is None else f'{value:.2f}'
 
 
-def search(config, draw, dt, duration, trials, seed, log, progress=None):
+def search(config, draws, dt, duration, trials, seed, log, progress=None, executor=None,
+           stages=STAGES):
     """
-    Run the Optuna study; return (best gains, study).
+    Run the Optuna study over ``draws`` (one per friction case); return (gains, study).
 
     ``log`` gets one dict per trial (trials.jsonl).  Infeasible candidates (bound over
-    the limits) are scored without simulation and marked by the constraint.
+    the limits) are scored without simulation and marked by the constraint.  A feasible
+    one runs its plants in ``stages`` slices; after each, Optuna's PercentilePruner
+    stops it if its score so far is below the best quarter of the earlier trials at that
+    slice (docs/tuning.md, "Pruning").
     """
-    plants = len(draw[2])
+    plants = len(draws[0][2])
     limits = config.effort_limits
+    steps = int(round(duration / dt)) + 1
+    slices = split(plants, stages)
 
     def objective(trial):
         gains = sample(trial, config)
         candidate = with_gains(config, gains)
         bound = bound_breakdown(candidate).total
         excess = float(np.max(bound / limits - 1.0)) if limits is not None else -1.0
-        trial.set_constraint('bound_over_limits', excess)     # <= 0: feasible (TPE uses it)
         record = {'trial': trial.number, 'gains': {k: v.tolist() for k, v in gains.items()},
                   'bound': bound.tolist(), 'feasible': excess <= 0}
         trial.set_user_attr('feasible', excess <= 0)
-        if excess > 0:          # never simulated
-            value = -1.0 - excess
-            trial.set_user_attr('converged', None)
-            trial.set_user_attr('p95', None)
-        else:
-            start = time.perf_counter()
-            figures = evaluate(candidate, draw, dt, duration)
-            value = score(figures, duration, plants)
-            trial.set_user_attr('converged', figures['converged'])
-            trial.set_user_attr('p95', figures['p95'])
-            record.update({'converged': figures['converged'], 'p50': figures['p50'],
-                           'p95': figures['p95'], 'nonfinite': figures['nonfinite'],
+        if excess > 0:          # never simulated; below every feasible score (>= -1)
+            record['value'] = -1.0 - excess
+            log(record)
+            return record['value']
+        start = time.perf_counter()
+        done = [[] for _ in draws]
+        for stage, sl in enumerate(slices):
+            for results, draw in zip(done, draws):
+                results.append(simulate(candidate, take(draw, sl), dt, steps, executor))
+            upto = slice(0, sl.stop)
+            each = [figures(candidate, take(draw, upto), _join(results), dt, duration)
+                    for results, draw in zip(done, draws)]
+            value = score(each, duration, sl.stop)
+            record.update({'converged': min(f['converged'] for f in each),
+                           'converged_each': [f['converged'] for f in each],
+                           'p95': max((f['p95'] or duration) for f in each),
+                           'nonfinite': sum(f['nonfinite'] for f in each),
+                           'plants': sl.stop, 'value': value,
                            'wall_s': time.perf_counter() - start})
-        record['value'] = value
+            trial.set_user_attr('converged', record['converged'])
+            trial.set_user_attr('p95', record['p95'])
+            trial.report(value, stage)
+            if sl.stop < plants and trial.should_prune():
+                record['pruned'] = True
+                log(record)
+                raise optuna.TrialPruned()
         log(record)
         return value
 
-    # multivariate: kp, kv, epsilon and the Gammas act together (docs/tuning.md).
+    # CMA-ES on the log-scaled gains: kp, kv, epsilon and the Gammas act together, and
+    # CMA-ES learns their correlations (docs/tuning.md, "Why CMA-ES").  Pruned trials
+    # are ranked by their last partial score, so the cheap bad ones still teach it.
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', optuna.exceptions.ExperimentalWarning)
-        sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True)
+        sampler = optuna.samplers.CmaEsSampler(seed=seed, consider_pruned_trials=True,
+                                               warn_independent_sampling=False)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(direction='maximize', sampler=sampler)
+    pruner = optuna.pruners.PercentilePruner(KEEP_PERCENT, n_startup_trials=PRUNE_AFTER)
+    study = optuna.create_study(direction='maximize', sampler=sampler, pruner=pruner)
     # The input gains first, when they fit the search ranges: the search starts from them.
     start_gains = {}
     box = ranges(config)
@@ -272,11 +337,12 @@ def search(config, draw, dt, duration, trials, seed, log, progress=None):
         start_gains.update({k: float(np.clip(v, *box[k])) for k, v in zip(keys, values)})
     study.enqueue_trial(start_gains)
     study.optimize(objective, n_trials=trials, callbacks=[progress] if progress else [])
-    feasible = [t for t in study.trials if t.user_attrs.get('feasible')]
-    if not feasible:
+    complete = [t for t in study.trials if t.user_attrs.get('feasible')
+                and t.state == optuna.trial.TrialState.COMPLETE]
+    if not complete:
         raise ConfigError('effort_limits', 'no candidate fits the limits; see `bound '
                           'PARAMS.yaml` for the part that breaks them')
-    best = max(feasible, key=lambda t: t.value)
+    best = max(complete, key=lambda t: t.value)
     return _gains_from(best.params, config), study
 
 
@@ -318,14 +384,18 @@ def plot(path, before, after, history):
     axes[0].set_xlabel('settle time to 1 mm [s] (held-out plants)')
     axes[0].set_ylabel('plants')
     axes[0].legend()
-    trial = [h['trial'] for h in history if h['feasible']]
-    value = [h['converged'] for h in history if h['feasible']]
-    axes[1].plot(trial, value, '.', color='tab:blue', label='feasible trial')
+    done = [h for h in history if h['feasible'] and not h.get('pruned')]
+    cut = [h for h in history if h.get('pruned')]
+    axes[1].plot([h['trial'] for h in done], [h['converged'] for h in done], '.',
+                 color='tab:blue', label='feasible trial, all plants')
+    axes[1].plot([h['trial'] for h in cut], [h['converged'] for h in cut], '.', color='0.7',
+                 label='pruned (settled fraction of the plants run)')
     bad = [h['trial'] for h in history if not h['feasible']]
     axes[1].plot(bad, np.zeros(len(bad)), 'x', color='tab:red', ms=4,
                  label='bound over the limits (not simulated)')
-    axes[1].plot(trial, np.maximum.accumulate(value) if value else [], '-', color='k',
-                 label='best so far')
+    value = [h['converged'] for h in done]
+    axes[1].plot([h['trial'] for h in done], np.maximum.accumulate(value) if value else [],
+                 '-', color='k', label='best so far')
     axes[1].set_xlabel('trial')
     axes[1].set_ylabel('settled fraction (search draw)')
     axes[1].legend(loc='lower right')
@@ -334,23 +404,40 @@ def plot(path, before, after, history):
     plt.close(fig)
 
 
+CASES = {'on': (True,), 'off': (False,), 'both': (True, False)}     # --friction: drawn cases
+
+
+def _kind(friction):
+    return 'friction' if friction else 'friction-free'
+
+
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
     parser = argparse.ArgumentParser(prog='tune', description=__doc__.split('\n\n')[0])
     parser.add_argument('params', nargs='+', help='parameter YAML (regulator: and sim:)')
-    parser.add_argument('--plants', type=int, default=500, help='plants of the search draw')
-    parser.add_argument('--holdout', type=int, default=1000, help='plants of the held-out draw')
+    parser.add_argument('--plants', type=int, default=500,
+                        help='plants of the search draw, per friction case')
+    parser.add_argument('--holdout', type=int, default=1000,
+                        help='plants of the held-out draw, per friction case')
     parser.add_argument('--duration', type=float, default=20.0, help='T [s]')
     parser.add_argument('--trials', type=int, default=300)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--setpoint', type=float, nargs=2, default=montecarlo.SETPOINT,
                         help='x_d of the drawn plants [m] (default: %(default)s)')
-    parser.add_argument('--no-friction', action='store_true', help='friction-free plants')
+    parser.add_argument('--friction', choices=tuple(CASES), default='on',
+                        help='plants drawn with friction (on), friction-free (off), or both: '
+                        'one set for both, scored by the smaller settled fraction '
+                        '(default: %(default)s)')
     parser.add_argument('--nominal', action='store_true',
                         help="tune for the YAML's own nominal scenario instead of the draw")
+    parser.add_argument('--workers', type=int, default=None,
+                        help='local worker processes (default: one per core)')
+    parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
+                        help='run the plants on this Dask cluster instead of local workers')
     args = parser.parse_args(argv)
-    if min(args.plants, args.holdout, args.trials) < 1 or args.duration <= montecarlo.HOLD:
-        parser.error('--plants, --holdout, --trials must be >= 1 and --duration > 1 s')
+    if min(args.plants, args.holdout, args.trials) < 1 or args.duration <= montecarlo.HOLD \
+            or (args.workers is not None and args.workers < 1):
+        parser.error('--plants, --holdout, --trials, --workers must be >= 1 and --duration > 1 s')
     try:
         paths = [find_config(p) for p in args.params]
         config, est0, plant, q0, _, dt, *_ = load_scenario(*paths)
@@ -363,70 +450,85 @@ def main(argv=None):
         if config.effort_limits is None:
             raise ConfigError('effort_limits', 'tune needs the limits the bound must fit')
         drawn = config.with_setpoint(args.setpoint)
-        masses, friction = plant.link_masses, not args.no_friction
-        search_draw = montecarlo.draw(drawn, masses, args.plants,
-                                      np.random.default_rng(args.seed), friction)[:3]
-        held_rng = np.random.default_rng(args.seed + HELD_OUT_SEED_OFFSET)
-        held = montecarlo.draw(drawn, masses, args.holdout, held_rng, friction)[:3]
-        other = montecarlo.draw(drawn, masses, args.holdout,
-                                np.random.default_rng(args.seed + HELD_OUT_SEED_OFFSET),
-                                not friction)[:3]
+        cases = CASES[args.friction]
+
+        def draw(count, seed, friction):
+            return montecarlo.draw(drawn, plant.link_masses, count,
+                                   np.random.default_rng(seed), friction)[:3]
+
+        search_draws = [draw(args.plants, args.seed, f) for f in cases]
+        held = {f: draw(args.holdout, args.seed + HELD_OUT_SEED_OFFSET, f) for f in (True, False)}
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
     nominal = nominal_draw(plant, est0, q0)
     folder = new_run_dir('tune')
-    warm = engine.warm_up()
-    print(f'compiled engine ready in {warm:.1f} s; {args.trials} trials on {args.plants} '
-          f'plants x {args.duration:g} s', file=sys.stderr, flush=True)
     start = time.perf_counter()
-    with open(folder / 'trials.jsonl', 'w', encoding='utf-8') as trials_file:
-        history = []
+    try:
+        with pool(args.scheduler, args.workers) as executor:
+            print(f'{args.trials} trials on {args.plants} plants x {args.duration:g} s '
+                  f'({" + ".join(map(_kind, cases))}), on '
+                  f'{args.scheduler or "local worker processes"}', file=sys.stderr, flush=True)
+            with open(folder / 'trials.jsonl', 'w', encoding='utf-8') as trials_file:
+                history = []
 
-        def log(record):
-            history.append(record)
-            trials_file.write(json.dumps(record) + '\n')
-            trials_file.flush()
+                def log(record):
+                    history.append(record)
+                    trials_file.write(json.dumps(record) + '\n')
+                    trials_file.flush()
 
-        target, target_draw = (config, nominal) if args.nominal else (drawn, search_draw)
-        try:
-            gains, _ = search(target, target_draw, dt, args.duration, args.trials, args.seed,
-                              log, Progress(args.trials))
-        except ConfigError as err:
-            print(f'error: {err}', file=sys.stderr)
-            return 1
-    search_wall = time.perf_counter() - start
-    tuned = with_gains(drawn, gains)
-    figs = {'before': evaluate(drawn, held, dt, args.duration),
-            'after': evaluate(tuned, held, dt, args.duration),
-            'before_other': evaluate(drawn, other, dt, args.duration),
-            'after_other': evaluate(tuned, other, dt, args.duration),
-            'nominal_before': evaluate(config, nominal, dt, args.duration),
-            'nominal_after': evaluate(with_gains(config, gains), nominal, dt, args.duration)}
-    for key, guess in (('static_zero', False), ('static_guess', True)):
-        baseline = static(tuned, held, guess)
-        figs[key] = None if baseline is None else evaluate(*baseline, dt, args.duration)
+                target, target_draws = ((config, [nominal]) if args.nominal
+                                        else (drawn, search_draws))
+                gains, _ = search(target, target_draws, dt, args.duration, args.trials,
+                                  args.seed, log, Progress(args.trials), executor)
+            search_wall = time.perf_counter() - start
+            tuned = with_gains(drawn, gains)
+            main_case = cases[0]
+
+            def run(cfg, drw):
+                return evaluate(cfg, drw, dt, args.duration, executor)
+
+            figs = {f'{name}_{_kind(f)}': run(cfg, held[f]) for f in (True, False)
+                    for name, cfg in (('before', drawn), ('after', tuned))}
+            figs['nominal_before'] = run(config, nominal)
+            figs['nominal_after'] = run(with_gains(config, gains), nominal)
+            for key, guess in (('static_zero', False), ('static_guess', True)):
+                baseline = static(tuned, held[main_case], guess)
+                figs[key] = None if baseline is None else run(*baseline)
+    except ConfigError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 1
     wall = time.perf_counter() - start
+    write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, history,
+                 dt, (search_wall, wall))
+    return 0
+
+
+def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, history, dt,
+                 walls):
+    """Write tune.md, tuned.yaml, tune.png and summary.json; print the head of tune.md."""
+    search_wall, wall = walls
     before_b, after_b = bound_breakdown(drawn), bound_breakdown(tuned)
-    kind = 'friction' if friction else 'friction-free'
-    other_kind = 'friction-free' if friction else 'friction'
-    kept = adaptation_kept(gains, {'gamma_dynamic': figs['after']['moved_phi'],
-                                   'gamma_kinematic': figs['after']['moved_phi_j']})
+    main_kind = _kind(CASES[args.friction][0])
+    after = figs[f'after_{main_kind}']
+    kept = adaptation_kept(gains, {'gamma_dynamic': after['moved_phi'],
+                                   'gamma_kinematic': after['moved_phi_j']})
+    cases = ' + '.join(map(_kind, CASES[args.friction]))
     lines = [f'# tune: {" + ".join(args.params)}', '',
-             f'{args.trials} trials on {args.plants} {kind} plants (seed {args.seed}), '
-             f'T = {args.duration:g} s, dt = {dt:g} s; reported on {args.holdout} held-out '
-             f'plants (seed {args.seed + HELD_OUT_SEED_OFFSET}); x_d = {list(args.setpoint)}; '
-             f'search {search_wall:.0f} s, all {wall:.0f} s wall.' +
+             f'{args.trials} trials on {args.plants} {cases} plants (seed {args.seed}), '
+             f'T = {args.duration:g} s, dt = {dt:g} s; reported on {args.holdout} '
+             f'held-out plants per case (seed {args.seed + HELD_OUT_SEED_OFFSET}); x_d = '
+             f'{list(args.setpoint)}; search {search_wall:.0f} s, all {wall:.0f} s wall.' +
              (' Tuned for the nominal scenario (--nominal).' if args.nominal else ''), '',
              '| held-out plants | converged | settle p50 [s] | settle p95 [s] | '
-             'worst peak / bound | non-finite |', '|---|---|---|---|---|---|',
-             _row(f'input gains, {kind}', figs['before']),
-             _row(f'tuned, {kind}', figs['after']),
-             _row(f'input gains, {other_kind}', figs['before_other']),
-             _row(f'tuned, {other_kind}', figs['after_other'])]
+             'worst peak / bound | non-finite |', '|---|---|---|---|---|---|']
+    for kind in ('friction', 'friction-free'):
+        lines += [_row(f'input gains, {kind}', figs[f'before_{kind}']),
+                  _row(f'tuned, {kind}', figs[f'after_{kind}'])]
     for key, name in (('static_zero', 'static Jacobian, tuned gains, friction estimate 0'),
                       ('static_guess', 'static Jacobian, tuned gains, friction estimate at '
                        'its initial guess')):
+        name = f'{name}, {main_kind}'
         lines.append(_row(name, figs[key]) if figs[key] else f'| {name} | n/a (0 not in box) |')
     lines += ['', f'Nominal scenario of the YAML (x_d = {config.setpoint.tolist()}): settle time '
               f'{_fmt(figs["nominal_before"]["p50"])} s with the input gains, '
@@ -437,38 +539,37 @@ def main(argv=None):
                      f'{[float(f"{v:.4g}") for v in np.ravel(gains[name])]} |')
     lines += ['', '## Adaptation the tuned set keeps', '']
     lines += [f'- {line}' for line in kept]
-    lines += [f'- mean change of phi_hat over T on the held-out plants, per box width: '
-              f'{np.round(figs["after"]["moved_phi"], 4).tolist()}; of phi_J_hat: '
-              f'{np.round(figs["after"]["moved_phi_j"], 4).tolist()}']
-    adapt, held_best = figs['after']['converged'], max(
+    lines += [f'- mean change of phi_hat over T on the held-out {main_kind} plants, per box '
+              f'width: {np.round(after["moved_phi"], 4).tolist()}; of phi_J_hat: '
+              f'{np.round(after["moved_phi_j"], 4).tolist()}']
+    adapt, held_best = after['converged'], max(
         (figs[k]['converged'] for k in ('static_zero', 'static_guess') if figs[k]), default=0)
     lines.append(f'- adaptation {"earns" if adapt > held_best else "does not earn"} its place '
                  f'here: {adapt:.1%} settle adaptive, {held_best:.1%} with the best static '
-                 'Jacobian baseline.')
+                 f'Jacobian baseline ({main_kind}).')
     lines += ['', '## Bound against the limits (tuned)', ''] + after_b.table()
     lines += ['', f'Input gains: bound {np.round(before_b.total, 1).tolist()} N m; tuned: '
               f'{np.round(after_b.total, 1).tolist()} N m; limits '
               f'{config.effort_limits.tolist()} N m.', '', '![tune](tune.png)']
     (folder / 'tune.md').write_text('\n'.join(lines) + '\n')
-    comments = [f'tuned by `tune {" ".join(argv if argv is not None else sys.argv[1:])}`',
-                f'held-out {kind}: {figs["before"]["converged"]:.1%} -> '
-                f'{figs["after"]["converged"]:.1%} settle to 1 mm within {args.duration:g} s; '
-                f'{other_kind}: {figs["before_other"]["converged"]:.1%} -> '
-                f'{figs["after_other"]["converged"]:.1%}',
-                f'a-priori bound {np.round(after_b.total, 1).tolist()} N m <= effort_limits '
-                f'{config.effort_limits.tolist()} N m', 'see tune.md beside this file']
+    comments = [f'tuned by `tune {" ".join(argv if argv is not None else sys.argv[1:])}`'] + [
+        f'held-out {kind}: {figs[f"before_{kind}"]["converged"]:.1%} -> '
+        f'{figs[f"after_{kind}"]["converged"]:.1%} settle to 1 mm within {args.duration:g} s'
+        for kind in ('friction', 'friction-free')] + [
+        f'a-priori bound {np.round(after_b.total, 1).tolist()} N m <= effort_limits '
+        f'{config.effort_limits.tolist()} N m', 'see tune.md beside this file']
     (folder / 'tuned.yaml').write_text(tuned_yaml(paths, gains, comments))
-    plot(folder / 'tune.png', figs['before'], figs['after'], history)
+    plot(folder / 'tune.png', figs[f'before_{main_kind}'], after, history)
     summary = {key: {k: v for k, v in fig.items() if k != 'settle'} if fig else None
                for key, fig in figs.items()}
     summary.update({'gains': {k: np.ravel(v).tolist() for k, v in gains.items()},
                     'bound': after_b.total.tolist(), 'search_wall_s': search_wall,
-                    'wall_s': wall, 'engine_warm_up_s': warm, 'trials': args.trials,
-                    'plants': args.plants, 'holdout': args.holdout, 'seed': args.seed})
+                    'wall_s': wall, 'trials': args.trials, 'plants': args.plants,
+                    'holdout': args.holdout, 'seed': args.seed, 'friction': args.friction,
+                    'pruned': sum(bool(h.get('pruned')) for h in history)})
     (folder / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
-    print('\n'.join(lines[:14]))
+    print('\n'.join(lines[:12]))
     print(f'wrote {folder.resolve() / "tuned.yaml"} and tune.md', file=sys.stderr)
-    return 0
 
 
 if __name__ == '__main__':
