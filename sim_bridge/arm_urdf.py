@@ -12,7 +12,9 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""URDF of a planar n-link arm of uniform rods, revolute about z, moving in the x-y plane."""
+"""URDF texts of plants: a planar n-link arm of uniform rods, and a URDF arm varied."""
+
+import xml.etree.ElementTree as ElementTree
 
 from adaptive_regulator.params.build import urdf_file
 import yourdfpy
@@ -86,3 +88,42 @@ def root_link(values):
                                build_scene_graph=False, load_collision_meshes=False).robot
     children = {joint.child for joint in robot.joints}
     return next(link.name for link in robot.links if link.name not in children)
+
+
+def varied_urdf(path, mass_scale, origins):
+    """
+    Return the text of the URDF at ``path`` with other masses and joint origins: one plant.
+
+    ``mass_scale`` {link: factor} scales the link's mass and its inertia tensor
+    (the same shape, denser or lighter); ``origins`` {joint: {axis index:
+    value}} replaces components of the joint's origin xyz, which moves the child
+    link and all it carries.  Visual and collision geometry are dropped: the
+    mesh paths are relative to the file's folder, and the plant touches nothing
+    (PyBullet loads without self-collision), so the dynamics do not change.
+    """
+    tree = ElementTree.parse(urdf_file(path))
+    robot = tree.getroot()
+    for link in robot.iter('link'):
+        for tag in ('visual', 'collision'):
+            for element in link.findall(tag):
+                link.remove(element)
+        factor = mass_scale.get(link.get('name'))
+        inertial = link.find('inertial')
+        if factor is None or inertial is None:
+            continue
+        mass = inertial.find('mass')
+        mass.set('value', repr(float(mass.get('value')) * float(factor)))
+        inertia = inertial.find('inertia')
+        if inertia is not None:
+            for key, value in inertia.attrib.items():
+                inertia.set(key, repr(float(value) * float(factor)))
+    joints = {joint.get('name'): joint for joint in robot.iter('joint')}
+    for name, components in origins.items():
+        origin = joints[name].find('origin')
+        if origin is None:
+            origin = ElementTree.SubElement(joints[name], 'origin')
+        xyz = [float(v) for v in origin.get('xyz', '0 0 0').split()]
+        for axis, value in components.items():
+            xyz[axis] = float(value)
+        origin.set('xyz', ' '.join(repr(v) for v in xyz))
+    return ElementTree.tostring(robot, encoding='unicode')

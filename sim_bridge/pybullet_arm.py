@@ -53,14 +53,19 @@ class PyBulletArm:
     The movable joints on the chain from the base to ``tip_link`` are the arm's
     joints, in chain order (``joint_names``); the end effector is the point
     ``tool_offset`` of the tip link's frame.  ``friction`` is a PlanarPlant or a
-    JointFriction; ``gravity`` the 3-vector in the base frame.
+    JointFriction; ``gravity`` the 3-vector in the base frame.  ``client``: an
+    existing PyBullet client to load into (several arms may share one: ``apply``
+    each, stepSimulation once, ``refresh`` each; tools/urdf_trials.py); the
+    client's time step and gravity are then set for all its bodies.
     """
 
     def __init__(self, urdf_path, tip_link, tool_offset, gravity, friction, q0, qdot0,
-                 time_step, gui=False):
+                 time_step, gui=False, client=None):
         self.friction = friction
         self.tool_offset = np.asarray(tool_offset, dtype=float)
-        self.client = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
+        self._owns_client = client is None
+        self.client = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT) \
+            if client is None else client
         self._call = {'physicsClientId': self.client}
         pybullet.setTimeStep(time_step, **self._call)
         pybullet.setGravity(*gravity, **self._call)
@@ -92,7 +97,7 @@ class PyBulletArm:
                                     jointDamping=0, maxJointVelocity=1e9, **self._call)
         for j, q, qdot in zip(self.joints, q0, qdot0):
             pybullet.resetJointState(self.body, j, q, qdot, **self._call)
-        self._read_state()
+        self.refresh()
         self._stiction = friction.friction_model == 'stiction'
         # The default velocity motors hold the joints: disable them (force 0), or
         # keep them at target velocity 0 with force F_s as the stiction model.
@@ -129,6 +134,12 @@ class PyBulletArm:
 
     def step(self, tau):
         """Apply the joint torques ``tau`` plus friction for one time step, then step."""
+        self.apply(tau)
+        pybullet.stepSimulation(**self._call)
+        self.refresh()
+
+    def apply(self, tau):
+        """Set the joint torques ``tau`` plus friction for the client's next step."""
         qdot = self._qdot
         if self._stiction:
             friction = self.friction.viscous_friction * qdot
@@ -136,10 +147,9 @@ class PyBulletArm:
             friction = self.friction.friction_torque(qdot)
         pybullet.setJointMotorControlArray(self.body, self.joints, pybullet.TORQUE_CONTROL,
                                            forces=list(np.asarray(tau) - friction), **self._call)
-        pybullet.stepSimulation(**self._call)
-        self._read_state()
 
-    def _read_state(self):
+    def refresh(self):
+        """Read q and qdot after the client stepped (``step`` does it)."""
         # Once per step: the plant node reads the state after each step and the next
         # step's friction needs it again.
         states = pybullet.getJointStates(self.body, self.joints, **self._call)
@@ -177,5 +187,8 @@ class PyBulletArm:
         return matrix[np.ix_(self._chain_dofs, self._chain_dofs)]
 
     def close(self):
-        """Disconnect the PyBullet client."""
-        pybullet.disconnect(**self._call)
+        """Disconnect the PyBullet client, or remove the body from a client given to it."""
+        if self._owns_client:
+            pybullet.disconnect(**self._call)
+        else:
+            pybullet.removeBody(self.body, **self._call)

@@ -263,6 +263,36 @@ def report(final, settle, worst, duration, finite=None):
             'nonfinite_first': [int(i) for i in np.flatnonzero(~finite)[:10]]}
 
 
+def trial_figures(config, start, steps, dt, duration, final, last, peak, finite, end):
+    """
+    Return the figures of one tuning trial from a run's per-plant results (tools/tune.py).
+
+    ``start``, ``end``: the estimates before and after; ``final``, ``last``, ``peak``,
+    ``finite`` as engine.run_chunk returns them.  converged: |e| < 1 mm from the settle
+    time on, for at least the last HOLD s, with a finite trace; settle: settle times [s]
+    (nan: never); moved_phi(_j): the mean |change| of each estimate over the run, as a
+    fraction of its box.
+    """
+    settle = np.where(last + 1 >= steps, np.nan, (last + 1) * dt)
+    settle[~finite] = np.nan
+    converged = (settle <= duration - HOLD) & finite
+    worst = (np.where(finite[:, None], peak, 0.0) / torque_bound_per_joint(config)).max(axis=0)
+    times = settle[converged]
+    return {'converged': float(converged.mean()), 'settle': settle,
+            'p50': float(np.percentile(times, 50)) if times.size else None,
+            'p95': float(np.percentile(times, 95)) if times.size else None,
+            'worst_peak_over_bound': worst.tolist(), 'nonfinite': int((~finite).sum()),
+            'moved_phi': _moved(start.phi_hat, end.phi_hat, config.phi_box),
+            'moved_phi_j': _moved(start.phi_j_hat, end.phi_j_hat, config.phi_j_box)}
+
+
+def _moved(start, end, box):
+    """Return the mean |change| of each estimate over the run, as a fraction of its box."""
+    width = np.where(box.upper > box.lower, box.upper - box.lower, 1.0)
+    change = np.abs(end - start) / width
+    return np.nanmean(np.where(np.isfinite(change), change, np.nan), axis=0).tolist()
+
+
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
     parser = argparse.ArgumentParser(prog='montecarlo',

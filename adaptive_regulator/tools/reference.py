@@ -102,7 +102,7 @@ def main(argv=None):
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     args = parser.parse_args(argv)
     try:
-        config, estimates, plant, q0, qdot0, dt, allow, _ = load_scenario(*args.params)
+        config, estimates, plant, q0, qdot0, dt, allow, *_ = load_scenario(*args.params)
         if not isinstance(plant, PlanarPlant):
             raise ConfigError('urdf_path', 'the reference simulation has only the analytic '
                               'planar plant; run a URDF arm with the PyBullet plant '

@@ -116,6 +116,7 @@ class Setup(NamedTuple):
     dt: float
     allow_exceeding_limits: bool
     joints: list
+    mass_scale: tuple = None    # (mass_scale_lower, mass_scale_upper) of a URDF model
 
 
 def load_scenario(*paths):
@@ -131,8 +132,10 @@ def load_scenario(*paths):
     plant, q0, qdot0, dt = plant_from_params(plant_values)
     if plant.n != config.model.n:
         raise ConfigError('joints', f'plant has {plant.n} joints, controller {config.model.n}')
+    mass_scale = (ctrl['mass_scale_lower'], ctrl['mass_scale_upper']) \
+        if ctrl['model'] == 'urdf' else None
     return Setup(config, estimates, plant, q0, qdot0, dt, ctrl['allow_exceeding_limits'],
-                 list(ctrl['joints']))
+                 list(ctrl['joints']), mass_scale)
 
 
 def load_regulator(*paths):

@@ -42,7 +42,7 @@ import numpy as np
 import optuna
 import yaml
 
-from . import engine, montecarlo
+from . import engine, montecarlo, urdf_trials
 from .runs import new_run_dir
 from .scenario import find_config, load_scenario
 from ..core.bounds import bound_breakdown
@@ -120,30 +120,15 @@ def evaluate(config, draw, dt, duration):
     Run the plants of ``draw`` (plants, estimates, q0) for ``duration``; return the figures.
 
     converged: |e| < 1 mm from the settle time on, for at least the last HOLD s, with a
-    finite trace (montecarlo.report); settle: settle times [s] (nan: never).
+    finite trace (montecarlo.trial_figures); settle: settle times [s] (nan: never).
+    URDF plants run in PyBullet (tools/urdf_trials.py), the others in the engine.
     """
+    if isinstance(draw[0], urdf_trials.UrdfPlants):
+        return urdf_trials.evaluate(config, draw, dt, duration)
     plants, est, q0 = draw
     steps = int(round(duration / dt)) + 1
-    final, last, peak, finite, est_end = engine.run_chunk(config, plants, est, q0, dt, steps)
-    settle = np.where(last + 1 >= steps, np.nan, (last + 1) * dt)
-    settle[~finite] = np.nan
-    converged = (settle <= duration - montecarlo.HOLD) & finite
-    bound = bound_breakdown(config).total
-    worst = (np.where(finite[:, None], peak, 0.0) / bound).max(axis=0)
-    times = settle[converged]
-    return {'converged': float(converged.mean()), 'settle': settle,
-            'p50': float(np.percentile(times, 50)) if times.size else None,
-            'p95': float(np.percentile(times, 95)) if times.size else None,
-            'worst_peak_over_bound': worst.tolist(), 'nonfinite': int((~finite).sum()),
-            'moved_phi': _moved(est.phi_hat, est_end.phi_hat, config.phi_box),
-            'moved_phi_j': _moved(est.phi_j_hat, est_end.phi_j_hat, config.phi_j_box)}
-
-
-def _moved(start, end, box):
-    """Return the mean |change| of each estimate over the run, as a fraction of its box."""
-    width = np.where(box.upper > box.lower, box.upper - box.lower, 1.0)
-    change = np.abs(end - start) / width
-    return np.nanmean(np.where(np.isfinite(change), change, np.nan), axis=0).tolist()
+    return montecarlo.trial_figures(config, est, steps, dt, duration,
+                                    *engine.run_chunk(config, plants, est, q0, dt, steps))
 
 
 def score(figures, duration, plants):
