@@ -132,12 +132,6 @@ def test_command_writes_the_run_folder(tmp_path, monkeypatch, capsys):
     assert 'trial 5/5' in capsys.readouterr().err
 
 
-def test_command_refuses_a_urdf_arm_in_one_line(capsys):
-    assert tune.main(['config/kuka_iiwa.yaml', '--trials', '1']) == 2
-    err = capsys.readouterr().err
-    assert err.startswith('error: model: ') and err.count('\n') == 1
-
-
 def test_estimates_type_is_kept(paper):
     assert isinstance(paper[1][1], Estimates)
 

@@ -18,7 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from adaptive_regulator.core.bounds import torque_bound_per_joint
 from adaptive_regulator.core.regulator import DixonRegulator, Estimates
-from adaptive_regulator.tools import urdf_trials
+from adaptive_regulator.tools import tune, urdf_trials
 from adaptive_regulator.tools.scenario import load_scenario
 import numpy as np
 import pybullet
@@ -148,3 +148,17 @@ def test_executor_chunks_equal_the_in_process_run(iiwa):
     np.testing.assert_allclose(figures['worst_peak_over_bound'],
                                (local[2] / torque_bound_per_joint(config)).max(0),
                                rtol=1e-12)
+
+
+def test_tune_runs_a_urdf_config(tmp_path, monkeypatch, capsys):
+    """`tune config/kuka_iiwa.yaml` draws URDF plants; the tuned gains fit the limits."""
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    assert tune.main([IIWA, '--plants', '2', '--holdout', '2', '--duration', '1.2',
+                      '--trials', '2']) == 0
+    folder = next(p for p in tmp_path.iterdir() if p.is_dir())
+    config = load_scenario(str(folder / 'tuned.yaml')).config
+    assert np.all(torque_bound_per_joint(config) <= config.effort_limits)
+    text = (folder / 'tune.md').read_text()
+    assert '| input gains, friction-free |' in text and 'friction,' not in text
+    assert 'static Jacobian, tuned gains, gravity estimate at its initial guess |' in text
+    assert 'trial 2/2' in capsys.readouterr().err

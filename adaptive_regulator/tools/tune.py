@@ -338,32 +338,50 @@ def main(argv=None):
         parser.error('--plants, --holdout, --trials must be >= 1 and --duration > 1 s')
     try:
         paths = [find_config(p) for p in args.params]
-        config, est0, plant, q0, _, dt, *_ = load_scenario(*paths)
-        if not isinstance(config.model, TwoLinkArm):
-            raise ConfigError('model', "tune runs the 'two_link' arm (the Monte-Carlo plant); "
-                              'URDF arms are not supported yet (docs/tuning.md)')
-        if plant.friction_model != 'sign' or plant.gravity or np.any(plant.viscous_friction):
+        setup = load_scenario(*paths)
+        config, est0, plant, q0, _, dt, *_ = setup
+        urdf = setup.mass_scale is not None     # model: urdf, plants in PyBullet
+        if not urdf and not isinstance(config.model, TwoLinkArm):
+            raise ConfigError('model', "tune runs the 'two_link' arm (the Monte-Carlo plant) "
+                              "and 'urdf' arms (docs/tuning.md)")
+        if not urdf and (plant.friction_model != 'sign' or plant.gravity
+                         or np.any(plant.viscous_friction)):
             raise ConfigError('friction_model', "the tuning plant is horizontal, with 'sign' "
                               'Coulomb friction only')
         if config.effort_limits is None:
             raise ConfigError('effort_limits', 'tune needs the limits the bound must fit')
-        drawn = config.with_setpoint(args.setpoint)
-        masses, friction = plant.link_masses, not args.no_friction
-        search_draw = montecarlo.draw(drawn, masses, args.plants,
-                                      np.random.default_rng(args.seed), friction)[:3]
-        held_rng = np.random.default_rng(args.seed + HELD_OUT_SEED_OFFSET)
-        held = montecarlo.draw(drawn, masses, args.holdout, held_rng, friction)[:3]
-        other = montecarlo.draw(drawn, masses, args.holdout,
-                                np.random.default_rng(args.seed + HELD_OUT_SEED_OFFSET),
-                                not friction)[:3]
+        if urdf:
+            # The YAML's x_d and its sim section's friction (--no-friction: none).
+            args.setpoint, drawn = config.setpoint.tolist(), config
+            if args.no_friction:
+                setup = setup._replace(plant=replace(plant, coulomb_friction=np.zeros(plant.n),
+                                                     viscous_friction=np.zeros(plant.n)))
+            friction = bool(np.any(setup.plant.coulomb_friction)
+                            or np.any(setup.plant.viscous_friction))
+            search_draw = urdf_trials.draw(config, setup, args.plants,
+                                           np.random.default_rng(args.seed))
+            held = urdf_trials.draw(config, setup, args.holdout, np.random.default_rng(
+                args.seed + HELD_OUT_SEED_OFFSET))
+            other = None        # the URDF controller has no friction estimate to toggle
+        else:
+            drawn = config.with_setpoint(args.setpoint)
+            masses, friction = plant.link_masses, not args.no_friction
+            search_draw = montecarlo.draw(drawn, masses, args.plants,
+                                          np.random.default_rng(args.seed), friction)[:3]
+            held_rng = np.random.default_rng(args.seed + HELD_OUT_SEED_OFFSET)
+            held = montecarlo.draw(drawn, masses, args.holdout, held_rng, friction)[:3]
+            other = montecarlo.draw(drawn, masses, args.holdout,
+                                    np.random.default_rng(args.seed + HELD_OUT_SEED_OFFSET),
+                                    not friction)[:3]
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
-    nominal = nominal_draw(plant, est0, q0)
+    nominal = urdf_trials.nominal_draw(config, setup) if urdf else nominal_draw(plant, est0, q0)
     folder = new_run_dir('tune')
-    warm = engine.warm_up()
-    print(f'compiled engine ready in {warm:.1f} s; {args.trials} trials on {args.plants} '
-          f'plants x {args.duration:g} s', file=sys.stderr, flush=True)
+    warm = 0.0 if urdf else engine.warm_up()
+    print((f'PyBullet DIRECT in {urdf_trials.WORKERS} workers' if urdf else
+           f'compiled engine ready in {warm:.1f} s') + f'; {args.trials} trials on '
+          f'{args.plants} plants x {args.duration:g} s', file=sys.stderr, flush=True)
     start = time.perf_counter()
     with open(folder / 'trials.jsonl', 'w', encoding='utf-8') as trials_file:
         history = []
@@ -384,8 +402,8 @@ def main(argv=None):
     tuned = with_gains(drawn, gains)
     figs = {'before': evaluate(drawn, held, dt, args.duration),
             'after': evaluate(tuned, held, dt, args.duration),
-            'before_other': evaluate(drawn, other, dt, args.duration),
-            'after_other': evaluate(tuned, other, dt, args.duration),
+            'before_other': evaluate(drawn, other, dt, args.duration) if other else None,
+            'after_other': evaluate(tuned, other, dt, args.duration) if other else None,
             'nominal_before': evaluate(config, nominal, dt, args.duration),
             'nominal_after': evaluate(with_gains(config, gains), nominal, dt, args.duration)}
     for key, guess in (('static_zero', False), ('static_guess', True)):
@@ -407,10 +425,12 @@ def main(argv=None):
              'worst peak / bound | non-finite |', '|---|---|---|---|---|---|',
              _row(f'input gains, {kind}', figs['before']),
              _row(f'tuned, {kind}', figs['after']),
-             _row(f'input gains, {other_kind}', figs['before_other']),
-             _row(f'tuned, {other_kind}', figs['after_other'])]
-    for key, name in (('static_zero', 'static Jacobian, tuned gains, friction estimate 0'),
-                      ('static_guess', 'static Jacobian, tuned gains, friction estimate at '
+             *(_row(f'{gains_name}, {other_kind}', figs[f'{key}_other'])
+               for gains_name, key in (('input gains', 'before'), ('tuned', 'after'))
+               if other)]
+    estimate = 'gravity' if urdf else 'friction'      # what phi_hat holds
+    for key, name in (('static_zero', f'static Jacobian, tuned gains, {estimate} estimate 0'),
+                      ('static_guess', f'static Jacobian, tuned gains, {estimate} estimate at '
                        'its initial guess')):
         lines.append(_row(name, figs[key]) if figs[key] else f'| {name} | n/a (0 not in box) |')
     lines += ['', f'Nominal scenario of the YAML (x_d = {config.setpoint.tolist()}): settle time '
@@ -437,9 +457,9 @@ def main(argv=None):
     (folder / 'tune.md').write_text('\n'.join(lines) + '\n')
     comments = [f'tuned by `tune {" ".join(argv if argv is not None else sys.argv[1:])}`',
                 f'held-out {kind}: {figs["before"]["converged"]:.1%} -> '
-                f'{figs["after"]["converged"]:.1%} settle to 1 mm within {args.duration:g} s; '
-                f'{other_kind}: {figs["before_other"]["converged"]:.1%} -> '
-                f'{figs["after_other"]["converged"]:.1%}',
+                f'{figs["after"]["converged"]:.1%} settle to 1 mm within {args.duration:g} s'
+                + (f'; {other_kind}: {figs["before_other"]["converged"]:.1%} -> '
+                 f'{figs["after_other"]["converged"]:.1%}' if other else ''),
                 f'a-priori bound {np.round(after_b.total, 1).tolist()} N m <= effort_limits '
                 f'{config.effort_limits.tolist()} N m', 'see tune.md beside this file']
     (folder / 'tuned.yaml').write_text(tuned_yaml(paths, gains, comments))

@@ -208,8 +208,13 @@ def default_executor():
 
 
 def run(config, plants, estimates, q0, dt, steps, executor=None, chunk=CHUNK):
-    """Map run_chunk over chunks of at most ``chunk`` plants; return the joined results."""
-    parts = np.array_split(np.arange(len(q0)), -(-len(q0) // chunk))
+    """
+    Map run_chunk over chunks of at most ``chunk`` plants; return the joined results.
+
+    At least WORKERS chunks (when there are as many plants), so that no worker idles.
+    """
+    parts = np.array_split(np.arange(len(q0)), max(-(-len(q0) // chunk),
+                                                   min(len(q0), WORKERS)))
     executor = executor or default_executor()
     jobs = [executor.submit(run_chunk, config, plants[idx],
                             Estimates(estimates.phi_hat[idx], estimates.phi_j_hat[idx]),
