@@ -15,6 +15,11 @@
 """
 URDF plants drawn from the boxes and simulated by PyBullet in DIRECT mode, for `tune`.
 
+    python -m adaptive_regulator.tools.urdf_trials PARAMS.yaml [--plants N]
+        [--duration T] [--repeat R]
+
+measures what a tuning trial costs (docs/tuning.md, "URDF arms").
+
 A draw varies what the controller's boxes leave open (docs/tuning.md, "URDF
 arms"): each chain link's mass by a factor uniform in [mass_scale_lower,
 mass_scale_upper] (its inertia with it), and the uncertain lengths (the phi_J
@@ -31,12 +36,16 @@ batched regulator.step (one row per plant: the Python overhead of the 7-joint
 regressors is paid once per chunk); the chunks are mapped over an Executor.
 """
 
+import argparse
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
+import json
 import multiprocessing
 import os
+import sys
 import tempfile
 import threading
+import time
 
 import numpy as np
 import pybullet
@@ -44,6 +53,7 @@ from sim_bridge.arm_urdf import varied_urdf
 from sim_bridge.pybullet_arm import PyBulletArm
 
 from . import montecarlo
+from .scenario import load_scenario
 from ..core.regulator import Estimates, step
 
 CHUNK = 16              # plants per chunk: about 50 us of controller per plant-step
@@ -232,3 +242,36 @@ def evaluate(config, draw, dt, duration, executor=None):
     steps = int(round(duration / dt)) + 1
     return montecarlo.trial_figures(config, est, steps, dt, duration,
                                     *run(config, plants, est, q0, dt, steps, executor))
+
+
+def main(argv=None):
+    """Time trials of N plants x T s, batched chunks against one plant per chunk."""
+    parser = argparse.ArgumentParser(prog='urdf_trials', description=main.__doc__)
+    parser.add_argument('params', nargs='+', help='parameter YAML of a model: urdf arm')
+    parser.add_argument('--plants', type=int, default=16)
+    parser.add_argument('--duration', type=float, default=2.0, help='T [s]')
+    parser.add_argument('--repeat', type=int, default=2, help='A/B pairs, interleaved')
+    args = parser.parse_args(argv)
+    setup = load_scenario(*args.params)
+    if setup.mass_scale is None:
+        parser.error("the model is not 'urdf'")
+    draw_ = draw(setup.config, setup, args.plants, np.random.default_rng(0))
+    steps = int(round(args.duration / setup.dt)) + 1
+    run(setup.config, *draw_, setup.dt, 2, chunk=1)       # spawn the workers first
+    results = {f'chunk {CHUNK}': [], 'chunk 1': []}
+    for _ in range(args.repeat):
+        for name, chunk in ((f'chunk {CHUNK}', CHUNK), ('chunk 1', 1)):
+            start = time.perf_counter()
+            run(setup.config, *draw_, setup.dt, steps, chunk=chunk)
+            results[name].append(time.perf_counter() - start)
+    out = {'plants': args.plants, 'duration_s': args.duration, 'workers': WORKERS,
+           'load_average': os.getloadavg()[0]}
+    for name, walls in results.items():
+        out[name] = {'wall_s': walls, 'plant_steps_per_s': args.plants * steps / min(walls),
+                     'wall_per_plant_second_s': min(walls) / (args.plants * args.duration)}
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
