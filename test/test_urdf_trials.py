@@ -54,7 +54,7 @@ def test_the_draw_stays_in_the_boxes_and_is_seeded(iiwa):
 
 
 def test_a_plant_carries_its_drawn_masses_and_lengths(iiwa):
-    """PyBullet's body of a drawn plant has the drawn link masses and tip position."""
+    """The PyBullet body of a drawn plant has the drawn link masses and tip position."""
     config, model = iiwa.config, iiwa.config.model
     plants, _, _ = urdf_trials.draw(config, iiwa, 1, np.random.default_rng(5))
     arm = urdf_trials._load(plants, iiwa.q0[None], iiwa.dt, urdf_trials._client())[0]
@@ -69,7 +69,7 @@ def test_a_plant_carries_its_drawn_masses_and_lengths(iiwa):
 
 
 def by_hand(setup, steps):
-    """The node's loop without DDS: PyBulletArm on the URDF file, DixonRegulator.step."""
+    """Run the node's loop without DDS: PyBulletArm on the URDF file, DixonRegulator.step."""
     plant, config = setup.plant, setup.config
     arm = PyBulletArm(plant.urdf_path, plant.tip_link, plant.tool_offset, [0.0, 0.0, -9.81],
                       plant, setup.q0, setup.qdot0, setup.dt)

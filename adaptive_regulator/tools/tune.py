@@ -459,7 +459,7 @@ def main(argv=None):
                 f'held-out {kind}: {figs["before"]["converged"]:.1%} -> '
                 f'{figs["after"]["converged"]:.1%} settle to 1 mm within {args.duration:g} s'
                 + (f'; {other_kind}: {figs["before_other"]["converged"]:.1%} -> '
-                 f'{figs["after_other"]["converged"]:.1%}' if other else ''),
+                   f'{figs["after_other"]["converged"]:.1%}' if other else ''),
                 f'a-priori bound {np.round(after_b.total, 1).tolist()} N m <= effort_limits '
                 f'{config.effort_limits.tolist()} N m', 'see tune.md beside this file']
     (folder / 'tuned.yaml').write_text(tuned_yaml(paths, gains, comments))
