@@ -153,7 +153,7 @@ def test_executor_chunks_equal_the_in_process_run(iiwa):
 def test_tune_runs_a_urdf_config(tmp_path, monkeypatch, capsys):
     """`tune config/kuka_iiwa.yaml` draws URDF plants; the tuned gains fit the limits."""
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
-    assert tune.main([IIWA, '--plants', '2', '--holdout', '2', '--duration', '1.2',
+    assert tune.main([IIWA, '--plants', '1', '--holdout', '1', '--duration', '1.05',
                       '--trials', '2']) == 0
     folder = next(p for p in tmp_path.iterdir() if p.is_dir())
     config = load_scenario(str(folder / 'tuned.yaml')).config

@@ -28,7 +28,8 @@ objective is the fraction that settle to 1 mm within T, then the p95 settle
 time.  The best set is reported on a held-out draw of another seed, beside
 the input gains and the static-Jacobian baseline (tools/baselines.py) with the
 tuned gains, and written to a run folder: tuned.yaml, tune.md, tune.png and
-trials.jsonl.  The two-link arm only ('two_link' model, the Monte-Carlo plant).
+trials.jsonl.  Models: 'two_link' (the Monte-Carlo plant) and 'urdf', whose plants
+are drawn from the mass and length boxes and run in PyBullet (tools/urdf_trials.py).
 """
 
 import argparse
@@ -329,7 +330,8 @@ def main(argv=None):
     parser.add_argument('--trials', type=int, default=300)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--setpoint', type=float, nargs=2, default=montecarlo.SETPOINT,
-                        help='x_d of the drawn plants [m] (default: %(default)s)')
+                        help='x_d of the drawn two-link plants [m] (default: %(default)s; '
+                        "a urdf arm keeps the YAML's)")
     parser.add_argument('--no-friction', action='store_true', help='friction-free plants')
     parser.add_argument('--nominal', action='store_true',
                         help="tune for the YAML's own nominal scenario instead of the draw")

@@ -245,7 +245,7 @@ def evaluate(config, draw, dt, duration, executor=None):
 
 
 def main(argv=None):
-    """Time trials of N plants x T s, batched chunks against one plant per chunk."""
+    """Time trials of N plants x T s: chunks as evaluate makes them, against 1 plant each."""
     parser = argparse.ArgumentParser(prog='urdf_trials', description=main.__doc__)
     parser.add_argument('params', nargs='+', help='parameter YAML of a model: urdf arm')
     parser.add_argument('--plants', type=int, default=16)
@@ -258,9 +258,9 @@ def main(argv=None):
     draw_ = draw(setup.config, setup, args.plants, np.random.default_rng(0))
     steps = int(round(args.duration / setup.dt)) + 1
     run(setup.config, *draw_, setup.dt, 2, chunk=1)       # spawn the workers first
-    results = {f'chunk {CHUNK}': [], 'chunk 1': []}
+    results = {'batched': [], 'one plant per chunk': []}
     for _ in range(args.repeat):
-        for name, chunk in ((f'chunk {CHUNK}', CHUNK), ('chunk 1', 1)):
+        for name, chunk in (('batched', CHUNK), ('one plant per chunk', 1)):
             start = time.perf_counter()
             run(setup.config, *draw_, setup.dt, steps, chunk=chunk)
             results[name].append(time.perf_counter() - start)
