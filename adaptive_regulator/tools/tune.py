@@ -31,7 +31,8 @@ smaller over both friction cases with --friction both), then the p95 settle
 time.  The best set is reported on held-out draws of another seed, beside
 the input gains and the static-Jacobian baseline (tools/baselines.py) with the
 tuned gains, and written to a run folder: tuned.yaml, tune.md, tune.png and
-trials.jsonl.  The two-link arm only ('two_link' model, the Monte-Carlo plant).
+trials.jsonl.  Models: 'two_link' (the Monte-Carlo plant) and 'urdf', whose plants
+are drawn from the mass and length boxes and run in PyBullet (tools/urdf_trials.py).
 """
 
 import argparse
@@ -45,7 +46,7 @@ import numpy as np
 import optuna
 import yaml
 
-from . import engine, montecarlo
+from . import engine, montecarlo, urdf_trials
 from .runs import new_run_dir
 from .scenario import find_config, load_scenario
 from .workers import pool, split
@@ -133,10 +134,13 @@ def simulate(config, draw, dt, steps, executor=None):
     """
     Run the plants of ``draw`` for ``steps`` samples; return engine.run_chunk's result.
 
-    In this process on numba's threads, or in pieces of PIECE plants mapped over
-    ``executor`` (tools/workers.py): the result is the same.
+    Two-link plants run in the compiled engine, URDF plants in PyBullet
+    (tools/urdf_trials.py); in this process, or in pieces mapped over ``executor``
+    (tools/workers.py): the result is the same.
     """
     plants, est, q0 = draw
+    if isinstance(plants, urdf_trials.UrdfPlants):
+        return urdf_trials.run(config, plants, est, q0, dt, steps, executor)
     if executor is None:
         return engine.run_chunk(config, plants, est, q0, dt, steps)
     return engine.run_pieces(executor, config, plants, est, q0, dt, steps,
@@ -423,7 +427,8 @@ def main(argv=None):
     parser.add_argument('--trials', type=int, default=300)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--setpoint', type=float, nargs=2, default=montecarlo.SETPOINT,
-                        help='x_d of the drawn plants [m] (default: %(default)s)')
+                        help='x_d of the drawn two-link plants [m] (default: %(default)s; '
+                        "a urdf arm keeps the YAML's)")
     parser.add_argument('--friction', choices=tuple(CASES), default='on',
                         help='plants drawn with friction (on), friction-free (off), or both: '
                         'one set for both, scored by the smaller settled fraction '
@@ -440,28 +445,44 @@ def main(argv=None):
         parser.error('--plants, --holdout, --trials, --workers must be >= 1 and --duration > 1 s')
     try:
         paths = [find_config(p) for p in args.params]
-        config, est0, plant, q0, _, dt, *_ = load_scenario(*paths)
-        if not isinstance(config.model, TwoLinkArm):
-            raise ConfigError('model', "tune runs the 'two_link' arm (the Monte-Carlo plant); "
-                              'URDF arms are not supported yet (docs/tuning.md)')
-        if plant.friction_model != 'sign' or plant.gravity or np.any(plant.viscous_friction):
+        setup = load_scenario(*paths)
+        config, est0, plant, q0, _, dt, *_ = setup
+        urdf = setup.mass_scale is not None     # model: urdf, plants in PyBullet
+        if not urdf and not isinstance(config.model, TwoLinkArm):
+            raise ConfigError('model', "tune runs the 'two_link' arm (the Monte-Carlo plant) "
+                              "and 'urdf' arms (docs/tuning.md)")
+        if not urdf and (plant.friction_model != 'sign' or plant.gravity
+                         or np.any(plant.viscous_friction)):
             raise ConfigError('friction_model', "the tuning plant is horizontal, with 'sign' "
                               'Coulomb friction only')
         if config.effort_limits is None:
             raise ConfigError('effort_limits', 'tune needs the limits the bound must fit')
-        drawn = config.with_setpoint(args.setpoint)
-        cases = CASES[args.friction]
+        if urdf:
+            # The YAML's x_d; friction on is the sim section's, which may be none.
+            args.setpoint, drawn = config.setpoint.tolist(), config
+            has = bool(np.any(plant.coulomb_friction) or np.any(plant.viscous_friction))
+            cases = tuple(dict.fromkeys(has and f for f in CASES[args.friction]))
+            held_cases = cases      # a URDF plant costs about 2000 two-link plants
+            bare = setup._replace(plant=replace(plant, coulomb_friction=np.zeros(plant.n),
+                                                viscous_friction=np.zeros(plant.n)))
 
-        def draw(count, seed, friction):
-            return montecarlo.draw(drawn, plant.link_masses, count,
-                                   np.random.default_rng(seed), friction)[:3]
+            def draw(count, seed, friction):
+                return urdf_trials.draw(config, setup if friction else bare, count,
+                                        np.random.default_rng(seed))
+            nominal = urdf_trials.nominal_draw(config, setup)
+        else:
+            drawn = config.with_setpoint(args.setpoint)
+            cases, held_cases = CASES[args.friction], (True, False)
 
+            def draw(count, seed, friction):
+                return montecarlo.draw(drawn, plant.link_masses, count,
+                                       np.random.default_rng(seed), friction)[:3]
+            nominal = nominal_draw(plant, est0, q0)
         search_draws = [draw(args.plants, args.seed, f) for f in cases]
-        held = {f: draw(args.holdout, args.seed + HELD_OUT_SEED_OFFSET, f) for f in (True, False)}
+        held = {f: draw(args.holdout, args.seed + HELD_OUT_SEED_OFFSET, f) for f in held_cases}
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
-    nominal = nominal_draw(plant, est0, q0)
     folder = new_run_dir('tune')
     start = time.perf_counter()
     try:
@@ -488,7 +509,7 @@ def main(argv=None):
             def run(cfg, drw):
                 return evaluate(cfg, drw, dt, args.duration, executor)
 
-            figs = {f'{name}_{_kind(f)}': run(cfg, held[f]) for f in (True, False)
+            figs = {f'{name}_{_kind(f)}': run(cfg, held[f]) for f in held
                     for name, cfg in (('before', drawn), ('after', tuned))}
             figs['nominal_before'] = run(config, nominal)
             figs['nominal_after'] = run(with_gains(config, gains), nominal)
@@ -500,33 +521,38 @@ def main(argv=None):
         return 1
     wall = time.perf_counter() - start
     write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, history,
-                 dt, (search_wall, wall))
+                 dt, (search_wall, wall), cases, 'gravity' if urdf else 'friction')
     return 0
 
 
 def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, history, dt,
-                 walls):
-    """Write tune.md, tuned.yaml, tune.png and summary.json; print the head of tune.md."""
+                 walls, cases, estimate):
+    """
+    Write tune.md, tuned.yaml, tune.png and summary.json; print the head of tune.md.
+
+    ``cases``: the friction cases searched; ``estimate``: what phi_hat holds.
+    """
     search_wall, wall = walls
     before_b, after_b = bound_breakdown(drawn), bound_breakdown(tuned)
-    main_kind = _kind(CASES[args.friction][0])
+    main_kind = _kind(cases[0])
+    kinds = [k for k in ('friction', 'friction-free') if f'after_{k}' in figs]
     after = figs[f'after_{main_kind}']
     kept = adaptation_kept(gains, {'gamma_dynamic': after['moved_phi'],
                                    'gamma_kinematic': after['moved_phi_j']})
-    cases = ' + '.join(map(_kind, CASES[args.friction]))
     lines = [f'# tune: {" + ".join(args.params)}', '',
-             f'{args.trials} trials on {args.plants} {cases} plants (seed {args.seed}), '
+             f'{args.trials} trials on {args.plants} {" + ".join(map(_kind, cases))} plants '
+             f'(seed {args.seed}), '
              f'T = {args.duration:g} s, dt = {dt:g} s; reported on {args.holdout} '
              f'held-out plants per case (seed {args.seed + HELD_OUT_SEED_OFFSET}); x_d = '
              f'{list(args.setpoint)}; search {search_wall:.0f} s, all {wall:.0f} s wall.' +
              (' Tuned for the nominal scenario (--nominal).' if args.nominal else ''), '',
              '| held-out plants | converged | settle p50 [s] | settle p95 [s] | '
              'worst peak / bound | non-finite |', '|---|---|---|---|---|---|']
-    for kind in ('friction', 'friction-free'):
+    for kind in kinds:
         lines += [_row(f'input gains, {kind}', figs[f'before_{kind}']),
                   _row(f'tuned, {kind}', figs[f'after_{kind}'])]
-    for key, name in (('static_zero', 'static Jacobian, tuned gains, friction estimate 0'),
-                      ('static_guess', 'static Jacobian, tuned gains, friction estimate at '
+    for key, name in (('static_zero', f'static Jacobian, tuned gains, {estimate} estimate 0'),
+                      ('static_guess', f'static Jacobian, tuned gains, {estimate} estimate at '
                        'its initial guess')):
         name = f'{name}, {main_kind}'
         lines.append(_row(name, figs[key]) if figs[key] else f'| {name} | n/a (0 not in box) |')
@@ -555,7 +581,7 @@ def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, h
     comments = [f'tuned by `tune {" ".join(argv if argv is not None else sys.argv[1:])}`'] + [
         f'held-out {kind}: {figs[f"before_{kind}"]["converged"]:.1%} -> '
         f'{figs[f"after_{kind}"]["converged"]:.1%} settle to 1 mm within {args.duration:g} s'
-        for kind in ('friction', 'friction-free')] + [
+        for kind in kinds] + [
         f'a-priori bound {np.round(after_b.total, 1).tolist()} N m <= effort_limits '
         f'{config.effort_limits.tolist()} N m', 'see tune.md beside this file']
     (folder / 'tuned.yaml').write_text(tuned_yaml(paths, gains, comments))
