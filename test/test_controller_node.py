@@ -20,6 +20,7 @@ import time
 
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.regulator import adapt, control
+from adaptive_regulator.nodes import topics
 from adaptive_regulator.nodes.regulator_node import RegulatorNode
 from adaptive_regulator.tools.scenario import load_scenario
 from conftest import wait_for
@@ -48,9 +49,13 @@ def rig(ros):
     """Yield a controller node and a probe node that feeds it and listens, on one executor."""
     ctrl = RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS])
     probe = rclpy.create_node('probe')
-    received = {'cmd': [], 'state': []}
-    probe.create_subscription(Float64MultiArray, '/effort_controller/commands',
-                              lambda m: received['cmd'].append(np.array(m.data)), 10)
+    received = {'cmd': [], 'label': [], 'state': []}
+
+    def on_command(msg):
+        received['cmd'].append(np.array(msg.data))
+        received['label'].append(msg.layout.dim[0].label)
+
+    probe.create_subscription(Float64MultiArray, '/effort_controller/commands', on_command, 10)
     probe.create_subscription(Float64MultiArray, '/regulator/state',
                               lambda m: received['state'].append(m), 10)
     pubs = {'js': probe.create_publisher(JointState, '/joint_states', 10),
@@ -123,6 +128,26 @@ def test_adaptation_integrates_over_the_stamp_difference(rig):
     after = adapt(config, est, q, qdot, x, 0.05)
     np.testing.assert_allclose(ctrl._reg.estimates.phi_j_hat, after.phi_j_hat, rtol=1e-12)
     assert not np.allclose(after.phi_j_hat, est.phi_j_hat)
+
+
+STAMPS = [1.0 + 0.005 * i for i in range(5)]       # 200 Hz of joint states
+
+
+@pytest.mark.parametrize('rate, records', [(100.0, [1.0, 1.01, 1.02]), (0.0, STAMPS)])
+def test_state_rate_thins_the_state_records_not_the_commands(rig, rate, records):
+    """state_rate 100 Hz: one record per 10 ms of stamps; 0: one per update."""
+    ctrl, pubs, received, spin_until = rig
+    assert ctrl.set_parameters([Parameter('state_rate', value=rate)])[0].successful
+    pubs['pose'].publish(pose([2.39, 0.86], 1.0))
+    spin_until(lambda: ctrl._x is not None)
+    for t in STAMPS:
+        pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.3, -0.2], t))
+        count = len(received['cmd'])
+        spin_until(lambda: len(received['cmd']) > count)
+    spin_until(lambda: len(received['state']) >= len(records), timeout=1.0)
+    assert [m.data[0] for m in received['state']] == pytest.approx(records)
+    assert len(received['cmd']) == len(STAMPS)
+    assert received['label'][-1] == topics.ANSWERS + str(round(STAMPS[-1] * 1e9))
 
 
 def test_parameter_updates_are_validated_and_recompute_the_bound(rig):

@@ -35,7 +35,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from . import estimates_file, markers, topics
@@ -81,6 +81,8 @@ class RegulatorNode(LifecycleNode):
         self._state_time = time.monotonic()     # wall-clock arrival of the last joint state
         self._peak = np.zeros(len(self._joints))
         self._next_progress = 0.0
+        self._state_t = -math.inf               # stamp of the last ~/state record
+        self._state_label = ''                  # its component names (on configure)
         self._updates = 0
 
         self._cmd_pub = self.create_publisher(Float64MultiArray, topics.COMMANDS,
@@ -105,10 +107,6 @@ class RegulatorNode(LifecycleNode):
         if self._estimates_file:
             self.create_timer(self._values['save_period'], self._save_estimates)
 
-        self._cmd = Float64MultiArray()
-        n = len(self._joints)
-        self._cmd.layout.dim = [MultiArrayDimension(size=n, stride=n)]
-        self._state = Float64MultiArray()
         if self._values['autostart']:
             # A refusal here is the process's one line and exit code 2 (nodes/spin.py).
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -140,9 +138,7 @@ class RegulatorNode(LifecycleNode):
                                    f'phi_j_hat {saved.phi_j_hat.tolist()}')
         self._reg, self._bound, self._refusal = DixonRegulator(config, estimates), bound, None
         model = config.model
-        labels = topics.state_labels(model.m, model.p, model.p2, model.n)
-        self._state.layout.dim = [MultiArrayDimension(label=','.join(labels), size=len(labels),
-                                                      stride=len(labels))]
+        self._state_label = ','.join(topics.state_labels(model.m, model.p, model.p2, model.n))
         self.get_logger().info(
             f'joints {self._joints}, setpoint {config.setpoint.tolist()} m; a-priori per-joint '
             f'torque bound {np.round(self._bound, 2).tolist()} N m (effort_limits '
@@ -237,10 +233,7 @@ class RegulatorNode(LifecycleNode):
         tau, e = self._reg.step(q, qdot, self._x, dt)
         self._q, self._q_stamp = q, msg.header.stamp
         self._publish_command(tau, msg.header.stamp)
-        est = self._reg.estimates
-        self._state.data = np.concatenate(([t], e, est.phi_hat, est.phi_j_hat, self._bound,
-                                           tau)).tolist()
-        self._state_pub.publish(self._state)
+        self._publish_state(t, e, tau)
         self._updates += 1
         np.maximum(self._peak, np.abs(tau), out=self._peak)
         if t >= self._next_progress:
@@ -250,10 +243,20 @@ class RegulatorNode(LifecycleNode):
 
     def _publish_command(self, tau, stamp):
         """Publish ``tau`` as the answer to the joint state stamped ``stamp`` (None: none)."""
-        self._cmd.data = tau.tolist()
-        self._cmd.layout.dim[0].label = '' if stamp is None else \
-            topics.ANSWERS + str(topics.stamp_ns(stamp))
-        self._cmd_pub.publish(self._cmd)
+        label = '' if stamp is None else topics.ANSWERS + str(topics.stamp_ns(stamp))
+        self._cmd_pub.publish(topics.float64_array_cdr(tau, label))
+
+    def _publish_state(self, t, e, tau):
+        """Publish the ~/state record of the update at stamp ``t`` if one is due (state_rate)."""
+        rate = self._values['state_rate']
+        # 1 ns of slack: stamps are sums of float seconds; a stamp that went back starts anew.
+        if rate and self._state_t <= t < self._state_t + 1.0 / rate - 1e-9:
+            return
+        self._state_t = t
+        est = self._reg.estimates
+        self._state_pub.publish(topics.float64_array_cdr(
+            np.concatenate(([t], e, est.phi_hat, est.phi_j_hat, self._bound, tau)),
+            self._state_label))
 
     # --- run-time changes -------------------------------------------------------------
 

@@ -24,6 +24,8 @@ t is the stamp of the joint state answered [s].  layout.dim[0].label holds
 the comma-separated component names, so a reader needs no other schema.
 """
 
+import struct
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.serde import SerdeError
 from rosbags.typesys import get_typestore, Stores
@@ -77,6 +79,23 @@ def answered_stamp(msg):
         except ValueError:
             return None
     return None
+
+
+def float64_array_cdr(values, label=''):
+    """
+    Return a std_msgs/Float64MultiArray of ``values`` (float64) and one dim labelled ``label``.
+
+    The serialized message (CDR, little endian): a publisher sends these bytes as
+    they are, which spares rclpy building its message object for every command
+    (docs/performance.md, "The controller's callback").
+    """
+    n = len(values)
+    text = label.encode() + b'\0'
+    head = struct.pack('<4sII', b'\0\1\0\0', 1, len(text)) + text
+    head += b'\0' * (-len(head) % 4) + struct.pack('<IIII', n, n, 0, n)
+    if n:   # the data are 8-aligned from the start of the body, 4 bytes after the start
+        head += b'\0' * (-(len(head) - 4) % 8)
+    return head + values.astype('<f8', copy=False).tobytes()
 
 
 def subscribe_decoded(node, msg_type, topic, callback, qos):

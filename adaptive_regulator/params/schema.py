@@ -110,6 +110,9 @@ CONTROLLER_PARAMS = (
           'watchdog [s, wall clock].', 1e-3, 60.0, read_only=True),
     Param('max_dt', 0.1, 'A joint-state stamp jumping forward by more than this gives the safe '
           'command instead of one long adaptation step [s].', 1e-6, 10.0),
+    Param('state_rate', 100.0, 'Rate of the ~/state records [Hz, joint-state time]; 0: one per '
+          'update, what a recording for bag analysis needs (demo and the launch file with '
+          'record:=true set it). Off the command path: docs/performance.md.', 0.0, 1e6),
     Param('autostart', True, 'Configure and activate at start-up; false: start unconfigured '
           'and wait for the lifecycle transitions (docs/nodes.md#lifecycle).', read_only=True),
 )
@@ -151,6 +154,9 @@ PLANT_PARAMS = tuple(replace(p, read_only=True) for p in (
           'step before the step proceeds under the watchdog rule [s, wall clock].', 1e-3, 60.0),
     Param('pose_rate', 1000.0, 'Rate of /end_effector/pose [Hz], at most 1 / time_step.',
           0.1, 1e6),
+    Param('clock_rate', 100.0, 'Rate of /clock [Hz, simulated time], at most 1 / time_step: a '
+          'use_sim_time node sees its time advance in steps of 1 / clock_rate '
+          '(docs/nodes.md#sim).', 0.1, 1e6),
     Param('pose_noise_std', 0.0, 'Standard deviation of Gaussian noise on the pose [m].',
           0.0, 1.0),
     Param('pose_latency_steps', 0, 'Latency of the pose measurement, in plant steps.', 0, 10000),

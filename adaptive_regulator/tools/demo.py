@@ -161,8 +161,9 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
         # Every typed topic is subscribed once the description alone is awaited.
         _wait(children, lambda: recorder.said(f'waiting for {topics.ROBOT_DESCRIPTION}'), 60.0,
               "the recorder's start")
+        # Every update's ~/state record: the analysis pairs one with each joint state.
         controller = Child('controller', ['adaptive_regulator.nodes.regulator_node',
-                                          *ros_args], env)
+                                          *ros_args, '-p', 'state_rate:=0.0'], env)
         children.append(controller)
         # No plant before the controller has configured and activated (a refusal ends here).
         _wait(children, lambda: controller.said('active: commanding'), 60.0,
