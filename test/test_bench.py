@@ -20,6 +20,7 @@ from pathlib import Path
 
 from adaptive_regulator.tools import bench
 from adaptive_regulator.tools.bench_profile import py_spy, self_time
+import numpy as np
 import pytest
 
 # The keys bench.json must hold (dotted: nested).
@@ -83,10 +84,23 @@ def test_bench_writes_every_figure_and_sees_a_slowed_controller(processes, tmp_p
     # (Not against the echo's step: the loops are bistable, an echo run can be the slower.)
     steps = result['lockstep']
     assert steps['controller']['wall_us_per_step'] >= DELAY * 1e6
-    # Not the real-time round trip: it pairs a state with the first command after it, so a
-    # controller that falls behind (or a loaded machine) shows as unanswered states and a
-    # p50 that can even be lower than the echo's (docs/performance.md).
+    # Not the real-time round trip: on a loaded machine the echo can be the slower peer.
+    for rate in bench.RATES:
+        for peer in ('echo', 'loop'):
+            figures = result['realtime'][str(rate)][peer]
+            assert 0 <= figures['missed'] <= figures['states'] > 0, (rate, peer)
     assert (folder / 'bench.md').read_text() in out                # the table is printed
+
+
+def test_pair_answers_pairs_by_the_stamp_named_not_by_arrival():
+    """A peer one state behind: each command arrives after the next state, naming the last."""
+    sent = [(0, 0.0), (1, 1.0), (2, 2.0), (3, 3.0), (4, 4.0)]    # (stamp, time) of each state
+    arrived = [(0, 1.2), (1, 1.5), (2, 2.3), (2, 2.4), (None, 3.1), (9, 3.2)]
+    rtt, misses = bench.pair_answers(sent, arrived)
+    # State 0 answered at 1.2 s (after state 1 went out: missed), 1 and 2 in time (2's first
+    # answer counts), 3 never (the bare and the unknown commands answer nothing), 4 is last.
+    np.testing.assert_allclose(rtt, [1.2e6, 0.5e6, 0.3e6])
+    assert misses == {'states': 4, 'missed': 2, 'unanswered': 1, 'missed_share': 0.5}
 
 
 FOLDED = '\n'.join([

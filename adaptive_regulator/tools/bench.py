@@ -20,11 +20,13 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
     bench --profile          (py-spy profiles instead)
     bench echo --ros-args ...  (the echo peer)
 
-1. Bare echo: the plant node (realtime, 1 kHz) against a process that answers
-   each JointState with a Float64MultiArray; the same types, QoS and executor.
-2. The real loop: the same plant node against the real controller.
-   Both round trips are measured at the plant: from publishing a joint state
-   to the arrival of the first command after it.
+1.-2. Real time at 1000, 500 and 250 Hz, the bare echo and the real loop taking
+   turns at each rate: the plant node (realtime) against a process that
+   answers each JointState with a Float64MultiArray naming its stamp (the same
+   types, QoS and executor), then against the real controller.  Both are
+   measured at the plant, each state paired with the command that names it
+   (answers_ns): the round trip, and the missed periods (states answered after
+   the next state went out, or never).
 3. Controller compute per update: (a) the core step alone, hot and after 1 ms
    of sleep (as between the states of a 1 kHz loop), (b) the whole joint-state
    callback (decoding the raw message, the law, both publications).
@@ -69,6 +71,7 @@ from ..nodes.spin import spin_node
 
 PARAMS = find_config('config/paper_two_link.yaml')
 PERCENTILES = (50, 90, 99, 99.9)
+RATES = (1000, 500, 250)    # [Hz] of the real-time runs; ros2_control loops run 100-1000 Hz
 IDLE = 1e-3         # [s] sleep before each step of the cold core figure: as at 1 kHz
 ECHO = ['adaptive_regulator.tools.bench', 'echo']
 CONTROLLER = ['adaptive_regulator.nodes.regulator_node']
@@ -79,19 +82,19 @@ class EchoNode(Node):
     """
     Answer every joint state with a command of the same length: the middleware's floor.
 
-    It receives as the nodes do (a raw subscription decoded by rosbags).
+    It receives and answers as the controller does: a raw subscription decoded by
+    rosbags, and a serialized command that names the state it answers.
     """
 
     def __init__(self, **kwargs):
         super().__init__('echo', **kwargs)
         self._pub = self.create_publisher(Float64MultiArray, topics.COMMANDS, topics.PUBLISH_QOS)
-        self._msg = Float64MultiArray()
         topics.subscribe_decoded(self, JointState, topics.JOINT_STATES, self._on_state,
                                  topics.SENSOR_QOS)
 
     def _on_state(self, msg):
-        self._msg.data = [0.0] * len(msg.position)
-        self._pub.publish(self._msg)
+        label = topics.ANSWERS + str(topics.stamp_ns(msg.header.stamp))
+        self._pub.publish(topics.float64_array_cdr(np.zeros(len(msg.position)), label))
 
 
 class TimedSim(SimNode):
@@ -102,13 +105,13 @@ class TimedSim(SimNode):
         super().__init__(**kwargs)
 
     def publish(self):
-        """Publish as the plant does, then note when its joint state went out."""
+        """Publish as the plant does, then note the stamp and time of its joint state."""
         super().publish()
-        self.sent.append(self.stepping.published_at)
+        self.sent.append((self.stepping.stamp_ns(), self.stepping.published_at))
 
     def on_command(self, msg):
-        """Note the arrival time, then handle the command as the plant does."""
-        self.arrived.append(time.monotonic())
+        """Note the arrival time and the state named, then handle it as the plant does."""
+        self.arrived.append((topics.answered_stamp(msg), time.monotonic()))
         super().on_command(msg)
 
 
@@ -153,34 +156,50 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def round_trips(peer, seconds, env):
+def pair_answers(sent, arrived):
     """
-    Run the realtime plant against a peer process (module and args); return round trips [us].
+    Pair each state with its answer by the stamp it names; return (round trips [us], misses).
 
-    A state's round trip ends at the first command that arrives before the next
-    state goes out; states with none are counted as unanswered (a command
-    later than one period is thus charged to the next state: the tail beyond
-    1 ms shows as the unanswered count).
+    ``sent``: (stamp [ns], time [s]) of each state, in order; ``arrived``:
+    (stamp named or None, time [s]) of each command.  A state's answer is the first
+    command naming its stamp, whenever it came (not the first command after it:
+    a peer that falls behind answers an older state).  The last state has no
+    deadline and is left out.  Returns the round trips of the states answered,
+    and {'states', 'missed' (answered after the next state went out, or never),
+    'unanswered', 'missed_share'}.
     """
+    stamps, times = (np.array([s[i] for s in sent[:-1]]) for i in (0, 1))
+    deadline = np.array([t for _, t in sent[1:]])
+    answer = np.full(len(stamps), np.inf)
+    where = {stamp: i for i, stamp in enumerate(stamps)}
+    for stamp, t in arrived:
+        i = where.get(stamp)
+        if i is not None and t < answer[i]:
+            answer[i] = t
+    answered = np.isfinite(answer)
+    missed = int((answer >= deadline).sum())
+    return (answer[answered] - times[answered]) * 1e6, {
+        'states': len(stamps), 'missed': missed, 'unanswered': int((~answered).sum()),
+        'missed_share': missed / max(1, len(stamps))}
+
+
+def round_trips(peer, seconds, env, rate):
+    """Run the plant in real time at ``rate`` [Hz] against a peer process; see pair_answers."""
     with peer_process(peer, env):
-        node = timed_sim(mode='realtime')
+        node = timed_sim(mode='realtime', time_step=1.0 / rate, pose_rate=float(rate))
         spin_for(node, 30.0, until=lambda: len(node.arrived) > 100)
-        start = len(node.sent)
+        sent0, arrived0 = len(node.sent), len(node.arrived)
         spin_for(node, seconds)
-        sent, arrived = np.array(node.sent[start:]), np.array(node.arrived)
+        sent, arrived = node.sent[sent0:], node.arrived[arrived0:]
         node.destroy_node()
-    first = np.searchsorted(arrived, sent[:-1])       # first arrival after each state
-    answered = (first < len(arrived)) & (arrived[np.minimum(first, len(arrived) - 1)]
-                                         < sent[1:])
-    rtt = (arrived[first[answered]] - sent[:-1][answered]) * 1e6
-    return rtt, int((~answered).sum())
+    return pair_answers(sent, arrived)
 
 
-def latency_figures(rtt, unanswered):
-    """Return the percentile figures of round trips ``rtt`` [us]."""
+def latency_figures(rtt, misses):
+    """Return the percentile figures of round trips ``rtt`` [us] and the misses."""
     figures = {f'rtt_p{p:g}_us'.replace('.', '_'): float(np.percentile(rtt, p))
                for p in PERCENTILES}
-    figures.update(rtt_max_us=float(rtt.max()), samples=int(rtt.size), unanswered=unanswered)
+    figures.update(rtt_max_us=float(rtt.max()), samples=int(rtt.size), **misses)
     return figures
 
 
@@ -240,7 +259,8 @@ def lockstep(peer, seconds, env):
         spin_for(node, 30.0, until=lambda: node.k > 0)
         k0, timeouts0, t0 = node.k, node.stepping.lockstep_timeouts, time.monotonic()
         cpu0 = time.process_time(), cpu_seconds(process.pid)
-        spin_for(node, 600.0, until=lambda: node.k - k0 >= round(seconds / node.dt))
+        # Bounded: a peer that stalls (lockstep_timeout on every step) ends with its figures.
+        spin_for(node, 3 * seconds + 30.0, until=lambda: node.k - k0 >= round(seconds / node.dt))
         wall, steps = time.monotonic() - t0, node.k - k0
         plant_cpu = time.process_time() - cpu0[0]
         peer_cpu = cpu_seconds(process.pid) - cpu0[1]
@@ -274,10 +294,13 @@ def run(seconds, domain, controller=CONTROLLER):
     os.environ.update(env)          # the in-process plant too
     rclpy.init()
     try:
-        print(f'1/5 bare echo, {seconds} s at 1 kHz ...', flush=True)
-        echo = latency_figures(*round_trips(ECHO, seconds, env))
-        print(f'2/5 real loop, {seconds} s at 1 kHz ...', flush=True)
-        loop = latency_figures(*round_trips(controller, seconds, env))
+        realtime = {}
+        for rate in RATES:
+            for name, peer in (('echo', ECHO), ('loop', controller)):
+                print(f'1-2/5 {"bare echo" if name == "echo" else "real loop"}, {seconds} s '
+                      f'at {rate} Hz ...', flush=True)
+                realtime[rate, name] = latency_figures(*round_trips(peer, seconds, env, rate))
+        echo, loop = realtime[RATES[0], 'echo'], realtime[RATES[0], 'loop']
         print('3/5 controller compute ...', flush=True)
         core, callback = core_times(), callback_times()
         after_idle = core_times(2000, idle=IDLE)
@@ -294,6 +317,8 @@ def run(seconds, domain, controller=CONTROLLER):
             'core_compute_after_idle_p50_us': float(np.percentile(after_idle, 50)),
             'callback_p50_us': float(np.percentile(callback, 50)),
             'callback_p99_us': float(np.percentile(callback, 99)),
+            'realtime': {str(rate): {name: realtime[rate, name] for name in ('echo', 'loop')}
+                         for rate in RATES},
             'lockstep_rtf': steps['controller']['rtf'], 'lockstep': steps,
             'lockstep_ratio_to_echo': steps['controller']['rtf'] / steps['echo']['rtf']}
 
@@ -347,6 +372,16 @@ def table(result):
         rows += [f'| {name} | ' + ' | '.join(f'{fig[k]:.0f}' for k in keys) + ' |'
                  for name, fig in (('bare echo', echo), ('real loop', loop))]
         rows += [f'| loop / echo | {loop["ratio_p50"]:.2f} | | {loop["ratio_p99"]:.2f} | | |', '']
+        rates = result['realtime']
+        rows += ['| missed periods, loop / echo | ' + ' | '.join(f'{r} Hz' for r in rates) + ' |',
+                 '|---|' + '---|' * len(rates)]
+        rows += [f'| {what} | ' + ' | '.join(
+            f'{fmt(rates[r]["loop"])} / {fmt(rates[r]["echo"])}' for r in rates) + ' |'
+            for what, fmt in (('share of states', lambda f: f'{f["missed_share"]:.2%}'),
+                              ('missed of states', lambda f: f'{f["missed"]} of {f["states"]}'),
+                              ('round trip p50 [us]', lambda f: f'{f["rtt_p50_us"]:.0f}'),
+                              ('round trip p99 [us]', lambda f: f'{f["rtt_p99_us"]:.0f}'))]
+        rows.append('')
         rows += ['| lockstep at 1 ms against | real-time factor | wall / step [us] | '
                  'plant CPU / step [us] | peer CPU / step [us] | timeouts |',
                  '|---|---|---|---|---|---|']
