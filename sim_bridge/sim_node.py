@@ -75,6 +75,9 @@ class SimNode(Node):
         self.pose_every = round(1.0 / (values['pose_rate'] * self.dt))
         if self.pose_every < 1:
             raise ConfigError('pose_rate', f"{values['pose_rate']} Hz exceeds 1 / time_step")
+        self.clock_every = round(1.0 / (values['clock_rate'] * self.dt))
+        if self.clock_every < 1:
+            raise ConfigError('clock_rate', f"{values['clock_rate']} Hz exceeds 1 / time_step")
         self.wait_for_subscribers = values['wait_for_subscribers']
         duration = values['duration']
         last_step = max(1, round(duration / self.dt)) if duration else None
@@ -244,7 +247,7 @@ class SimNode(Node):
         self.poses.append((self.k, position + noise))
 
     def publish(self):
-        """Publish the pose (on its steps), the joint state of step k, then /clock."""
+        """Publish the pose (on its steps), the joint state of step k, then /clock (on its)."""
         now = stamp(self.stepping.stamp_ns())
         if self.k % self.pose_every == 0:
             measured_k, (x, y, z) = self.poses[0]  # pose_latency_steps ago (or state 0)
@@ -259,8 +262,9 @@ class SimNode(Node):
         self.state_pub.publish(self.state_msg)
         self.stepping.published(time.monotonic())
         # Last: no node here waits on /clock, and the controller waits on the state.
-        self.clock_msg.clock = now
-        self.clock_pub.publish(self.clock_msg)
+        if self.k % self.clock_every == 0:
+            self.clock_msg.clock = now
+            self.clock_pub.publish(self.clock_msg)
 
     def publish_markers(self):
         """Publish the true arm, in the pose's frame, as the camera sees it."""

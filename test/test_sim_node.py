@@ -28,6 +28,7 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_bridge.arm_urdf import planar_arm_urdf
 from std_msgs.msg import Float64MultiArray, String
@@ -58,7 +59,9 @@ class Probe:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=int(os.environ['ROS_DOMAIN_ID']))
         self.node = rclpy.create_node('probe', context=self.context)
-        self.states, self.poses = [], []
+        self.states, self.poses, self.clocks = [], [], []
+        self.node.create_subscription(Clock, topics.CLOCK, self.clocks.append,
+                                      topics.PUBLISH_QOS)
         self.node.create_subscription(JointState, topics.JOINT_STATES, self.states.append,
                                       topics.PUBLISH_QOS)
         self.node.create_subscription(PoseStamped, topics.POSE, self.poses.append,
@@ -180,7 +183,7 @@ def test_a_diverging_simulation_stops_with_exit_1_and_publishes_no_nan(processes
 
 def test_lockstep_start_waits_for_subscribers_and_pose_latency(processes, probe):
     start_sim(processes, 'mode:=lockstep', 'wait_for_subscribers:=2', 'pose_latency_steps:=3',
-              'pose_rate:=500.0')
+              'pose_rate:=500.0', 'clock_rate:=250.0')
     probe.spin_until(lambda: probe.states, 30, 'state 0')
     probe.spin_until(lambda: probe.send([1.0, 1.0]) or probe.spin_for(0.1)
                      or probe.commands.get_subscription_count(), 10, 'the sim subscribing')
@@ -200,6 +203,12 @@ def test_lockstep_start_waits_for_subscribers_and_pose_latency(processes, probe)
     model, lengths = PlanarArm(2), np.array([1.80, 0.81])
     published = [m for m in probe.poses if m.header.stamp.sec or m.header.stamp.nanosec]
     assert [step_of(m) for m in published] == [1, 3, 5, 7, 9]
+    # /clock every fourth step, stamped as that step's joint state.
+    def clock_steps():
+        return sorted({round((m.clock.sec + m.clock.nanosec * 1e-9) / DT) for m in probe.clocks})
+
+    probe.spin_until(lambda: 12 in clock_steps(), 5, '/clock of step 12')
+    assert clock_steps() == [0, 4, 8, 12]
     for pose in published:
         tip = model.forward_kinematics(positions[step_of(pose)], lengths)
         np.testing.assert_allclose([pose.pose.position.x, pose.pose.position.y], tip, atol=1e-12)
@@ -237,6 +246,7 @@ def test_sigterm_shuts_down_cleanly(processes, probe):
     ('mode:=fast', 'mode'),
     ('time_step:=1.0', 'time_step'),
     ('joint_names:=[a, b]', "joint_names: not a parameter of 'sim'; it was renamed 'joints'"),
+    ('clock_rate:=2000.0', 'clock_rate'),
     ('pose_rat:=10.0', "pose_rat: not a parameter of 'sim'; did you mean 'pose_rate'?"),
 ])
 def test_bad_parameter_exits_nonzero_naming_it(processes, override, name):
