@@ -204,6 +204,7 @@ def test_lockstep_start_waits_for_subscribers_and_pose_latency(processes, probe)
     published = [m for m in probe.poses if m.header.stamp.sec or m.header.stamp.nanosec]
     assert [step_of(m) for m in published] == [1, 3, 5, 7, 9]
     # /clock every fourth step, stamped as that step's joint state.
+
     def clock_steps():
         return sorted({round((m.clock.sec + m.clock.nanosec * 1e-9) / DT) for m in probe.clocks})
 
