@@ -96,7 +96,7 @@ def test_plant_killed_then_restarted(processes, ros_env):
                 '-p', 'mode:=realtime')
     sim = processes.python(*sim_args)
     controller = processes.python('-m', 'adaptive_regulator.nodes.regulator_node', '--ros-args',
-                                  '--params-file', PARAMS)
+                                  '--params-file', PARAMS, '-p', 'state_rate:=0.0')
     said = []
     threading.Thread(target=lambda: said.extend(controller.stdout), daemon=True).start()
     context = Context()

@@ -120,7 +120,8 @@ def test_every_transition_with_the_safe_hold_and_kept_estimates(processes, probe
     # Started unconfigured, with limits the a-priori bound ([434.7, 146.2] N m) exceeds.
     ctrl = processes.python('-m', 'adaptive_regulator.nodes.regulator_node', '--ros-args',
                             '--params-file', PARAMS, '-p', 'autostart:=false',
-                            '-p', 'effort_limits:=[10.0, 10.0]', '-p', f'estimates_file:={saved}')
+                            '-p', 'effort_limits:=[10.0, 10.0]', '-p', f'estimates_file:={saved}',
+                            '-p', 'state_rate:=0.0')   # a ~/state record for every step
     probe.spin_until(lambda: probe.js.get_subscription_count()
                      and probe.pose.get_subscription_count(), what='the controller to subscribe')
     assert probe.lifecycle('get') == (0, 'unconfigured [1]')

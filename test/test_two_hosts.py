@@ -231,7 +231,7 @@ def cut_and_restore(link, processes, ros_env, cycles):
     readers = [(sim, _collect(sim, sim_said))]
     started = time.monotonic()
     controller = start(link.ctl, '-m', 'adaptive_regulator.nodes.regulator_node', '--ros-args',
-                       '--params-file', PARAMS)
+                       '--params-file', PARAMS, '-p', 'state_rate:=0.0')   # every update
     readers.append((controller, _collect(controller, ctl_said)))
 
     def until(predicate, timeout, what):
