@@ -16,7 +16,7 @@
 Monte-Carlo robustness check: N two-link plants drawn from the parameter boxes.
 
     montecarlo [PARAMS.yaml ...] [--plants N]
-        [--duration S] [--seed S] [--chunk C] [--setpoint X Y] [--no-friction]
+        [--duration S] [--seed S] [--chunk C] [--setpoint X Y] [--friction on|off]
         [--engine compiled|numpy]
 
 All N plants run at once: by default in the compiled engine of
@@ -283,7 +283,8 @@ def main(argv=None):
     parser.add_argument('--chunk', type=int, default=5000, help='plants simulated at once')
     parser.add_argument('--setpoint', type=float, nargs=2, default=SETPOINT,
                         help='x_d [m] (default: %(default)s)')
-    parser.add_argument('--no-friction', action='store_true', help='friction-free plants')
+    parser.add_argument('--friction', choices=('on', 'off'), default='on',
+                        help='plants drawn with friction, or friction-free (default: %(default)s)')
     parser.add_argument('--engine', choices=('compiled', 'numpy'), default='compiled',
                         help='compiled: the numba kernel (tools/engine.py); numpy: '
                         'regulator.step on batched arrays (default: %(default)s)')
@@ -305,7 +306,7 @@ def main(argv=None):
         config = config.with_setpoint(args.setpoint)
         plants, estimates, q0, acceptance = draw(config, plant.link_masses, args.plants,
                                                  np.random.default_rng(args.seed),
-                                                 not args.no_friction)
+                                                 args.friction == 'on')
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
@@ -339,7 +340,7 @@ def main(argv=None):
     summary = {**report(final, settle, worst, args.duration, finite),
                'duration_s': args.duration,
                'dt_s': dt, 'seed': args.seed, 'setpoint': list(args.setpoint),
-               'friction': not args.no_friction, 'length_acceptance': acceptance,
+               'friction': args.friction == 'on', 'length_acceptance': acceptance,
                'wall_time_s': wall, 'plant_steps_per_s': args.plants * steps / wall,
                'engine': args.engine, 'workers': args.scheduler or 'local'}
     (run_folder / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
