@@ -16,12 +16,13 @@
 The PyBullet plant node: joint states, end-effector pose and /clock out, efforts in.
 
 'realtime' paces the steps to the wall clock.  'lockstep' publishes state k and
-steps when the command answering it arrives (Float64MultiArray has no stamp, so
-the first command after state k answers it); simulated time starts once
-wait_for_subscribers subscribers of /joint_states are matched, so discovery
-costs none.  In both modes a command older than command_timeout is replaced by
-zero effort.  The rules are those of stepping.Stepping; this node turns
-messages and timers into its events.
+steps when the command answering it arrives (the command names the state's
+stamp; a bare one answers the state before it); simulated time starts once
+wait_for_subscribers subscribers of /joint_states are matched and every
+reliable reader has acknowledged a copy of state 0, so discovery costs none
+and a recorder's bag starts at t = 0.  In both modes a command older than
+command_timeout is replaced by zero effort.  The rules are those of
+stepping.Stepping; this node turns messages and timers into its events.
 """
 
 from collections import deque
@@ -41,6 +42,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pybullet
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
@@ -53,6 +55,8 @@ from .pybullet_arm import PyBulletArm
 from .stepping import MAX_LAG_STEPS, MODES, Stepping
 
 WAIT_PERIOD = 0.1      # [s] lockstep: re-publish state 0 until a controller answers
+ACK_POLL = 0.01        # [s] lockstep: wait per copy of state 0 for the readers' acks
+STATE0_ACK_TIMEOUT = 10.0  # [s] lockstep: then start without them
 DIAGNOSTICS_PERIOD = 1.0   # [s, wall clock] between /diagnostics reports
 PROGRESS_PERIOD = 5.0  # [s simulated] between progress logs
 
@@ -102,6 +106,8 @@ class SimNode(Node):
                                  values['lockstep_timeout'], last_step)
         self.effort = np.zeros(self.arm.n)      # applied during the step that led to state k
         self.saturated = 0                      # commands clipped at the effort limits
+        self.state0_delivered = False           # lockstep: every reader acknowledged state 0
+        self.ack_deadline = None                # lockstep: start without the acks after it
         self.exit_code = 0
         self.progress_mark = (0, time.monotonic())
 
@@ -148,7 +154,6 @@ class SimNode(Node):
                                    f'{len(self.effort)} finite ones)', throttle_duration_sec=2.0)
             return
         started = self.stepping.started
-        ready = self.state_pub.get_subscription_count() >= self.wait_for_subscribers
         # Saturated at the limits, as a drive does (np.clip copies: rosbags may share its buffer).
         limits = self.arm.effort_limits
         command = np.clip(msg.data, -limits, limits)
@@ -162,7 +167,8 @@ class SimNode(Node):
             self.get_logger().warn('the commands name no joint-state stamp: lockstep pairs '
                                    'them by arrival, which can slip by a step (docs/nodes.md, '
                                    '"Modes")')
-        efforts = self.stepping.on_command(command, time.monotonic(), ready, answers)
+        efforts = self.stepping.on_command(command, time.monotonic(), self.state0_delivered,
+                                           answers)
         if self.stepping.started and not started:
             self.progress_mark = (self.k, time.monotonic())
             self.get_logger().info('controller answered; simulated time starts')
@@ -174,6 +180,7 @@ class SimNode(Node):
         efforts, republish = self.stepping.on_tick(time.monotonic())
         if republish:
             self.publish()
+            self.await_state0_acks()
         if self.stepping.lockstep_timeouts > timeouts:
             self.get_logger().warn(f'no command within lockstep_timeout '
                                    f'({self.stepping.lockstep_timeout} s); stepping on the '
@@ -182,6 +189,36 @@ class SimNode(Node):
             self.get_logger().warn(f'more than {MAX_LAG_STEPS} steps behind real time; '
                                    're-anchoring', throttle_duration_sec=2.0)
         self.advance(efforts)
+
+    def await_state0_acks(self):
+        """
+        Lockstep start-up: note whether every reliable reader holds a copy of state 0.
+
+        A reader counts as matched on the writer's side before its own side has matched
+        the writer, and a volatile reader never gets what was sent before that: time
+        starting on the controller's first answer left the recorder without state 0
+        (docs/recording.md).  So time starts only once enough readers are matched and
+        every reliable one acknowledged state 0, its pose and /clock.  Fast DDS asks
+        for acknowledgements with its heartbeat, every 3 s by default, so this can take
+        up to 3 s; after STATE0_ACK_TIMEOUT time starts anyway, with a warning.
+        """
+        if self.state0_delivered or \
+                self.state_pub.get_subscription_count() < self.wait_for_subscribers:
+            return
+        now = time.monotonic()
+        self.ack_deadline = self.ack_deadline or now + STATE0_ACK_TIMEOUT
+        wait = Duration(seconds=ACK_POLL)
+        if all(pub.wait_for_all_acked(wait)
+               for pub in (self.state_pub, self.pose_pub, self.clock_pub)):
+            self.state0_delivered = True
+            self.get_logger().info('state 0 acknowledged by every reliable reader; the next '
+                                   'answer starts time')
+        elif now > self.ack_deadline:
+            self.state0_delivered = True
+            self.get_logger().warn(f'a reliable reader of {topics.JOINT_STATES}, its pose or '
+                                   f'/clock did not acknowledge state 0 within '
+                                   f'{STATE0_ACK_TIMEOUT} s; starting anyway (it may miss '
+                                   'the first states)')
 
     def advance(self, efforts):
         """Apply each effort for one step, then measure and publish the new state."""

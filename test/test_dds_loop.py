@@ -49,6 +49,9 @@ def loop_and_reference(tmp_path, configs, duration):
 def test_paper_scenario_over_dds_matches_the_reference(ros_env, tmp_path):
     bag, config, trace, dds, ref = loop_and_reference(tmp_path, [BASE], 40.0)
     assert trace['samples_dropped'] == 0
+    # Every state from state 0 (t = 0) on: the plant starts time only once the recorder
+    # acknowledged state 0 (sim_bridge/sim_node.py, await_state0_acks).
+    np.testing.assert_array_equal(np.round(trace['t'] * 1e9), np.arange(40_001) * 10**6)
     assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
     assert dds['duration_s'] == pytest.approx(40.0, abs=2e-3)
     assert dds['final_error_norm'] < 1e-3

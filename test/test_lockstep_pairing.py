@@ -89,9 +89,8 @@ def test_lockstep_answers_every_state_with_its_own_command(processes):
             stamps = sorted(unique)
             lags = answer_lags(stamps, [tuple(unique[s].effort) for s in stamps],
                                [(tuple(m.data), topics.answered_stamp(m)) for m in commands])
-            # The probe may match the plant's writer a state or two after the plant matched it.
-            first = stamps[0] // 10**6
-            assert first <= 10 and stamps == [k * 10**6 for k in range(first, STEPS + 1)], start
+            # Every state from state 0 on: time starts once the probe acknowledged state 0.
+            assert stamps == [k * 10**6 for k in range(STEPS + 1)], start
             # A slip would show in every state from the start on.
             assert lags.size >= len(stamps) - 10 and not lags.any(), \
                 f'start {start}: lags {sorted(set(lags.tolist()))}'
