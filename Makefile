@@ -9,7 +9,7 @@ PYTHON ?= $(shell for p in python3.12 python3.11 python3; do \
 	command -v $$p >/dev/null && $$p -c 'import sys; sys.exit(not (3, 11) <= sys.version_info[:2] <= (3, 12))' \
 	&& echo $$p && break; done)
 
-.PHONY: demo test bench stress setup clean
+.PHONY: demo test bench stress soak load setup clean
 
 setup: $(STAMP)
 
@@ -33,6 +33,14 @@ test: $(STAMP)
 # Long repeated runs (30 lockstep starts with random delays), not part of make test.
 stress: $(STAMP)
 	$(PY) -m pytest test -m stress
+
+# Recorded soak runs (10 min real time at 1 kHz, 5 min lockstep) and the real-time loop
+# under CPU load (40 s at 1000, 500, 250 Hz); not part of make test (docs/recording.md).
+soak: $(STAMP)
+	$(VENV)/bin/soak
+
+load: $(STAMP)
+	$(VENV)/bin/soak --load
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info

@@ -24,6 +24,7 @@ import threading
 import time
 
 from adaptive_regulator.nodes import topics
+from adaptive_regulator.nodes.recorder import DEPTH
 from adaptive_regulator.tools import bag_analysis, bag_recover
 from adaptive_regulator.tools.analysis import summarize
 from adaptive_regulator.tools.bag_analysis import load_trace
@@ -350,3 +351,42 @@ def test_a_stalled_recorder_says_exactly_what_it_lost_per_topic(processes, tmp_p
     for topic in (topics.JOINT_STATES, topics.POSE, topics.COMMANDS):     # the reliable ones
         assert lost[topic] > 0 and counts[topic] + lost[topic] == 4000, (topic, counts, lost)
         assert f'{topic}: lost' in log
+
+
+BURST = '''
+import sys, time
+from adaptive_regulator.nodes import recorder
+if sys.argv[1] == 'limits':
+    recorder.use_reader_limits()
+import rclpy
+from std_msgs.msg import Float64MultiArray
+rclpy.init()
+node = rclpy.create_node('burst')
+got = []
+qos = recorder.reader_qos([])
+node.create_subscription(Float64MultiArray, '/burst', lambda m: got.append(m.data[0]), qos)
+pub = node.create_publisher(Float64MultiArray, '/burst', qos)
+while not pub.get_subscription_count():
+    time.sleep(0.01)
+for i in range(int(sys.argv[2])):       # into the reader's history, none taken yet
+    pub.publish(Float64MultiArray(data=[float(i)]))
+last = time.monotonic()
+while time.monotonic() - last < 1.0:
+    n = len(got)
+    rclpy.spin_once(node, timeout_sec=0.05)
+    last = last if len(got) == n else time.monotonic()
+print(len(got), int(got[0]), int(got[-1]))
+'''
+
+
+@pytest.mark.dds
+def test_the_recorders_readers_hold_their_depth_not_fast_dds_5000(processes):
+    """A burst of DEPTH + 2000 in one process: the newest DEPTH are kept; 5000 without."""
+    env = {k: v for k, v in processes.env.items() if k != 'FASTRTPS_DEFAULT_PROFILES_FILE'}
+    sent = DEPTH + 2000
+    out = {}
+    for mode in ('limits', 'default'):
+        proc = processes.python('-c', BURST, mode, str(sent), env=env)
+        out[mode] = proc.communicate(timeout=60)[0].split()[-3:]
+    assert out['limits'] == [str(DEPTH), str(sent - DEPTH), str(sent - 1)]
+    assert out['default'] == ['5000', '0', '4999']     # why the profile exists
