@@ -25,7 +25,7 @@ setup(
     version='0.1.0',
     packages=[package_name] + [f'{package_name}.{layer}' for layer in
                                ('core', 'params', 'nodes', 'tools')] + ['sim_bridge'],
-    package_data={f'{package_name}.nodes': ['fastdds_recorder.xml']},
+    package_data={f'{package_name}.nodes': ['fastdds_profiles.xml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

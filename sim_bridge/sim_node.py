@@ -55,7 +55,7 @@ from .pybullet_arm import PyBulletArm
 from .stepping import MAX_LAG_STEPS, MODES, Stepping
 
 WAIT_PERIOD = 0.1      # [s] lockstep: re-publish state 0 until a controller answers
-ACK_POLL = 0.01        # [s] lockstep: wait per copy of state 0 for the readers' acks
+ACK_POLL = 0.01        # [s] lockstep: wait per tick for the readers' acks of state 0
 STATE0_ACK_TIMEOUT = 10.0  # [s] lockstep: then start without them
 DIAGNOSTICS_PERIOD = 1.0   # [s, wall clock] between /diagnostics reports
 PROGRESS_PERIOD = 5.0  # [s simulated] between progress logs
@@ -178,9 +178,8 @@ class SimNode(Node):
         """Re-publish state 0, time out a missing answer, or run the real-time steps due."""
         timeouts, anchored = self.stepping.lockstep_timeouts, self.stepping.re_anchored
         efforts, republish = self.stepping.on_tick(time.monotonic())
-        if republish:
+        if republish and not self.holding_state0():
             self.publish()
-            self.await_state0_acks()
         if self.stepping.lockstep_timeouts > timeouts:
             self.get_logger().warn(f'no command within lockstep_timeout '
                                    f'({self.stepping.lockstep_timeout} s); stepping on the '
@@ -190,23 +189,27 @@ class SimNode(Node):
                                    're-anchoring', throttle_duration_sec=2.0)
         self.advance(efforts)
 
-    def await_state0_acks(self):
+    def holding_state0(self):
         """
-        Lockstep start-up: note whether every reliable reader holds a copy of state 0.
+        Lockstep start-up: return whether to hold state 0 back while its acks are awaited.
 
         A reader counts as matched on the writer's side before its own side has matched
         the writer, and a volatile reader never gets what was sent before that: time
         starting on the controller's first answer left the recorder without state 0
-        (docs/recording.md).  So time starts only once enough readers are matched and
-        every reliable one acknowledged state 0, its pose and /clock.  Fast DDS asks
-        for acknowledgements with its heartbeat, every 3 s by default, so this can take
-        up to 3 s; after STATE0_ACK_TIMEOUT time starts anyway, with a warning.
+        (docs/recording.md).  So once enough readers are matched, one more copy goes
+        out and no other until every reliable reader acknowledged it, its pose and
+        /clock (a new copy would be unacknowledged again); only then does an answer
+        start time.  The acks come with the writer's next heartbeat (0.1 s with the
+        project's Fast DDS profile, nodes/fastdds_profiles.xml).  After
+        STATE0_ACK_TIMEOUT time starts without them, with a warning.
         """
-        if self.state0_delivered or \
-                self.state_pub.get_subscription_count() < self.wait_for_subscribers:
-            return
+        if self.state0_delivered:
+            return False
         now = time.monotonic()
-        self.ack_deadline = self.ack_deadline or now + STATE0_ACK_TIMEOUT
+        if self.ack_deadline is None:
+            if self.state_pub.get_subscription_count() >= self.wait_for_subscribers:
+                self.ack_deadline = now + STATE0_ACK_TIMEOUT     # this copy reaches them all
+            return False
         wait = Duration(seconds=ACK_POLL)
         if all(pub.wait_for_all_acked(wait)
                for pub in (self.state_pub, self.pose_pub, self.clock_pub)):
@@ -219,6 +222,7 @@ class SimNode(Node):
                                    f'/clock did not acknowledge state 0 within '
                                    f'{STATE0_ACK_TIMEOUT} s; starting anyway (it may miss '
                                    'the first states)')
+        return not self.state0_delivered
 
     def advance(self, efforts):
         """Apply each effort for one step, then measure and publish the new state."""

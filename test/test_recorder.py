@@ -353,11 +353,11 @@ def test_a_stalled_recorder_says_exactly_what_it_lost_per_topic(processes, tmp_p
         assert f'{topic}: lost' in log
 
 
-BURST = '''
+BURST = """
 import sys, time
-from adaptive_regulator.nodes import recorder
+from adaptive_regulator.nodes import recorder, spin
 if sys.argv[1] == 'limits':
-    recorder.use_reader_limits()
+    spin.use_profiles()
 import rclpy
 from std_msgs.msg import Float64MultiArray
 rclpy.init()
@@ -376,7 +376,7 @@ while time.monotonic() - last < 1.0:
     rclpy.spin_once(node, timeout_sec=0.05)
     last = last if len(got) == n else time.monotonic()
 print(len(got), int(got[0]), int(got[-1]))
-'''
+"""
 
 
 @pytest.mark.dds

@@ -50,11 +50,7 @@ from .topics import TYPESTORE
 
 REPORT_EVERY = 5.0  # [s] between "still waiting" lines
 DRAIN = 0.25        # [s] of writing on after SIGINT/SIGTERM
-DEPTH = 10000       # messages each reader keeps: 10 s at 1 kHz
-# Fast DDS keeps at most 5000 samples in a reader, whatever the depth, unless a profile
-# raises its resource limits; Fast DDS 2.x (Jazzy) reads FASTRTPS_DEFAULT_PROFILES_FILE
-# (FASTDDS_DEFAULT_PROFILES_FILE is the name of Fast DDS 3).
-PROFILES = os.path.join(os.path.dirname(__file__), 'fastdds_recorder.xml')
+DEPTH = 10000       # messages each reader keeps, 10 s at 1 kHz (the limits: nodes/spin.py)
 
 
 def message_class(msgtype):
@@ -234,19 +230,9 @@ def parse_args(argv):
     return args
 
 
-def use_reader_limits():
-    """
-    Make this process's readers hold DEPTH samples, not Fast DDS's 5000 (before rclpy.init).
-
-    A profiles file the user set already is kept; it then sets the limits.
-    """
-    os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', PROFILES)
-
-
 def main(args=None):
     """Record until SIGINT or SIGTERM; return the exit code."""
     opts = parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
-    use_reader_limits()
     bag = opts.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
     print(f'bag: {os.path.abspath(bag)}', flush=True)
     # The drain writes what already arrived when the signal came, so nothing acknowledged

@@ -14,6 +14,7 @@
 
 """The one way every node here is run: init, build, spin until done or signalled, shut down."""
 
+import os
 import signal
 import sys
 import time
@@ -28,6 +29,19 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 ACK_TIMEOUT = 5.0   # [s] at most, at exit, for reliable readers to acknowledge the last samples
+# Fast DDS 2.14 (Jazzy) reads FASTRTPS_DEFAULT_PROFILES_FILE; FASTDDS_DEFAULT_PROFILES_FILE
+# is the name Fast DDS 3 reads.
+PROFILES = os.path.join(os.path.dirname(__file__), 'fastdds_profiles.xml')
+
+
+def use_profiles():
+    """
+    Load the project's Fast DDS profiles in this process (call before rclpy.init).
+
+    Readers hold their depth, not Fast DDS's 5000 samples; writers send a heartbeat
+    every 0.1 s (nodes/fastdds_profiles.xml).  A profiles file set already is kept.
+    """
+    os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', PROFILES)
 
 
 def wait_for_acks(node, timeout):
@@ -44,6 +58,8 @@ def spin_node(factory, name, args=None, drain=0.0):
     """
     Build the node with ``factory()`` and spin it; return the process exit code.
 
+    The project's Fast DDS profiles are loaded first (use_profiles).
+
     A bad parameter (ValueError, rclpy ParameterException) or a parameter file
     that rcl cannot read is logged in one line and gives exit code 2.  The exit
     code is otherwise the node's ``exit_code`` attribute (default 0).  The node
@@ -57,6 +73,12 @@ def spin_node(factory, name, args=None, drain=0.0):
     the default one (docs/performance.md); in rclpy 7.1.6 its spin() without a
     timeout never runs timers, hence the loop with a timeout.
     """
+    # Handlers first: a signal while the node is being built (a plant publishes state 0
+    # from its constructor) still ends the process cleanly.
+    stop = Future()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.done() or stop.set_result(False))
+    use_profiles()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except rclpy_implementation.RCLError as err:    # rcl cannot read the arguments or a file
@@ -69,8 +91,7 @@ def spin_node(factory, name, args=None, drain=0.0):
         rclpy.try_shutdown()
         return 2
     finished = getattr(node, 'finished', None) or Future()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: finished.done() or finished.set_result(False))
+    stop.add_done_callback(lambda _: finished.done() or finished.set_result(False))
     executor = EventsExecutor()
     executor.add_node(node)
     try:

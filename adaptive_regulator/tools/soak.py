@@ -93,7 +93,7 @@ def bag_figures(bag):
     info = info['rosbag2_bagfile_information']
     counts = {t['topic_metadata']['name']: t['message_count']
               for t in info['topics_with_message_count']}
-    lost = json.loads(info.get('custom_data', {}).get('lost_samples', '{}'))
+    lost = json.loads((info.get('custom_data') or {}).get('lost_samples', '{}'))
     stamps, lags, diagnostics = set(), [], {}
     with AnyReader([pathlib.Path(bag)], default_typestore=topics.TYPESTORE) as reader:
         wanted = (topics.JOINT_STATES, topics.DIAGNOSTICS)
@@ -166,8 +166,8 @@ def load_run(rate, seconds):
     bound = np.array(summary['torque_bound_per_joint'])
     commands, states_finite = [], True
     with AnyReader([pathlib.Path(bag)], default_typestore=topics.TYPESTORE) as reader:
-        conns = [c for c in reader.connections if c.topic in (topics.COMMANDS,
-                                                               topics.JOINT_STATES)]
+        wanted = (topics.COMMANDS, topics.JOINT_STATES)
+        conns = [c for c in reader.connections if c.topic in wanted]
         for conn, _, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == topics.COMMANDS:

@@ -1,0 +1,29 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  The Fast DDS 2.x profiles of every node here, loaded through FASTRTPS_DEFAULT_PROFILES_FILE
+  (nodes/spin.py); rmw_fastrtps applies the QoS of the code (depth, reliability, durability)
+  on top of them.
+  - Readers: Fast DDS caps a reader at 5000 samples (resource_limits.max_samples) whatever
+    the history depth; these limits let the recorder's readers hold their depth, 10 000
+    (docs/recording.md, "History").
+  - Writers: a heartbeat every 0.1 s instead of 3 s, so that reliable readers acknowledge
+    (and ask again for what they missed) within 0.1 s: the lockstep plant waits for the
+    acknowledgement of state 0 before time starts (sim_bridge/sim_node.py).
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <data_reader profile_name="adaptive_regulator_reader" is_default_profile="true">
+      <topic>
+        <resourceLimitsQos>
+          <max_samples>10000</max_samples>
+          <max_samples_per_instance>10000</max_samples_per_instance>
+        </resourceLimitsQos>
+      </topic>
+    </data_reader>
+    <data_writer profile_name="adaptive_regulator_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+    </data_writer>
+  </profiles>
+</dds>
