@@ -60,7 +60,7 @@ class RecorderCpu:
     """Follow the CPU time (utime + stime) of this process's recorder child, from /proc."""
 
     def __init__(self):
-        self.seconds = 0.0
+        self.samples = []       # (wall time [ns], CPU time [s])
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -78,13 +78,17 @@ class RecorderCpu:
                 # Fields after the ')' of the command name: ppid is the 2nd, utime the 12th.
                 fields = stat.rsplit(')', 1)[1].split()
                 if int(fields[1]) == os.getpid() and RECORDER.encode() in cmdline:
-                    self.seconds = (int(fields[11]) + int(fields[12])) / TICKS
+                    cpu = (int(fields[11]) + int(fields[12])) / TICKS
+                    self.samples.append((time.time_ns(), cpu))
 
-    def stop(self):
-        """Stop following; return the last CPU time read [s]."""
+    def stop(self, since_ns):
+        """Stop following; return the CPU time [s] the recorder used after ``since_ns``."""
         self._stop.set()
         self._thread.join()
-        return self.seconds
+        if not self.samples:
+            return 0.0
+        before = [cpu for t, cpu in self.samples if t <= since_ns]
+        return self.samples[-1][1] - (before[-1] if before else 0.0)
 
 
 def bag_figures(bag):
@@ -94,13 +98,14 @@ def bag_figures(bag):
     counts = {t['topic_metadata']['name']: t['message_count']
               for t in info['topics_with_message_count']}
     lost = json.loads((info.get('custom_data') or {}).get('lost_samples', '{}'))
-    stamps, lags, diagnostics = set(), [], {}
+    stamps, lags, diagnostics, first = set(), [], {}, None
     with AnyReader([pathlib.Path(bag)], default_typestore=topics.TYPESTORE) as reader:
         wanted = (topics.JOINT_STATES, topics.DIAGNOSTICS)
         conns = [c for c in reader.connections if c.topic in wanted]
         for conn, received, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
             sent = topics.stamp_ns(msg.header.stamp)
+            first = first or received
             if conn.topic == topics.JOINT_STATES:
                 stamps.add(sent)
                 continue
@@ -111,7 +116,8 @@ def bag_figures(bag):
                 if status.name.endswith(': plant'):
                     diagnostics.setdefault('samples', []).append(
                         {kv.key: float(kv.value) for kv in status.values})
-    return counts, lost, np.array(sorted(stamps)), np.array(lags), diagnostics.get('samples', [])
+    return (counts, lost, np.array(sorted(stamps)), np.array(lags),
+            diagnostics.get('samples', []), first)
 
 
 def soak_run(mode, seconds, rate=1000.0):
@@ -125,11 +131,14 @@ def soak_run(mode, seconds, rate=1000.0):
                        timeout=120 + 20 * seconds,
                        plant_args=['-p', f'mode:={mode}', '-p', f'time_step:={1.0 / rate}',
                                    '-p', f'pose_rate:={rate}'])
+    except RuntimeError:
+        cpu.stop(0)
+        raise
     finally:
-        recorder_cpu = cpu.stop()
         claim.close()
     wall = time.perf_counter() - start
-    counts, lost, stamps, lags, _ = bag_figures(bag)
+    counts, lost, stamps, lags, _, first = bag_figures(bag)
+    recorder_cpu = cpu.stop(first)  # from its first message on: start-up left out
     steps = round(seconds * rate)
     recorded = np.round(stamps * rate * 1e-9).astype(int)
     messages = sum(counts.values())
@@ -139,9 +148,12 @@ def soak_run(mode, seconds, rate=1000.0):
         'joint_states_recorded': int(len(recorded)),
         'first_state_recorded': int(recorded[0]),
         'states_missing': int(steps + 1 - len(np.unique(recorded))),
+        # The real-time plant steps from its start on, before the recorder has matched it.
+        'states_missing_after_the_first': int(recorded[-1] - recorded[0] + 1
+                                              - len(np.unique(recorded))),
         'lost_samples_reported': lost,
         'messages_recorded': messages,
-        'recorder_cpu_s': recorder_cpu,
+        'recorder_cpu_s': round(recorder_cpu, 2),
         'recorder_cpu_us_per_message': round(recorder_cpu / messages * 1e6, 1),
         'recorder_lag_s': {'p50': round(float(np.percentile(lags, 50)), 4),
                            'p99': round(float(np.percentile(lags, 99)), 4),
@@ -162,7 +174,7 @@ def load_run(rate, seconds):
     setup = load_scenario(find_config(CONFIG))
     trace = load_trace(bag, setup.config, setup.plant)
     summary = summarize(trace, setup.config)
-    _, _, _, _, diagnostics = bag_figures(bag)
+    diagnostics = bag_figures(bag)[4]
     bound = np.array(summary['torque_bound_per_joint'])
     commands, states_finite = [], True
     with AnyReader([pathlib.Path(bag)], default_typestore=topics.TYPESTORE) as reader:
