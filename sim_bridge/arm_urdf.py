@@ -15,7 +15,6 @@
 """URDF of a planar n-link arm of uniform rods, revolute about z, moving in the x-y plane."""
 
 from adaptive_regulator.params.build import urdf_file
-import yourdfpy
 
 # Mass 0 marks the fixed base (PyBullet warns about a link without inertial data).
 _BASE = """<?xml version="1.0"?>
@@ -82,6 +81,7 @@ def root_link(values):
     """Return the name of the root link of the plant's URDF (the built-in arm's is 'base')."""
     if not values['urdf_path']:
         return 'base'
+    import yourdfpy     # here: most of a node's start-up, not needed by the built-in arm
     robot = yourdfpy.URDF.load(urdf_file(values['urdf_path']), load_meshes=False,
                                build_scene_graph=False, load_collision_meshes=False).robot
     children = {joint.child for joint in robot.joints}

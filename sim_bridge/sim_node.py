@@ -130,7 +130,7 @@ class SimNode(Node):
         # and the true arm as markers for viewers without /tf: a timer, off the step path.
         self.create_publisher(String, topics.ROBOT_DESCRIPTION, topics.DESCRIPTION_QOS).publish(
             String(data=robot_description(values)))
-        self.marker_pub = self.create_publisher(MarkerArray, '~/markers', 10)
+        self.marker_pub = self.create_publisher(MarkerArray, '~/markers', markers.DEPTH)
         self.create_timer(1.0 / markers.RATE, self.publish_markers)
         self.get_logger().info(
             f'mode {self.mode}, dt {self.dt} s, joints {self.joint_names}, friction '

@@ -20,8 +20,26 @@ import subprocess
 import sys
 import time
 
+from adaptive_regulator.tools.analysis import summarize
 from adaptive_regulator.tools.processes import claim_domain
+from adaptive_regulator.tools.reference import simulate
+from adaptive_regulator.tools.scenario import load_scenario
 import pytest
+
+PAPER = 'config/paper_two_link.yaml'
+
+
+def reference_run(*paths, duration):
+    """Return (config, plant, trace, summary) of the reference simulation of ``paths``."""
+    config, est, plant, q0, qdot0, dt, *_ = load_scenario(*paths)
+    trace = simulate(config, est, plant, q0, qdot0, dt, duration)
+    return config, plant, trace, summarize(trace, config)
+
+
+@pytest.fixture(scope='session')
+def paper_reference():
+    """The paper scenario's 40 s in the reference simulation, run once per session."""
+    return reference_run(PAPER, duration=40.0)
 
 
 @pytest.fixture

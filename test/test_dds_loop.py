@@ -23,8 +23,8 @@ from adaptive_regulator.nodes import topics
 from adaptive_regulator.tools.analysis import summarize
 from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
 from adaptive_regulator.tools.demo import RECORDED, run_demo
-from adaptive_regulator.tools.reference import simulate
 from adaptive_regulator.tools.scenario import load_scenario
+from conftest import reference_run
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
@@ -35,19 +35,19 @@ BASE = 'config/paper_two_link.yaml'
 TOOL = 'config/unknown_tool_length.yaml'
 
 
-def loop_and_reference(tmp_path, configs, duration):
-    """Run the DDS loop and the reference simulation on the same YAML; return both."""
+def loop(tmp_path, configs, duration):
+    """Run the DDS loop on the YAML; return the bag, config, trace and summary."""
     bag = run_demo(configs, duration, tmp_path, int(os.environ['ROS_DOMAIN_ID']),
                    timeout=60 + 10 * duration)
-    config, est, plant, q0, qdot0, dt, *_ = load_scenario(*configs)
+    config, _, plant, *_ = load_scenario(*configs)
     trace = load_trace(bag, config, plant)
-    reference = summarize(simulate(config, est, plant, q0, qdot0, dt, duration), config)
-    return bag, config, trace, summarize(trace, config), reference
+    return bag, config, trace, summarize(trace, config)
 
 
 @pytest.mark.dds
-def test_paper_scenario_over_dds_matches_the_reference(ros_env, tmp_path):
-    bag, config, trace, dds, ref = loop_and_reference(tmp_path, [BASE], 40.0)
+def test_paper_scenario_over_dds_matches_the_reference(ros_env, tmp_path, paper_reference):
+    bag, config, trace, dds = loop(tmp_path, [BASE], 40.0)
+    ref = paper_reference[3]
     assert trace['samples_dropped'] == 0
     # Every state from state 0 (t = 0) on: the plant starts time only once the recorder
     # acknowledged state 0 (sim_bridge/sim_node.py, await_state0_acks).
@@ -69,7 +69,8 @@ def test_paper_scenario_over_dds_matches_the_reference(ros_env, tmp_path):
 
 @pytest.mark.dds
 def test_unknown_tool_length_still_converges(ros_env, tmp_path):
-    bag, config, trace, dds, ref = loop_and_reference(tmp_path, [BASE, TOOL], 25.0)
+    bag, config, trace, dds = loop(tmp_path, [BASE, TOOL], 25.0)
+    ref = reference_run(BASE, TOOL, duration=25.0)[3]
     assert config.phi_j_box.contains(np.array([1.8, 0.972]))   # the box holds the truth
     assert dds['initial_error_norm'] > 0.1
     assert dds['final_error_norm'] < 1e-3

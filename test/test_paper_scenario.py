@@ -14,25 +14,17 @@
 
 """The Sec. V scenario in the reference simulation: Lyapunov decrease, convergence, bounds."""
 
-from adaptive_regulator.tools.analysis import summarize
-from adaptive_regulator.tools.reference import simulate
-from adaptive_regulator.tools.scenario import load_scenario
+from conftest import PAPER, reference_run
 import numpy as np
 import pytest
 
-BASE = 'config/paper_two_link.yaml'
 FRICTION = 'config/paper_two_link_friction.yaml'
 
 
-def run(*paths, duration):
-    config, est, plant, q0, qdot0, dt, *_ = load_scenario(*paths)
-    trace = simulate(config, est, plant, q0, qdot0, dt, duration)
-    return config, plant, trace, summarize(trace, config)
-
-
-@pytest.fixture(scope='module')
-def friction_free():
-    return run(BASE, duration=40.0)
+@pytest.fixture
+def friction_free(paper_reference):
+    """The 40 s run, shared with test_dds_loop.py (conftest.py)."""
+    return paper_reference
 
 
 def test_lyapunov_function_never_increases(friction_free):
@@ -68,7 +60,7 @@ def test_estimates_stay_in_their_boxes(friction_free):
 
 def test_static_friction_arm_rests_only_where_friction_holds_the_torque():
     """Dead band (docs/design.md): at rest Y = 0, so -Jhat^T Kp Tanh(e) must be within F_s."""
-    config, plant, trace, summary = run(BASE, FRICTION, duration=20.0)
+    config, plant, trace, summary = reference_run(PAPER, FRICTION, duration=20.0)
     at_rest = np.all(trace['qdot'] == 0.0, axis=1)
     stays = at_rest[:-1] & at_rest[1:]             # at rest at k and still at rest at k+1
     starts = at_rest[:-1] & ~at_rest[1:]            # at rest at k, moving at k+1

@@ -36,7 +36,6 @@ beyond tip_link, say) are ignored.
 """
 
 import numpy as np
-import yourdfpy
 
 from .errors import ConfigError, vector
 from .models import RobotModel, signum
@@ -92,6 +91,9 @@ class UrdfArm(RobotModel):
     def __init__(self, *, urdf_path, base_link, tip_link, tool_offset=(0.0, 0.0, 0.0),
                  kinematic_parameters=None, camera_rotation=np.eye(3), gravity=9.81,
                  friction=False, samples=128, seed=0):
+        # Imported here: yourdfpy pulls in trimesh and scipy, most of a node's start-up
+        # time, which the built-in arm does not need (docs/testing.md).
+        import yourdfpy
         robot = yourdfpy.URDF.load(urdf_path, load_meshes=False,
                                    build_scene_graph=False, load_collision_meshes=False).robot
         self.urdf_path, self.base_link = str(urdf_path), base_link

@@ -26,6 +26,9 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 RATE = 30.0         # [Hz, wall clock] off the 1 kHz control path: a timer of its own
+# Writer history: 10 s at RATE, as the 1 kHz topics keep 10 s (topics.PUBLISH_QOS); with 10,
+# a recorder 0.3 s behind lost markers (the 10-min soak, docs/recording.md).
+DEPTH = 300
 LINK_WIDTH = 0.02   # [m]
 JOINT_SIZE = 0.05   # [m]
 POINT_SIZE = 0.06   # [m]

@@ -87,7 +87,7 @@ class RegulatorNode(LifecycleNode):
                                               topics.PUBLISH_QOS)
         self._state_pub = self.create_publisher(Float64MultiArray, '~/state', topics.PUBLISH_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
-        self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 10)
+        self._marker_pub = self.create_publisher(MarkerArray, '~/markers', markers.DEPTH)
         # The pose first: when both are ready, executors take them in creation order,
         # and the plant publishes the pose of step k before its joint state.
         topics.subscribe_decoded(self, PoseStamped, topics.POSE, self._on_pose,

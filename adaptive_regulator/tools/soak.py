@@ -176,7 +176,7 @@ def load_run(rate, seconds):
     summary = summarize(trace, setup.config)
     diagnostics = bag_figures(bag)[4]
     bound = np.array(summary['torque_bound_per_joint'])
-    commands, states_finite = [], True
+    commands, states_finite, applied = [], True, {}
     with AnyReader([pathlib.Path(bag)], default_typestore=topics.TYPESTORE) as reader:
         wanted = (topics.COMMANDS, topics.JOINT_STATES)
         conns = [c for c in reader.connections if c.topic in wanted]
@@ -187,9 +187,19 @@ def load_run(rate, seconds):
             else:
                 states_finite &= bool(np.isfinite(msg.position).all()
                                       and np.isfinite(msg.velocity).all())
+                applied[topics.stamp_ns(msg.header.stamp)] = tuple(msg.effort)
     commands = np.array(commands)
+    # The watchdog: each state carries the effort of the step before it, which is either
+    # a command the controller sent or the zero of a command older than command_timeout.
+    efforts = [applied[k] for k in sorted(applied)]
+    sent = set(map(tuple, commands.tolist()))
+    zero = np.array([not any(e) for e in efforts])
+    active = np.flatnonzero(~zero)
+    watched = zero[active[0]:] if active.size else zero[:0]    # from the first command on
+    edges = np.diff(np.concatenate([[0], watched.astype(int), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     missed = [d['missed_periods_per_s'] for d in diagnostics]
-    zero = [d['zero_effort_steps_per_s'] for d in diagnostics]
+    zero_rates = [d['zero_effort_steps_per_s'] for d in diagnostics]
     last = diagnostics[-1] if diagnostics else {}
     return {
         'rate_hz': rate, 'wall_s': figures['wall_s'], 'bag': bag,
@@ -198,8 +208,13 @@ def load_run(rate, seconds):
         'all_finite': bool(np.isfinite(commands).all()) and states_finite,
         'missed_periods_per_s': {'mean': round(float(np.mean(missed)), 1),
                                  'max': round(float(np.max(missed)), 1)},
-        'zero_effort_steps_per_s': {'mean': round(float(np.mean(zero)), 1),
-                                    'max': round(float(np.max(zero)), 1)},
+        'zero_effort_steps_per_s': {'mean': round(float(np.mean(zero_rates)), 1),
+                                    'max': round(float(np.max(zero_rates)), 1)},
+        'applied_is_a_command_or_zero': all(e in sent or not any(e) for e in efforts),
+        'watchdog_episodes_after_the_first_command': int(len(starts)),
+        'watchdog_longest_episode_steps': int(max((e - b for b, e in zip(starts, ends)),
+                                                  default=0)),
+        'safe_commands': int(np.count_nonzero(~commands.any(axis=1))),
         'zero_effort_steps': int(last.get('zero_effort_steps', 0)),
         'steps': int(last.get('step', 0)),
         'real_time_factor_min': round(min(d['real_time_factor'] for d in diagnostics), 2),
