@@ -31,7 +31,8 @@ to step with, in order, and whether to re-publish state 0.
   after it.  A stamped command that answers another state (a late answer to a
   re-published state 0, or to a state already stepped on the watchdog) is
   dropped: the pairing cannot slip.  Simulated time starts with the first
-  command once enough subscribers are matched; until then state 0 is
+  command once the node reports its readers ready (enough subscribers matched,
+  and state 0 acknowledged by the reliable ones); until then state 0 is
   re-published.  A state whose answer does not come within ``lockstep_timeout``
   is stepped on the watchdog's effort.
 - Duration: after ``last_step`` steps nothing more is stepped.
