@@ -38,7 +38,7 @@ def reference_run(*paths, duration):
 
 @pytest.fixture(scope='session')
 def paper_reference():
-    """The paper scenario's 40 s in the reference simulation, run once per session."""
+    """Return the paper scenario's 40 s in the reference simulation, run once per session."""
     return reference_run(PAPER, duration=40.0)
 
 

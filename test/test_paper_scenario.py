@@ -23,7 +23,7 @@ FRICTION = 'config/paper_two_link_friction.yaml'
 
 @pytest.fixture
 def friction_free(paper_reference):
-    """The 40 s run, shared with test_dds_loop.py (conftest.py)."""
+    """Return the 40 s run, shared with test_dds_loop.py (conftest.py)."""
     return paper_reference
 
 
