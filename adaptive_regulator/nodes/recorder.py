@@ -50,6 +50,7 @@ from .topics import TYPESTORE
 
 REPORT_EVERY = 5.0  # [s] between "still waiting" lines
 DRAIN = 0.25        # [s] of writing on after SIGINT/SIGTERM
+DEPTH = 10000       # messages each reader keeps, 10 s at 1 kHz (the limits: nodes/spin.py)
 
 
 def message_class(msgtype):
@@ -90,7 +91,7 @@ def reader_qos(offers):
     latched = bool(offers) and all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL
                                    for o in offers)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=10000,
+        history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
