@@ -73,16 +73,24 @@ def generate_launch_description():
     from launch import LaunchDescription
     from launch.actions import (DeclareLaunchArgument, ExecuteProcess, OpaqueFunction,
                                 SetEnvironmentVariable)
-    from launch.conditions import IfCondition
+    from launch.conditions import IfCondition, UnlessCondition
     from launch.substitutions import EnvironmentVariable, LaunchConfiguration
     from launch_ros.actions import Node
 
-    params_file = LaunchConfiguration('params_file')
-    nodes = [Node(package=PACKAGE, executable=executable, name=name, output='screen',
-                  parameters=[params_file]) for executable, name in NODES]
+    params_file, recording = LaunchConfiguration('params_file'), LaunchConfiguration('record')
+    nodes = []
+    for executable, name in NODES:
+        # Recorded, the controller keeps a ~/state record per update, which `analyze`
+        # needs (state_rate 0, docs/recording.md); otherwise the file's state_rate holds.
+        variants = [({}, [])] if executable != 'controller' else [
+            ({'condition': UnlessCondition(recording)}, []),
+            ({'condition': IfCondition(recording)}, [{'state_rate': 0.0}])]
+        nodes += [Node(package=PACKAGE, executable=executable, name=name, output='screen',
+                       parameters=[params_file, *extra], **condition)
+                  for condition, extra in variants]
     record = ExecuteProcess(
         cmd=['ros2', 'bag', 'record', '-o', LaunchConfiguration('bag'), *RECORDED_TOPICS],
-        output='screen', condition=IfCondition(LaunchConfiguration('record')))
+        output='screen', condition=IfCondition(recording))
     share = get_package_share_directory(PACKAGE)
     rviz = ExecuteProcess(cmd=['rviz2', '-d', os.path.join(share, RVIZ_CONFIG)], output='screen',
                           condition=IfCondition(LaunchConfiguration('rviz')))

@@ -71,7 +71,7 @@ def stub_launch(monkeypatch, installed=(PACKAGE,)):
     names = {'launch': ['LaunchDescription'],
              'launch.actions': ['DeclareLaunchArgument', 'ExecuteProcess', 'LogInfo',
                                 'OpaqueFunction', 'SetEnvironmentVariable'],
-             'launch.conditions': ['IfCondition'],
+             'launch.conditions': ['IfCondition', 'UnlessCondition'],
              'launch.substitutions': ['EnvironmentVariable', 'LaunchConfiguration'],
              'launch_ros.actions': ['Node']}
     for module_name, members in names.items():
@@ -104,13 +104,19 @@ def test_description_starts_installed_nodes_on_the_shipped_parameters(monkeypatc
     arguments = {a.args[0]: a.kwargs for a in actions
                  if isinstance(a, classes['DeclareLaunchArgument'])}
     params = yaml.safe_load(pathlib.Path(arguments['params_file']['default_value']).read_text())
-    assert sorted(n.kwargs['executable'] for n in nodes) == ['controller', 'sim']
+    assert sorted(n.kwargs['executable'] for n in nodes) == ['controller', 'controller', 'sim']
     for node in nodes:
         module, function = scripts[node.kwargs['executable']].split(':')
         assert callable(getattr(importlib.import_module(module), function))
         assert node.kwargs['package'] == 'adaptive_regulator'
-        assert node.kwargs['parameters'] == [classes['LaunchConfiguration']('params_file')]
+        assert node.kwargs['parameters'][0] == classes['LaunchConfiguration']('params_file')
         assert 'ros__parameters' in params[node.kwargs['name']]
+    # One controller: the file's state_rate, or with record:=true a record per update.
+    recording = classes['LaunchConfiguration']('record')
+    variants = [(n.kwargs.get('condition'), n.kwargs['parameters'][1:]) for n in nodes
+                if n.kwargs['executable'] == 'controller']
+    assert variants == [(classes['UnlessCondition'](recording), []),
+                        (classes['IfCondition'](recording), [{'state_rate': 0.0}])]
     # The recorder takes every topic the two nodes publish.
     controller = next(n.kwargs['name'] for n in nodes if n.kwargs['executable'] == 'controller')
     record = next(a for a in actions if isinstance(a, classes['ExecuteProcess']))
