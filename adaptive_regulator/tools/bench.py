@@ -351,11 +351,10 @@ def montecarlo_rates(plants=20000, seconds=1.0, numpy_plants=5000, numpy_seconds
     start = time.perf_counter()
     engine.run_chunk(config, batch, est, q0, dt, steps)
     compiled = plants * steps / (time.perf_counter() - start)
-    pieces = -(-plants // montecarlo.PIECE)
     with pool() as executor:            # the path of montecarlo and tune: local workers
-        engine.run_pieces(executor, config, batch, est, q0, dt, 2, pieces)   # start them
+        engine.run_pieces(executor, config, batch, est, q0, dt, 2)   # start them
         start = time.perf_counter()
-        engine.run_pieces(executor, config, batch, est, q0, dt, steps, pieces)
+        engine.run_pieces(executor, config, batch, est, q0, dt, steps)
         workers = plants * steps / (time.perf_counter() - start)
     sub = slice(0, numpy_plants)
     steps = int(round(numpy_seconds / dt)) + 1

@@ -47,6 +47,7 @@ TOLERANCE = 1e-3        # the 1 mm of montecarlo.TOLERANCE (docs/comparison.md)
 
 
 BLOCK = 8               # plants stepped in lockstep per thread: independent chains overlap
+PIECE = 64              # plants per task handed to a worker (tools/workers.py)
 
 
 # fastmath without 'nnan'/'ninf' (a NaN must stay visible) and without 'reassoc' (the sums
@@ -211,14 +212,17 @@ def run_task(task):
     return run_chunk(*task)
 
 
-def run_pieces(executor, config, plants, estimates, q0, dt, steps, pieces):
+def run_pieces(executor, config, plants, estimates, q0, dt, steps, pieces=None):
     """
     Run the plants in ``pieces`` slices mapped over ``executor``; return run_chunk's result.
+
+    By default, slices of at most PIECE plants.
 
     Each plant is independent of the others, so the result does not depend on the split.
     """
     from ..core.regulator import Estimates
     from .workers import split
+    pieces = pieces or -(-len(q0) // PIECE)
     tasks = [(config, plants[sl], Estimates(estimates.phi_hat[sl], estimates.phi_j_hat[sl]),
               q0[sl], dt, steps) for sl in split(len(q0), pieces)]
     parts = list(executor.map(run_task, tasks))

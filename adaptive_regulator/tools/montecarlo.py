@@ -62,7 +62,6 @@ REACH_MARGIN = 0.1
 SETPOINT = (1.2, 0.5)
 # Converged: |e| < 1 mm from the settle time on, for at least the last HOLD seconds.
 TOLERANCE, HOLD = 1e-3, 1.0
-PIECE = 64          # plants per task handed to a worker (tools/workers.py)
 
 
 class BoundExceeded(RuntimeError):
@@ -214,8 +213,8 @@ def run(config, plants, estimates, q0, dt, duration, chunk, controller_class=Dix
 
     ``engine`` 'numpy' runs regulator.step on batched arrays (``controller_class``),
     'compiled' the numba kernel of tools/engine.py (the same loop, DixonRegulator only),
-    in this process or, given ``executor`` (tools/workers.py), in pieces of PIECE plants
-    on its workers.
+    in this process or, given ``executor`` (tools/workers.py), in pieces of
+    engine.PIECE plants on its workers.
 
     Returns per-plant arrays (final_error, settle_time (nan if never), peak_tau,
     finite) and the worst peak / bound ratio per joint over the finite plants.
@@ -236,7 +235,7 @@ def run(config, plants, estimates, q0, dt, duration, chunk, controller_class=Dix
             args = (config, plants[sl], est, q0[sl], dt, steps)
             final[sl], last_above, peak[sl], finite[sl], _ = (
                 compiled.run_chunk(*args) if executor is None else
-                compiled.run_pieces(executor, *args, -(-(sl.stop - sl.start) // PIECE)))
+                compiled.run_pieces(executor, *args))
             bound = torque_bound_per_joint(config)
             if progress:
                 progress(sl, duration)

@@ -61,7 +61,6 @@ RANGES = {'kp': (1.0, 1e3), 'kv': (1e-2, 1e3), 'epsilon': (1e-4, 10.0),
           'gamma_dynamic': (1e-4, 1e5), 'gamma_kinematic': (1e-9, 1e1)}
 GAINS = tuple(RANGES)
 HELD_OUT_SEED_OFFSET = 1_000_003        # the held-out draw's seed: --seed + this
-PIECE = 64              # plants per task handed to a worker (tools/workers.py)
 STAGES = 5              # slices of the search draw, each followed by a pruning decision
 KEEP_PERCENT = 25.0     # a trial below the best quarter at a slice is pruned ...
 PRUNE_AFTER = 10        # ... once this many trials have finished (docs/tuning.md)
@@ -143,8 +142,7 @@ def simulate(config, draw, dt, steps, executor=None):
         return urdf_trials.run(config, plants, est, q0, dt, steps, executor)
     if executor is None:
         return engine.run_chunk(config, plants, est, q0, dt, steps)
-    return engine.run_pieces(executor, config, plants, est, q0, dt, steps,
-                             -(-len(q0) // PIECE))
+    return engine.run_pieces(executor, config, plants, est, q0, dt, steps)
 
 
 def figures(config, draw, result, dt, duration):
