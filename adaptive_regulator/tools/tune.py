@@ -274,7 +274,7 @@ def search(config, draws, dt, duration, trials, seed, log, progress=None, execut
     Run the Optuna study over ``draws`` (one per friction case); return (gains, study).
 
     ``log`` gets one dict per trial (trials.jsonl).  Infeasible candidates (bound over
-    the limits) are scored without simulation and marked by the constraint.  A feasible
+    the limits) are scored below every feasible one, without simulation.  A feasible
     one runs its plants in ``stages`` slices; after each, Optuna's PercentilePruner
     stops it if its score so far is below the best quarter of the earlier trials at that
     slice (docs/tuning.md, "Pruning").
@@ -331,7 +331,7 @@ def search(config, draws, dt, duration, trials, seed, log, progress=None, execut
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     pruner = optuna.pruners.PercentilePruner(KEEP_PERCENT, n_startup_trials=PRUNE_AFTER)
     study = optuna.create_study(direction='maximize', sampler=sampler, pruner=pruner)
-    # The input gains first, when they fit the search ranges: the search starts from them.
+    # Trial 0 is the input gains (clipped into the ranges), so they compete as a candidate.
     start_gains = {}
     box = ranges(config)
     for name, values in gains_of(config).items():
