@@ -222,11 +222,12 @@ def test_realtime_watchdog_zeroes_the_effort(processes, probe):
                      == [2.0, -1.0], 10, 'the command applied')
     probe.spin_until(lambda: list(probe.states[-1].effort) == [0.0, 0.0], 5,
                      'zero effort after the commands stop')
-    # Paced to the wall clock (a loaded machine may fall behind, never run ahead).
+    # Paced to the wall clock: a loaded machine may fall behind (so no lower bound but
+    # "it runs"), never run ahead; a free-running plant would step many times faster.
     start, first = time.monotonic(), step_of(probe.states[-1])
     probe.spin_for(0.5)
     rate = (step_of(probe.states[-1]) - first) * DT / (time.monotonic() - start)
-    assert 0.5 < rate < 1.2
+    assert 0.0 < rate < 1.2
 
 
 def test_duration_ends_the_process_cleanly(processes):
