@@ -220,16 +220,11 @@ def run_pieces(executor, config, plants, estimates, q0, dt, steps, pieces=None):
 
     Each plant is independent of the others, so the result does not depend on the split.
     """
-    from ..core.regulator import Estimates
-    from .workers import split
+    from .workers import join, split, take
     pieces = pieces or -(-len(q0) // PIECE)
-    tasks = [(config, plants[sl], Estimates(estimates.phi_hat[sl], estimates.phi_j_hat[sl]),
-              q0[sl], dt, steps) for sl in split(len(q0), pieces)]
-    parts = list(executor.map(run_task, tasks))
-    final, last, peak, finite = (np.concatenate([p[i] for p in parts]) for i in range(4))
-    est = Estimates(np.concatenate([p[4].phi_hat for p in parts]),
-                    np.concatenate([p[4].phi_j_hat for p in parts]))
-    return final, last, peak, finite, est
+    tasks = [(config, *take(plants, estimates, q0, sl), dt, steps)
+             for sl in split(len(q0), pieces)]
+    return join(list(executor.map(run_task, tasks)))
 
 
 _WARM = {}

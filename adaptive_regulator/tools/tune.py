@@ -49,7 +49,7 @@ import yaml
 from . import engine, montecarlo, urdf_trials
 from .runs import new_run_dir
 from .scenario import find_config, load_scenario
-from .workers import pool, split
+from .workers import join, pool, split, take
 from ..core.bounds import bound_breakdown
 from ..core.errors import ConfigError
 from ..core.models import TwoLinkArm
@@ -123,12 +123,6 @@ def gains_of(config):
             'gamma_kinematic': config.gamma_kinematic.tolist()}
 
 
-def take(draw, index):
-    """Return the plants ``index`` (a slice) of ``draw`` (plants, estimates, q0)."""
-    plants, est, q0 = draw
-    return plants[index], Estimates(est.phi_hat[index], est.phi_j_hat[index]), q0[index]
-
-
 def simulate(config, draw, dt, steps, executor=None):
     """
     Run the plants of ``draw`` for ``steps`` samples; return engine.run_chunk's result.
@@ -173,13 +167,6 @@ def evaluate(config, draw, dt, duration, executor=None):
     """Run the plants of ``draw`` (plants, estimates, q0) for ``duration``; return figures."""
     steps = int(round(duration / dt)) + 1
     return figures(config, draw, simulate(config, draw, dt, steps, executor), dt, duration)
-
-
-def _join(results):
-    """Concatenate simulate results of consecutive slices of one draw."""
-    est = Estimates(np.concatenate([r[4].phi_hat for r in results]),
-                    np.concatenate([r[4].phi_j_hat for r in results]))
-    return tuple(np.concatenate([r[i] for r in results]) for i in range(4)) + (est,)
 
 
 def _moved(start, end, box):
@@ -300,9 +287,9 @@ def search(config, draws, dt, duration, trials, seed, log, progress=None, execut
         done = [[] for _ in draws]
         for stage, sl in enumerate(slices):
             for results, draw in zip(done, draws):
-                results.append(simulate(candidate, take(draw, sl), dt, steps, executor))
+                results.append(simulate(candidate, take(*draw, sl), dt, steps, executor))
             upto = slice(0, sl.stop)
-            each = [figures(candidate, take(draw, upto), _join(results), dt, duration)
+            each = [figures(candidate, take(*draw, upto), join(results), dt, duration)
                     for results, draw in zip(done, draws)]
             value = score(each, duration, sl.stop)
             record.update({'converged': min(f['converged'] for f in each),

@@ -52,7 +52,7 @@ from sim_bridge.pybullet_arm import PyBulletArm
 
 from . import montecarlo
 from .scenario import load_scenario
-from .workers import pool, split
+from .workers import join, pool, split, take
 from ..core.regulator import Estimates, step
 
 CHUNK = 16              # plants per chunk: about 50 us of controller per plant-step
@@ -211,14 +211,9 @@ def run(config, plants, estimates, q0, dt, steps, executor=None, chunk=CHUNK):
     many chunks as cores, when there are as many plants, so that no worker idles.
     """
     parts = split(len(q0), max(-(-len(q0) // chunk), os.cpu_count() or 1))
-    tasks = [(config, plants[sl], Estimates(estimates.phi_hat[sl], estimates.phi_j_hat[sl]),
-              q0[sl], dt, steps) for sl in parts]
-    results = [run_chunk(*task) for task in tasks] if executor is None else \
-        [job.result() for job in [executor.submit(run_chunk, *task) for task in tasks]]
-    final, last, peak, finite = (np.concatenate([r[k] for r in results]) for k in range(4))
-    end = Estimates(np.concatenate([r[4].phi_hat for r in results]),
-                    np.concatenate([r[4].phi_j_hat for r in results]))
-    return final, last, peak, finite, end
+    tasks = [(config, *take(plants, estimates, q0, sl), dt, steps) for sl in parts]
+    return join([run_chunk(*task) for task in tasks] if executor is None else
+                [job.result() for job in [executor.submit(run_chunk, *task) for task in tasks]])
 
 
 def main(argv=None):

@@ -27,6 +27,7 @@ import os
 import numpy as np
 
 from ..core.errors import ConfigError
+from ..core.regulator import Estimates
 
 CONNECT_TIMEOUT = 10.0     # [s] to reach a Dask scheduler
 
@@ -56,6 +57,19 @@ def pool(scheduler=None, workers=None):
                           '`dask worker ADDRESS --nthreads 1` (docs/tuning.md)') from None
     with client:
         yield client.get_executor()
+
+
+def take(plants, estimates, q0, index):
+    """Return the plants ``index`` (a slice) of a draw: (plants, estimates, q0)."""
+    return (plants[index], Estimates(estimates.phi_hat[index], estimates.phi_j_hat[index]),
+            q0[index])
+
+
+def join(results):
+    """Concatenate run_chunk results (final, last, peak, finite, estimates) of slices."""
+    est = Estimates(np.concatenate([r[4].phi_hat for r in results]),
+                    np.concatenate([r[4].phi_j_hat for r in results]))
+    return tuple(np.concatenate([r[i] for r in results]) for i in range(4)) + (est,)
 
 
 def split(count, parts):
