@@ -21,6 +21,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <!-- pip dependencies, with no rosdep key named here (an unknown key would make
        `rosdep install` fail): pybullet==3.2.7, rosbags==0.11.9 and yourdfpy==0.0.60,
        pinned in requirements.txt; `pip install pybullet==3.2.7 rosbags==0.11.9

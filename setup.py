@@ -52,6 +52,7 @@ setup(
             'bench = adaptive_regulator.tools.bench:main',
             'bound = adaptive_regulator.tools.bound:main',
             'tune = adaptive_regulator.tools.tune:main',
+            'verdict = adaptive_regulator.tools.verdict:main',
             'lifecycle = adaptive_regulator.tools.lifecycle:main',
             'soak = adaptive_regulator.tools.soak:main',
         ],

@@ -17,7 +17,7 @@
 from dataclasses import replace
 
 from adaptive_regulator.core.regulator import DixonRegulator, Estimates
-from adaptive_regulator.tools import engine, montecarlo
+from adaptive_regulator.tools import engine, families, montecarlo
 from adaptive_regulator.tools.scenario import load_scenario
 import numpy as np
 import pytest
@@ -93,3 +93,24 @@ def test_run_with_the_compiled_engine_equals_the_numpy_run(paper):
         montecarlo.run(config, plants, est, q0, dt, 0.1, 16, engine='compiled',
                        controller_class=type('Other', (DixonRegulator,), {}))
     assert isinstance(est, Estimates)
+
+
+@pytest.mark.parametrize('name', sorted(families.FAMILIES))
+def test_each_family_matches_the_regulator_step_path(paper, name):
+    """Turned camera, bent tool (phi_J = [a, b]), wide box, per-plant x_d: the same 2 s."""
+    config, masses, dt = paper
+    fam = families.FAMILIES[name]
+    sim_lengths = np.array([1.8, 0.81])
+    base = replace(config, gamma_kinematic=np.array([0.5, 0.2]))    # the b terms move
+    cfg = families.controller_config(base, fam, sim_lengths)
+    plants, est, q0, _ = montecarlo.draw(base, masses, 24, np.random.default_rng(11),
+                                         fam=fam, sim_lengths=sim_lengths)
+    assert cfg.phi_j_box.contains(est.phi_j_hat)
+    if plants.kinematics is not None:
+        assert cfg.phi_j_box.contains(plants.kinematics)
+    ref = montecarlo.run_chunk(DixonRegulator(montecarlo.at_setpoints(cfg, plants), est),
+                               plants, q0, dt, 2001)
+    out = engine.run_chunk(cfg, plants, est, q0, dt, 2001)
+    assert np.abs(out[0] - ref[0]).max() <= 1e-9
+    np.testing.assert_allclose(out[2], ref[2], rtol=0, atol=1e-9)
+    assert out[4].phi_j_hat.shape == est.phi_j_hat.shape == (24, cfg.model.p2)

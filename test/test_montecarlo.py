@@ -122,6 +122,20 @@ def test_command_reports_figures(tmp_path, monkeypatch, capsys):
     assert run_line.startswith('run folder: ') and json.loads(printed) == summary
 
 
+@pytest.mark.parametrize('engine', ['compiled', 'numpy'])
+def test_command_runs_a_family(tmp_path, monkeypatch, engine):
+    """--family camera60: the true [a, b] and the check against the rotated box's bound."""
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    assert montecarlo.main(['--plants', '12', '--duration', '0.5', '--family', 'camera60',
+                            '--engine', engine, '--workers', '1']) == 0
+    folder = next(tmp_path.iterdir())
+    assert json.loads((folder / 'summary.json').read_text())['family'] == 'camera60'
+    rows = np.genfromtxt(folder / 'plants.csv', delimiter=',', names=True)
+    angle = np.arctan2(rows['true_b1'], rows['true_a1'])
+    np.testing.assert_allclose(np.arctan2(rows['true_b2'], rows['true_a2']), angle)
+    assert np.all(np.abs(angle) <= np.radians(60.0)) and np.ptp(angle) > 0.5
+
+
 def test_convergence_needs_the_error_to_stay_below_1mm_for_the_hold_time():
     final = np.array([1e-4, 1e-4, 1e-4, 5e-3])
     settle = np.array([2.0, 19.5, np.nan, np.nan])

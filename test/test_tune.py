@@ -167,6 +167,20 @@ def test_command_writes_the_run_folder(tmp_path, monkeypatch, capsys):
     assert 'trial 5/5' in capsys.readouterr().err
 
 
+def test_a_family_whose_box_is_not_the_yamls_writes_no_tuned_yaml(tmp_path, monkeypatch):
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    limits = tmp_path / 'limits.yaml'
+    limits.write_text(yaml.safe_dump({'regulator': {'ros__parameters': {
+        'effort_limits': [450.0, 150.0]}}}))
+    assert tune.main([PAPER, str(limits), '--plants', '6', '--holdout', '6', '--duration', '2',
+                      '--trials', '3', '--family', 'camera30', '--workers', '1']) == 0
+    folder = next(p for p in tmp_path.iterdir() if p.is_dir())
+    summary = json.loads((folder / 'summary.json').read_text())
+    assert summary['family'] == 'camera30' and len(summary['gains']['gamma_kinematic']) == 4
+    assert not (folder / 'tuned.yaml').exists()
+    assert 'No tuned.yaml: family camera30' in (folder / 'tune.md').read_text()
+
+
 def test_estimates_type_is_kept(paper):
     assert isinstance(paper[1][1], Estimates)
 

@@ -24,8 +24,8 @@ from ..core.bounds import torque_bound_eq29, torque_bound_per_joint
 
 
 def settle_time(t, err_norm, tol):
-    """Return the first time after which err_norm stays below tol, or None."""
-    above = np.flatnonzero(err_norm >= tol)
+    """Return the first time after which err_norm stays below tol, or None (a NaN is above)."""
+    above = np.flatnonzero(~(np.asarray(err_norm) < tol))
     if above.size == 0:
         return float(t[0])
     if above[-1] + 1 >= len(t):

@@ -17,13 +17,18 @@ A compiled (numba) batch engine for the Monte-Carlo loop of the planar two-link 
 
 The readable definition of the law is core/regulator.py; this is the same
 loop written out per plant and per component so that numba can compile it
-(docs/performance.md, "Compiled Monte-Carlo engine").  Per sample k, as
-montecarlo.advance does with regulator.step and TwoLinkBatch.step:
+(docs/performance.md, "Compiled Monte-Carlo engine").  The kernel works in the
+phi_J layout of RotatedPlanarArm, phi_J = [a1, a2, b1, b2]; the 'two_link'
+model (phi_J = [L1, L2]) is its case b = 0, run with the b terms skipped.
+Per sample k, as montecarlo.advance does with regulator.step and
+TwoLinkBatch.step:
 
-- x = h(q; L) with the true lengths, e = x - x_d (eq. 3, 10);
+- x = sum_j [a_j cos s_j - b_j sin s_j, a_j sin s_j + b_j cos s_j] with the
+  plant's true phi_J, e = x - x_d (eq. 3, 10; x_d may differ per plant);
 - Y = diag(sgn(qdot)) or diag(tanh(qdot / v_s)) (eq. 6 with phi = [Fs1, Fs2]);
-  Y_J(q, xi) = [[a, b], [0, b]], a = c1 xi2 - s1 xi1, b = c12 xi2 - s12 xi1
-  (eq. 50), with xi = Tanh(e) and xi = Kp Tanh(e);
+  Y_J(q, xi) = [[ra1, ra12, rb1, rb12], [0, ra12, 0, rb12]] with
+  ra = c xi2 - s xi1 and rb = -c xi1 - s xi2 at s_1 = q1 and s_12 = q1 + q2
+  (eq. 50 and RotatedPlanarArm.Y_J), with xi = Tanh(e) and xi = Kp Tanh(e);
 - Omega_o = -Gamma0 Y^T (qdot + eps Jhat^T Tanh(e)), Omega_1 = Gamma1
   Y_J(q, Kp Tanh(e))^T qdot (eq. 15, signs of docs/design.md), one Euler step
   of dt clipped into the boxes (eq. 14, corrected 16; dt = 0 at k = 0);
@@ -54,22 +59,22 @@ PIECE = 64              # plants per task handed to a worker (tools/workers.py)
 # keep regulator.step's order): FMA contraction, x / y as x * (1 / y), the sign of zero.
 @numba.njit(parallel=True, cache=True, error_model='numpy',
             fastmath={'contract', 'nsz', 'arcp'})
-def _kernel(lengths, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
-            lo, hi, loj, hij, v_s, dt, steps, tol):   # pragma: no cover (compiled)
-    n = lengths.shape[0]
+def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
+            lo, hi, loj, hij, v_s, dt, steps, tol, rotated):   # pragma: no cover (compiled)
+    n = kin.shape[0]
     final = np.empty(n)
     last_above = np.full(n, -1, dtype=np.int64)
     peak = np.zeros((n, 2))
     finite = np.ones(n, dtype=np.bool_)
     phi_out = np.empty((n, 2))
-    phij_out = np.empty((n, 2))
+    phij_out = np.empty((n, 4))
     tol2 = tol * tol
     blocks = (n + BLOCK - 1) // BLOCK
     for blk in numba.prange(blocks):
         first = blk * BLOCK
         count = min(BLOCK, n - first)
-        # State of the block's plants: q1 q2 w1 w2 | f1 f2 h1 h2 | p1 p2 | e2sum
-        st = np.zeros((BLOCK, 11))
+        # State of the block's plants: q1 q2 w1 w2 | f1 f2 h1 h2 | p1 p2 | e2sum | hb1 hb2
+        st = np.zeros((BLOCK, 13))
         last = np.full(BLOCK, -1, dtype=np.int64)
         ok = np.ones(BLOCK, dtype=np.bool_)
         for j in range(count):
@@ -77,19 +82,22 @@ def _kernel(lengths, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
             st[j, 0], st[j, 1] = q0[i, 0], q0[i, 1]
             st[j, 4], st[j, 5] = phi0[i, 0], phi0[i, 1]
             st[j, 6], st[j, 7] = phij0[i, 0], phij0[i, 1]
+            st[j, 11], st[j, 12] = phij0[i, 2], phij0[i, 3]
         for k in range(steps):
             h = 0.0 if k == 0 else dt
             for j in range(count):
                 i = first + j
                 q1, q2, w1, w2 = st[j, 0], st[j, 1], st[j, 2], st[j, 3]
                 f1, f2, h1, h2 = st[j, 4], st[j, 5], st[j, 6], st[j, 7]
-                l1, l2 = lengths[i, 0], lengths[i, 1]
                 s1, co1 = np.sin(q1), np.cos(q1)
                 sin2, cos2 = np.sin(q2), np.cos(q2)
                 s12 = s1 * cos2 + co1 * sin2        # sin(q1 + q2), cos(q1 + q2) by the
                 co12 = co1 * cos2 - s1 * sin2       # addition theorems: 4 trig calls, not 6
-                e1 = l1 * co1 + l2 * co12 - xd[0]
-                e2 = l1 * s1 + l2 * s12 - xd[1]
+                e1 = kin[i, 0] * co1 + kin[i, 1] * co12 - xd[i, 0]
+                e2 = kin[i, 0] * s1 + kin[i, 1] * s12 - xd[i, 1]
+                if rotated:
+                    e1 -= kin[i, 2] * s1 + kin[i, 3] * s12
+                    e2 += kin[i, 2] * co1 + kin[i, 3] * co12
                 t1, t2 = _tanh(e1), _tanh(e2)
                 sgn1, sgn2 = np.sign(w1), np.sign(w2)
                 if v_s > 0.0:
@@ -104,6 +112,15 @@ def _kernel(lengths, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
                 # Eq. (15) at the current estimates, then eq. (14) with the clip of (16).
                 j1 = a_t * h1 + b_t * h2
                 j2 = b_t * h2
+                hb1, hb2 = st[j, 11], st[j, 12]
+                c_k = d_k = 0.0
+                if rotated:
+                    c_t = -co1 * t1 - s1 * t2
+                    d_t = -co12 * t1 - s12 * t2
+                    c_k = -co1 * k1 - s1 * k2
+                    d_k = -co12 * k1 - s12 * k2
+                    j1 += c_t * hb1 + d_t * hb2
+                    j2 += d_t * hb2
                 o1 = -g0[0] * (sg1 * (w1 + eps * j1))
                 o2 = -g0[1] * (sg2 * (w2 + eps * j2))
                 r1 = g1[0] * (a_k * w1)
@@ -115,6 +132,12 @@ def _kernel(lengths, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
                 # Eq. (11).
                 tau1 = sg1 * f1 - (a_k * h1 + b_k * h2) - kv[0] * _tanh(w1)
                 tau2 = sg2 * f2 - b_k * h2 - kv[1] * _tanh(w2)
+                if rotated:
+                    hb1 = _clip(hb1 + h * (g1[2] * (c_k * w1)), loj[2], hij[2])
+                    hb2 = _clip(hb2 + h * (g1[3] * (d_k * w1 + d_k * w2)), loj[3], hij[3])
+                    tau1 -= c_k * hb1 + d_k * hb2
+                    tau2 -= d_k * hb2
+                    st[j, 11], st[j, 12] = hb1, hb2
                 st[j, 8] = _peak(st[j, 8], abs(tau1))
                 st[j, 9] = _peak(st[j, 9], abs(tau2))
                 err2 = e1 * e1 + e2 * e2        # |e|^2 >= tol^2: |e| >= 1 mm, no hypot call
@@ -144,11 +167,12 @@ def _kernel(lengths, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
             last_above[i] = last[j]
             peak[i, 0], peak[i, 1] = st[j, 8], st[j, 9]
             fin = ok[j]
-            for c in range(10):
+            for c in range(13):
                 fin = fin and np.isfinite(st[j, c])
             finite[i] = fin
             phi_out[i, 0], phi_out[i, 1] = st[j, 4], st[j, 5]
             phij_out[i, 0], phij_out[i, 1] = st[j, 6], st[j, 7]
+            phij_out[i, 2], phij_out[i, 3] = st[j, 11], st[j, 12]
     return final, last_above, peak, finite, phi_out, phij_out
 
 
@@ -183,20 +207,34 @@ def run_chunk(config, plants, estimates, q0, dt, steps):
     """
     Run ``plants`` (TwoLinkBatch) under ``config`` for ``steps`` samples from rest at q0.
 
-    Returns (final |e|, last index with |e| >= 1 mm, peak |tau| (N, 2), finite (N,),
-    final Estimates), as montecarlo.run_chunk does for the regulator.step path.
+    ``config.model`` is TwoLinkArm or RotatedPlanarArm(2); the plants' true phi_J
+    (``plants.kinematics``) and x_d (``plants.setpoints``) default to their link
+    lengths and the config's setpoint.  Returns (final |e|, last index with
+    |e| >= 1 mm, peak |tau| (N, 2), finite (N,), final Estimates), as
+    montecarlo.run_chunk does for the regulator.step path.
     """
     from ..core.regulator import Estimates
-    c = np.column_stack(plants._c)
+    n, p2 = len(q0), config.model.p2
     f = np.ascontiguousarray
+
+    def four(values, fill=0.0):     # phi_J-sized rows into the kernel's [a1, a2, b1, b2]
+        values = np.asarray(values, dtype=float)
+        out = np.full(values.shape[:-1] + (4,), fill)
+        out[..., :p2] = values
+        return out
+
+    kin = plants.lengths if plants.kinematics is None else plants.kinematics
+    xd = np.broadcast_to(config.setpoint, (n, 2)) if plants.setpoints is None \
+        else plants.setpoints
     final, last, peak, finite, phi, phij = _kernel(
-        f(plants.lengths, dtype=float), f(c, dtype=float), f(plants.coulomb_friction, dtype=float),
-        f(estimates.phi_hat, dtype=float), f(estimates.phi_j_hat, dtype=float),
-        f(q0, dtype=float), config.setpoint.astype(float), config.kp, config.kv,
-        float(config.epsilon), config.gamma_dynamic, config.gamma_kinematic,
-        config.phi_box.lower, config.phi_box.upper, config.phi_j_box.lower,
-        config.phi_j_box.upper, float(config.sign_smoothing), float(dt), int(steps), TOLERANCE)
-    return final, last, peak, finite, Estimates(phi, phij)
+        four(kin), f(np.column_stack(plants._c), dtype=float),
+        f(plants.coulomb_friction, dtype=float), f(estimates.phi_hat, dtype=float),
+        four(estimates.phi_j_hat), f(q0, dtype=float), f(xd, dtype=float), config.kp,
+        config.kv, float(config.epsilon), config.gamma_dynamic, four(config.gamma_kinematic),
+        config.phi_box.lower, config.phi_box.upper, four(config.phi_j_box.lower),
+        four(config.phi_j_box.upper), float(config.sign_smoothing), float(dt), int(steps),
+        TOLERANCE, p2 == 4)
+    return final, last, peak, finite, Estimates(phi, phij[:, :p2])
 
 
 def run_task(task):
@@ -234,10 +272,10 @@ def warm_up():
     """Compile (or load from the cache) the kernel once per process; return the seconds taken."""
     if 'seconds' not in _WARM:
         start = time.perf_counter()
-        z2, z1 = np.zeros((1, 2)), np.zeros(2)
-        one = np.ones(2)
-        _kernel(np.ones((1, 2)), np.ones((1, 3)), z2, z2, np.ones((1, 2)), z2, z1, one, one,
-                1.0, one, one, z1, one, z1, 2 * one, 0.0, 1e-3, 2, TOLERANCE)
+        z2, z1, one = np.zeros((1, 2)), np.zeros(2), np.ones(2)
+        z4, one4 = np.zeros(4), np.ones((1, 4))
+        _kernel(one4, np.ones((1, 3)), z2, z2, one4, z2, z2, one, one, 1.0, one, z4,
+                z1, one, z4, 2 * one4[0], 0.0, 1e-3, 2, TOLERANCE, True)
         _WARM['seconds'] = time.perf_counter() - start
     return _WARM['seconds']
 

@@ -15,7 +15,7 @@
 """
 Monte-Carlo robustness check: N two-link plants drawn from the parameter boxes.
 
-    montecarlo [PARAMS.yaml ...] [--plants N]
+    montecarlo [PARAMS.yaml ...] [--plants N] [--family NAME]
         [--duration S] [--seed S] [--chunk C] [--setpoint X Y] [--friction on|off]
         [--engine compiled|numpy]
 
@@ -23,6 +23,9 @@ All N plants run at once: by default in the compiled engine of
 tools/engine.py (numba; the same loop written per component), with
 ``--engine numpy`` through the core's regulator.step on batched arrays (one
 row per plant); the plant is the closed-form two-link arm of PlanarPlant.
+``--family`` picks what the plants vary (tools/families.py: a turned camera,
+a bent tool, a wide length box, x_d across the workspace; default 'paper',
+the YAML's boxes).
 Every torque sample is checked against the controller's a-priori bound;
 the command exits with status 1 if one exceeds it.  A NaN or Inf anywhere
 in a plant's trace makes that plant a counted failure: it never counts as
@@ -34,7 +37,7 @@ settled, is left out of the peak / bound ratio, is listed in
 import argparse
 import contextlib
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import functools
 import json
 import sys
@@ -43,7 +46,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import engine as compiled
+from . import engine as compiled, families
 from .runs import new_run_dir
 from .scenario import load_scenario
 from .workers import pool
@@ -60,6 +63,7 @@ REACH_MARGIN = 0.1
 # |x_d| = 1.3 m lies inside the workspace of most of the Sec. V length box; the
 # paper's x_d (2.60 m) is reachable only from its 3.0 m corner.
 SETPOINT = (1.2, 0.5)
+PAPER = families.FAMILIES['paper']
 # Converged: |e| < 1 mm from the settle time on, for at least the last HOLD seconds.
 TOLERANCE, HOLD = 1e-3, 1.0
 
@@ -86,12 +90,17 @@ class TwoLinkBatch:
     lengths, masses, coulomb_friction are (N, 2).  M(q) = [[c0 + 2 c1 cos q2,
     c2 + c1 cos q2], [c2 + c1 cos q2, c2]] with c0 = m1 L1^2 / 3 + m2 L1^2 + c2,
     c1 = m2 L1 L2 / 2, c2 = m2 L2^2 / 3; friction F_s sgn(qdot) with sgn(0) = 0
-    and the semi-implicit Euler step of PlanarPlant ('sign' model).
+    and the semi-implicit Euler step of PlanarPlant ('sign' model).  ``kinematics``
+    (N, p2), optional, is the true phi_J in the controller model's layout when it is
+    not the lengths (a turned camera, a bent tool: tools/families.py); ``setpoints``
+    (N, 2), optional, a per-plant x_d.
     """
 
     lengths: np.ndarray
     masses: np.ndarray
     coulomb_friction: np.ndarray
+    kinematics: np.ndarray = None
+    setpoints: np.ndarray = None
 
     def __post_init__(self):
         """Precompute the constant inertia coefficients c0, c1, c2."""
@@ -102,8 +111,11 @@ class TwoLinkBatch:
 
     def __getitem__(self, index):
         """Return the plants selected by ``index`` (a slice or index array)."""
+        def pick(values):
+            return None if values is None else values[index]
         return TwoLinkBatch(self.lengths[index], self.masses[index],
-                            self.coulomb_friction[index])
+                            self.coulomb_friction[index], pick(self.kinematics),
+                            pick(self.setpoints))
 
     def step(self, q, qdot, tau, dt):
         """Advance every arm one step of dt; return the new (q, qdot)."""
@@ -124,28 +136,38 @@ class TwoLinkBatch:
 
 def advance(controller, plants, q, qdot, dt, first=False):
     """One closed-loop sample: measure x, compute tau, step the plants; return q, qdot, tau, e."""
-    x = controller.config.model.forward_kinematics(q, plants.lengths)
+    truth = plants.lengths if plants.kinematics is None else plants.kinematics
+    x = controller.config.model.forward_kinematics(q, truth)
     tau, e = controller.step(q, qdot, x, 0.0 if first else dt)
     q, qdot = plants.step(q, qdot, tau, dt)
     return q, qdot, tau, e
 
 
-def draw(config, sim_masses, count, rng, friction=True):
+def draw(config, sim_masses, count, rng, friction=True, fam=PAPER, sim_lengths=None):
     """
-    Return (plants, estimates, q0, acceptance) for ``count`` random plants.
+    Return (plants, estimates, q0, acceptance) for ``count`` random plants of family ``fam``.
 
     Lengths and friction are uniform in the estimate boxes (the truth may be
-    anywhere in them), lengths rejected unless x_d is REACH_MARGIN inside the
-    workspace; masses per MASS_RANGE; estimates uniform in the boxes; q0 uniform
-    in [-pi, pi)^2, at rest.
+    anywhere in them; the length box is the family's, tools/families.py), lengths
+    rejected unless x_d is REACH_MARGIN inside the workspace (with the family's own
+    x_d per plant: unless the workspace is); masses per MASS_RANGE; estimates
+    uniform in the boxes; q0 uniform in [-pi, pi)^2, at rest.  Then the family's
+    draws: the true phi_J of a turned camera or bent tool, the per-plant x_d.
+    ``config`` is the two-link one; the estimates come in the layout of
+    families.controller_config(config, fam, sim_lengths) (``sim_lengths``: the
+    sim's, for a family that scales the box).
     """
-    box, reach = config.phi_j_box, np.linalg.norm(config.setpoint)
+    lower, upper = families.length_box(config, fam, sim_lengths)
+    reach = np.linalg.norm(config.setpoint)
     accepted, tried = [], 0
     while sum(len(a) for a in accepted) < count:
-        lengths = rng.uniform(box.lower, box.upper, (count, 2))
+        lengths = rng.uniform(lower, upper, (count, 2))
         tried += count
-        ok = ((np.abs(lengths[:, 0] - lengths[:, 1]) + REACH_MARGIN <= reach)
-              & (reach <= lengths.sum(1) - REACH_MARGIN))
+        if fam.setpoints:
+            ok = lengths.min(1) > REACH_MARGIN
+        else:
+            ok = ((np.abs(lengths[:, 0] - lengths[:, 1]) + REACH_MARGIN <= reach)
+                  & (reach <= lengths.sum(1) - REACH_MARGIN))
         accepted.append(lengths[ok])
     acceptance = sum(len(a) for a in accepted) / tried
     lengths = np.concatenate(accepted)[:count]
@@ -156,9 +178,19 @@ def draw(config, sim_masses, count, rng, friction=True):
             raise ValueError('phi_lower: a friction-free plant lies outside the phi box')
         fs = np.zeros_like(fs)
     estimates = Estimates(rng.uniform(config.phi_box.lower, config.phi_box.upper, (count, 2)),
-                          rng.uniform(box.lower, box.upper, (count, 2)))
+                          families.initial_kinematic(fam, rng.uniform(lower, upper,
+                                                                      (count, 2))))
     q0 = rng.uniform(-np.pi, np.pi, (count, 2))
-    return TwoLinkBatch(lengths, masses, fs), estimates, q0, acceptance
+    kinematics = families.true_kinematics(fam, lengths, rng)
+    x_d = families.setpoints(lengths, REACH_MARGIN, rng) if fam.setpoints else None
+    return TwoLinkBatch(lengths, masses, fs, kinematics, x_d), estimates, q0, acceptance
+
+
+def at_setpoints(config, plants):
+    """Return ``config`` with the plants' own x_d (N, 2) as its setpoint, if they have one."""
+    if plants.setpoints is None:
+        return config
+    return replace(config, setpoint=plants.setpoints)
 
 
 def run_chunk(controller, plants, q0, dt, steps, progress=None):
@@ -240,7 +272,7 @@ def run(config, plants, estimates, q0, dt, duration, chunk, controller_class=Dix
             if progress:
                 progress(sl, duration)
         else:
-            ctrl = controller_class(config, est)
+            ctrl = controller_class(at_setpoints(config, plants[sl]), est)
             final[sl], last_above, peak[sl], finite[sl] = run_chunk(
                 ctrl, plants[sl], q0[sl], dt, steps,
                 progress and functools.partial(progress, sl))
@@ -284,6 +316,8 @@ def main(argv=None):
                         help='x_d [m] (default: %(default)s)')
     parser.add_argument('--friction', choices=('on', 'off'), default='on',
                         help='plants drawn with friction, or friction-free (default: %(default)s)')
+    parser.add_argument('--family', choices=tuple(families.FAMILIES), default='paper',
+                        help='what the plants vary (docs/verdict.md; default: %(default)s)')
     parser.add_argument('--engine', choices=('compiled', 'numpy'), default='compiled',
                         help='compiled: the numba kernel (tools/engine.py); numpy: '
                         'regulator.step on batched arrays (default: %(default)s)')
@@ -302,10 +336,11 @@ def main(argv=None):
         if plant.friction_model != 'sign' or plant.gravity or np.any(plant.viscous_friction):
             raise ValueError("friction_model: the Monte-Carlo plant is horizontal, with 'sign' "
                              'Coulomb friction only')
-        config = config.with_setpoint(args.setpoint)
-        plants, estimates, q0, acceptance = draw(config, plant.link_masses, args.plants,
+        base, fam = config.with_setpoint(args.setpoint), families.FAMILIES[args.family]
+        config = families.controller_config(base, fam, plant.link_lengths)
+        plants, estimates, q0, acceptance = draw(base, plant.link_masses, args.plants,
                                                  np.random.default_rng(args.seed),
-                                                 args.friction == 'on')
+                                                 args.friction == 'on', fam, plant.link_lengths)
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
@@ -339,17 +374,25 @@ def main(argv=None):
     summary = {**report(final, settle, worst, args.duration, finite),
                'duration_s': args.duration,
                'dt_s': dt, 'seed': args.seed, 'setpoint': list(args.setpoint),
-               'friction': args.friction == 'on', 'length_acceptance': acceptance,
+               'friction': args.friction == 'on', 'family': args.family,
+               'length_acceptance': acceptance,
                'wall_time_s': wall, 'plant_steps_per_s': args.plants * steps / wall,
                'engine': args.engine, 'workers': args.scheduler or 'local'}
     (run_folder / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     with open(run_folder / 'plants.csv', 'w', newline='', encoding='utf-8') as stream:
         writer = csv.writer(stream)
+        extra, columns = [], []
+        if plants.kinematics is not None:       # the true [a1, a2, b1, b2] of the family
+            extra.append(plants.kinematics)
+            columns += [f'true_{name}' for name in config.model.phi_j_names]
+        if plants.setpoints is not None:
+            extra.append(plants.setpoints)
+            columns += ['x_d1', 'x_d2']
         writer.writerow(['L1', 'L2', 'm1', 'm2', 'Fs1', 'Fs2', 'final_error_m',
-                         'settle_time_s', 'peak_tau1', 'peak_tau2', 'finite'])
+                         'settle_time_s', 'peak_tau1', 'peak_tau2', 'finite'] + columns)
         writer.writerows(np.column_stack([plants.lengths, plants.masses,
                                           plants.coulomb_friction, final, settle,
-                                          peak, finite]).tolist())
+                                          peak, finite] + extra).tolist())
     print(json.dumps(summary, indent=2))
     print(f'{wall:.1f} s wall, {summary["plant_steps_per_s"]:.3g} plant-steps/s; converged '
           f'{summary["converged_fraction"]:.1%}; worst peak / bound '

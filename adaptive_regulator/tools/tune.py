@@ -17,13 +17,14 @@ Gain tuning over the uncertainty boxes: the gains that settle most plants inside
 
     tune PARAMS.yaml [MORE.yaml ...] [--plants N] [--holdout N] [--duration T]
         [--trials K] [--seed S] [--setpoint X Y] [--friction on|off|both] [--nominal]
-        [--workers N | --scheduler tcp://HOST:PORT]
+        [--family NAME] [--workers N | --scheduler tcp://HOST:PORT]
 
 Optuna's CMA-ES sampler (seeded: same seed, same result) searches kp per task
 axis, kv per joint, epsilon, Gamma0 and Gamma1 per entry, all on log scales
 (docs/tuning.md).  A candidate whose a-priori bound (core/bounds.py) exceeds
 effort_limits is never simulated: it scores below every feasible one, by its
-excess.  The others run on N plants drawn as `montecarlo` draws them, in the
+excess.  The others run on N plants drawn as `montecarlo` draws them (of one
+scenario family, tools/families.py), in the
 compiled engine (tools/engine.py) on local worker processes or a Dask
 cluster (tools/workers.py), in slices after each of which a poor trial is
 pruned; the objective is the fraction that settle to 1 mm within T (the
@@ -46,7 +47,7 @@ import numpy as np
 import optuna
 import yaml
 
-from . import engine, montecarlo, urdf_trials
+from . import engine, families, montecarlo, urdf_trials
 from .runs import new_run_dir
 from .scenario import find_config, load_scenario
 from .workers import join, pool, split, take
@@ -66,9 +67,9 @@ KEEP_PERCENT = 25.0     # a trial below the best quarter at a slice is pruned ..
 PRUNE_AFTER = 10        # ... once this many trials have finished (docs/tuning.md)
 
 
-def ranges(config):
+def ranges(config, fixed=()):
     """
-    Return {parameter name: (lower, upper)} of the search, per entry.
+    Return {parameter name: (lower, upper)} of the search, per entry; none for ``fixed`` gains.
 
     The upper ends of kp and kv are cut to what the limits can hold at all (the bound
     is at least dynamic + kv, and at least dynamic + ||Kp|| kinematic per unit): a
@@ -80,6 +81,8 @@ def ranges(config):
     room = None if config.effort_limits is None else config.effort_limits - b.dynamic
     out = {}
     for name, size in sizes.items():
+        if name in fixed:
+            continue
         lo, hi = RANGES[name]
         for i in range(size):
             upper = hi
@@ -93,19 +96,31 @@ def ranges(config):
     return out
 
 
-def sample(trial, config):
-    """Return the gains of one Optuna trial as {name: array}."""
+def sample(trial, config, fixed=None):
+    """Return the gains of one Optuna trial as {name: array}; ``fixed`` ones as given."""
     values = {key: trial.suggest_float(key, lo, hi, log=True)
-              for key, (lo, hi) in ranges(config).items()}
-    return _gains_from(values, config)
+              for key, (lo, hi) in ranges(config, fixed or {}).items()}
+    return _gains_from(values, config, fixed)
 
 
-def _gains_from(values, config):
-    """Return {gain: array} from Optuna's flat {name or name_i: value}."""
+def _gains_from(values, config, fixed=None):
+    """Return {gain: array} from Optuna's flat {name or name_i: value}, plus ``fixed``."""
     sizes = {'kp': config.model.m, 'kv': config.model.n, 'epsilon': 1,
              'gamma_dynamic': config.model.p, 'gamma_kinematic': config.model.p2}
-    return {name: np.array([values[name] if size == 1 else values[f'{name}_{i}']
-                            for i in range(size)]) for name, size in sizes.items()}
+    fixed = fixed or {}
+    return {name: np.asarray(fixed[name], float) if name in fixed else
+            np.array([values[name] if size == 1 else values[f'{name}_{i}']
+                      for i in range(size)]) for name, size in sizes.items()}
+
+
+def _flat(gains, box):
+    """Return Optuna's flat {name or name_i: value} of ``gains``, clipped into ``box``."""
+    out = {}
+    for name, values in gains.items():
+        values = np.ravel(values)
+        keys = [name] if len(values) == 1 else [f'{name}_{i}' for i in range(len(values))]
+        out.update({k: float(np.clip(v, *box[k])) for k, v in zip(keys, values) if k in box})
+    return out
 
 
 def with_gains(config, gains):
@@ -199,11 +214,20 @@ def static(config, draw, friction_guess):
     return held, (plants, Estimates(phi, est.phi_j_hat), q0)
 
 
-def nominal_draw(plant, estimates, q0):
-    """Return the YAML's own nominal scenario (the sim: plant, the initial estimates) as a draw."""
-    return (montecarlo.TwoLinkBatch(plant.link_lengths[None], plant.link_masses[None],
-                                    plant.coulomb_friction[None]),
-            Estimates(estimates.phi_hat[None], estimates.phi_j_hat[None]), q0[None])
+def nominal_draw(plant, estimates, q0, fam=montecarlo.PAPER, phi_j_box=None):
+    """
+    Return the YAML's own nominal scenario (the sim: plant, the initial estimates) as a draw.
+
+    In a family's layout (tools/families.py): camera and tool straight (b = 0), the
+    length estimate clipped into the family's ``phi_j_box``.
+    """
+    lengths = plant.link_lengths[None]
+    phi_j = families.initial_kinematic(fam, estimates.phi_j_hat[None])
+    return (montecarlo.TwoLinkBatch(lengths, plant.link_masses[None],
+                                    plant.coulomb_friction[None],
+                                    families.initial_kinematic(fam, lengths)),
+            Estimates(estimates.phi_hat[None],
+                      phi_j if phi_j_box is None else phi_j_box.clip(phi_j)), q0[None])
 
 
 def adaptation_kept(gains, moved=None):
@@ -244,21 +268,26 @@ class Progress:
                     and t.state == optuna.trial.TrialState.COMPLETE]
         best = max(complete, key=lambda t: t.value) if complete else None
         text = (f'best {best.user_attrs["converged"]:.1%} settled, p95 '
-                f'{_fmt(best.user_attrs["p95"])} s (trial {best.number})') if best else \
+                f'{fmt(best.user_attrs["p95"])} s (trial {best.number})') if best else \
             'no feasible trial finished yet'
         print(f'trial {done}/{self.trials} ({pruned} pruned): {text}; {elapsed:.0f} s '
               f'elapsed, about {elapsed / done * (self.trials - done):.0f} s left',
               file=self.stream or sys.stderr, flush=True)
 
 
-def _fmt(value):
+def fmt(value):
+    """Return a figure to 2 decimals, or 'n/a' for None (never settled)."""
     return 'n/a' if value is None else f'{value:.2f}'
 
 
 def search(config, draws, dt, duration, trials, seed, log, progress=None, executor=None,
-           stages=STAGES):
+           stages=STAGES, fixed=None, start=()):
     """
     Run the Optuna study over ``draws`` (one per friction case); return (gains, study).
+
+    ``fixed`` ({gain: values}) are not searched (tools/verdict.py switches an adaptation
+    off with a Gamma of 0).  ``start`` (gain sets) are tried first, after the input gains;
+    CMA-ES's initial mean is the first of them (else the centre of the ranges).
 
     ``log`` gets one dict per trial (trials.jsonl).  Infeasible candidates (bound over
     the limits) are scored below every feasible one, without simulation.  A feasible
@@ -272,7 +301,7 @@ def search(config, draws, dt, duration, trials, seed, log, progress=None, execut
     slices = split(plants, stages)
 
     def objective(trial):
-        gains = sample(trial, config)
+        gains = sample(trial, config, fixed)
         candidate = with_gains(config, gains)
         bound = bound_breakdown(candidate).total
         excess = float(np.max(bound / limits - 1.0)) if limits is not None else -1.0
@@ -311,20 +340,22 @@ def search(config, draws, dt, duration, trials, seed, log, progress=None, execut
     # CMA-ES on the log-scaled gains: kp, kv, epsilon and the Gammas act together, and
     # CMA-ES learns their correlations (docs/tuning.md, "Why CMA-ES").  Pruned trials
     # are ranked by their last partial score, so the cheap bad ones still teach it.
+    box = ranges(config, fixed or {})
+    starts = [_flat(gains, box) for gains in start]
     with warnings.catch_warnings():
+        # x0 is deprecated since Optuna 4.9 (to be removed in 6.0, requirements.txt pins 5.0)
+        # and has no replacement for a start from a point: its warning is expected here.
         warnings.simplefilter('ignore', optuna.exceptions.ExperimentalWarning)
+        warnings.simplefilter('ignore', FutureWarning)
         sampler = optuna.samplers.CmaEsSampler(seed=seed, consider_pruned_trials=True,
-                                               warn_independent_sampling=False)
+                                               warn_independent_sampling=False,
+                                               x0=starts[0] if starts else None)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     pruner = optuna.pruners.PercentilePruner(KEEP_PERCENT, n_startup_trials=PRUNE_AFTER)
     study = optuna.create_study(direction='maximize', sampler=sampler, pruner=pruner)
     # Trial 0 is the input gains (clipped into the ranges), so they compete as a candidate.
-    start_gains = {}
-    box = ranges(config)
-    for name, values in gains_of(config).items():
-        keys = [name] if len(values) == 1 else [f'{name}_{i}' for i in range(len(values))]
-        start_gains.update({k: float(np.clip(v, *box[k])) for k, v in zip(keys, values)})
-    study.enqueue_trial(start_gains)
+    for flat in [_flat(gains_of(config), box)] + starts:
+        study.enqueue_trial(flat)
     study.optimize(objective, n_trials=trials, callbacks=[progress] if progress else [])
     complete = [t for t in study.trials if t.user_attrs.get('feasible')
                 and t.state == optuna.trial.TrialState.COMPLETE]
@@ -332,7 +363,7 @@ def search(config, draws, dt, duration, trials, seed, log, progress=None, execut
         raise ConfigError('effort_limits', 'no candidate fits the limits; see `bound '
                           'PARAMS.yaml` for the part that breaks them')
     best = max(complete, key=lambda t: t.value)
-    return _gains_from(best.params, config), study
+    return _gains_from(best.params, config, fixed), study
 
 
 def tuned_yaml(paths, gains, comments):
@@ -353,7 +384,7 @@ def tuned_yaml(paths, gains, comments):
 
 
 def _row(name, fig):
-    return (f'| {name} | {fig["converged"]:.1%} | {_fmt(fig["p50"])} | {_fmt(fig["p95"])} | '
+    return (f'| {name} | {fig["converged"]:.1%} | {fmt(fig["p50"])} | {fmt(fig["p95"])} | '
             f'{", ".join(f"{w:.3f}" for w in fig["worst_peak_over_bound"])} | '
             f'{fig["nonfinite"]} |')
 
@@ -420,6 +451,9 @@ def main(argv=None):
                         '(default: %(default)s)')
     parser.add_argument('--nominal', action='store_true',
                         help="tune for the YAML's own nominal scenario instead of the draw")
+    parser.add_argument('--family', choices=tuple(families.FAMILIES), default='paper',
+                        help='what the drawn two-link plants vary (docs/verdict.md; default: '
+                        '%(default)s)')
     parser.add_argument('--workers', type=int, default=None,
                         help='local worker processes (default: one per core)')
     parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
@@ -442,6 +476,10 @@ def main(argv=None):
                               'Coulomb friction only')
         if config.effort_limits is None:
             raise ConfigError('effort_limits', 'tune needs the limits the bound must fit')
+        fam = families.FAMILIES[args.family]
+        if urdf and args.family != 'paper':
+            raise ConfigError('--family', 'families vary the two-link plants; a urdf arm '
+                              "runs the 'paper' family only")
         if urdf:
             # The YAML's x_d; friction on is the sim section's, which may be none.
             args.setpoint, drawn = config.setpoint.tolist(), config
@@ -456,13 +494,16 @@ def main(argv=None):
                                         np.random.default_rng(seed))
             nominal = urdf_trials.nominal_draw(config, setup)
         else:
-            drawn = config.with_setpoint(args.setpoint)
+            base = config.with_setpoint(args.setpoint)
+            drawn = families.controller_config(base, fam, plant.link_lengths)
             cases, held_cases = CASES[args.friction], (True, False)
 
             def draw(count, seed, friction):
-                return montecarlo.draw(drawn, plant.link_masses, count,
-                                       np.random.default_rng(seed), friction)[:3]
-            nominal = nominal_draw(plant, est0, q0)
+                return montecarlo.draw(base, plant.link_masses, count,
+                                       np.random.default_rng(seed), friction, fam,
+                                       plant.link_lengths)[:3]
+            config = families.controller_config(config, fam, plant.link_lengths)
+            nominal = nominal_draw(plant, est0, q0, fam, config.phi_j_box)
         search_draws = [draw(args.plants, args.seed, f) for f in cases]
         held = {f: draw(args.holdout, args.seed + HELD_OUT_SEED_OFFSET, f) for f in held_cases}
     except ValueError as err:
@@ -542,8 +583,8 @@ def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, h
         name = f'{name}, {main_kind}'
         lines.append(_row(name, figs[key]) if figs[key] else f'| {name} | n/a (0 not in box) |')
     lines += ['', f'Nominal scenario of the YAML (x_d = {config.setpoint.tolist()}): settle time '
-              f'{_fmt(figs["nominal_before"]["p50"])} s with the input gains, '
-              f'{_fmt(figs["nominal_after"]["p50"])} s tuned (n/a: not settled within T).', '',
+              f'{fmt(figs["nominal_before"]["p50"])} s with the input gains, '
+              f'{fmt(figs["nominal_after"]["p50"])} s tuned (n/a: not settled within T).', '',
               '## Gains', '', '| gain | input | tuned |', '|---|---|---|']
     for name in GAINS:
         lines.append(f'| {name} | {[float(f"{v:.4g}") for v in gains_of(drawn)[name]]} | '
@@ -562,6 +603,10 @@ def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, h
     lines += ['', f'Input gains: bound {np.round(before_b.total, 1).tolist()} N m; tuned: '
               f'{np.round(after_b.total, 1).tolist()} N m; limits '
               f'{config.effort_limits.tolist()} N m.', '', '![tune](tune.png)']
+    if not families.FAMILIES[args.family].keeps_box:
+        lines[3:3] = [f'No tuned.yaml: family {args.family} tunes a controller whose phi_J box '
+                      "or layout is not the YAML's (docs/verdict.md); the gains are below and in "
+                      'summary.json.', '']
     (folder / 'tune.md').write_text('\n'.join(lines) + '\n')
     comments = [f'tuned by `tune {" ".join(argv if argv is not None else sys.argv[1:])}`'] + [
         f'held-out {kind}: {figs[f"before_{kind}"]["converged"]:.1%} -> '
@@ -569,7 +614,8 @@ def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, h
         for kind in kinds] + [
         f'a-priori bound {np.round(after_b.total, 1).tolist()} N m <= effort_limits '
         f'{config.effort_limits.tolist()} N m', 'see tune.md beside this file']
-    (folder / 'tuned.yaml').write_text(tuned_yaml(paths, gains, comments))
+    if families.FAMILIES[args.family].keeps_box:
+        (folder / 'tuned.yaml').write_text(tuned_yaml(paths, gains, comments))
     plot(folder / 'tune.png', figs[f'before_{main_kind}'], after, history)
     summary = {key: {k: v for k, v in fig.items() if k != 'settle'} if fig else None
                for key, fig in figs.items()}
@@ -577,10 +623,12 @@ def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, h
                     'bound': after_b.total.tolist(), 'search_wall_s': search_wall,
                     'wall_s': wall, 'trials': args.trials, 'plants': args.plants,
                     'holdout': args.holdout, 'seed': args.seed, 'friction': args.friction,
+                    'family': args.family,
                     'pruned': sum(bool(h.get('pruned')) for h in history)})
     (folder / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     print('\n'.join(lines[:12]))
-    print(f'wrote {folder.resolve() / "tuned.yaml"} and tune.md', file=sys.stderr)
+    print(f'wrote {folder.resolve()}: tune.md, summary.json'
+          + (', tuned.yaml' if (folder / 'tuned.yaml').exists() else ''), file=sys.stderr)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,350 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Where adaptation earns its place: each adaptation on and off, tuned alike, on paired plants.
+
+    verdict PARAMS.yaml [MORE.yaml ...] [--family NAME ...] [--plants N] [--holdout N]
+        [--trials K] [--duration T] [--seed S] [--setpoint X Y] [--friction on|off]
+        [--workers N | --scheduler tcp://HOST:PORT]
+
+For each scenario family (tools/families.py) five variants of the law are
+tuned by `tune`'s search (tools/tune.py) under the same effort limits and the
+same budget, on the same drawn plants: 'static' (Gamma0 = Gamma1 = 0: the
+static Jacobian), 'friction_off' (Gamma0 = 0), 'kinematic_off' (Gamma1 = 0),
+'full' (both searched), and 'full_warm' (both searched, CMA-ES started from
+the tuned 'kinematic_off' gains).  An estimate whose Gamma is 0 never moves,
+so its part of the a-priori bound uses the estimates it holds, not the box
+(``held``).  All five then run on the same held-out plants; the report gives
+each one's converged fraction, settle p50 / p95 and peak / bound, and for each
+pair the exact McNemar test on the plants that converge under one but not the
+other (docs/verdict.md).  Written to a run folder: verdict.md, a plot per
+family (verdict_FAMILY.png), summary.json and trials.jsonl.
+"""
+
+import argparse
+from dataclasses import dataclass, replace
+import json
+import sys
+import time
+
+import numpy as np
+from scipy.stats import binomtest
+
+from . import families, montecarlo, tune
+from .runs import new_run_dir
+from .scenario import find_config, load_scenario
+from .workers import pool
+from ..core.bounds import bound_breakdown
+from ..core.errors import ConfigError
+from ..core.models import TwoLinkArm
+from ..core.regulator import Box, Estimates
+
+ALPHA = 0.05            # the level at which a paired difference is called significant
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One law to tune: which adaptations it keeps, and whose tuned gains start its search."""
+
+    name: str
+    description: str
+    dynamic: bool
+    kinematic: bool
+    start: str = None
+
+
+VARIANTS = (
+    Variant('static', 'static Jacobian (Gamma0 = Gamma1 = 0)', False, False),
+    Variant('friction_off', 'friction adaptation off (Gamma0 = 0)', False, True),
+    Variant('kinematic_off', 'kinematic adaptation off (Gamma1 = 0)', True, False),
+    Variant('full', 'full adaptation, same budget', True, True),
+    Variant('full_warm', "full adaptation, search started from kinematic_off's gains",
+            True, True, 'kinematic_off'),
+)
+# The verdict lines: (question, adaptive variant, the variant without that adaptation).
+QUESTIONS = (('kinematic adaptation', 'full_warm', 'kinematic_off'),
+             ('friction adaptation', 'full_warm', 'friction_off'),
+             ('adaptation at all', 'full_warm', 'static'))
+
+
+def held(config, variant, estimates):
+    """
+    Return ``config`` for ``variant``: Gamma 0 for each adaptation it drops.
+
+    Such an estimate stays where it starts, so its box shrinks to the span of
+    the initial ``estimates`` (every plant the variant will run): the bound's
+    part from it (core/bounds.py, abs_max of the box) is that of the fixed
+    estimates, and the clip of eq. (16) never acts.
+    """
+    if not variant.dynamic:
+        config = replace(config, gamma_dynamic=np.zeros(config.model.p),
+                         phi_box=Box(estimates.phi_hat.min(0), estimates.phi_hat.max(0)))
+    if not variant.kinematic:
+        config = replace(config, gamma_kinematic=np.zeros(config.model.p2),
+                         phi_j_box=Box(estimates.phi_j_hat.min(0), estimates.phi_j_hat.max(0)))
+    return config
+
+
+def fixed_gains(variant, config):
+    """Return the gains ``tune.search`` must not search for ``variant`` ({name: zeros})."""
+    out = {}
+    if not variant.dynamic:
+        out['gamma_dynamic'] = np.zeros(config.model.p)
+    if not variant.kinematic:
+        out['gamma_kinematic'] = np.zeros(config.model.p2)
+    return out
+
+
+def starting_gains(gains, config):
+    """Return ``gains`` with a Gamma of 0 raised to the lower end of tune's range (off)."""
+    out = dict(gains)
+    for name in ('gamma_dynamic', 'gamma_kinematic'):
+        out[name] = np.maximum(np.asarray(gains[name], float), tune.RANGES[name][0])
+    return out
+
+
+def mcnemar(converged_a, converged_b):
+    """
+    Return the exact McNemar test of two paired outcomes (bool arrays over the same plants).
+
+    (only_a, only_b, p): plants that converge under a but not b, the reverse, and the
+    two-sided p-value of only_a against Binomial(only_a + only_b, 1/2) (1 when both are 0).
+    """
+    a, b = np.asarray(converged_a, bool), np.asarray(converged_b, bool)
+    only_a, only_b = int(np.sum(a & ~b)), int(np.sum(~a & b))
+    if only_a + only_b == 0:
+        return only_a, only_b, 1.0
+    return only_a, only_b, float(binomtest(only_a, only_a + only_b, 0.5).pvalue)
+
+
+def converged_plants(fig, duration):
+    """Return the per-plant converged mask of tune.figures' ``fig`` (NaN settle: never)."""
+    with np.errstate(invalid='ignore'):
+        return fig['settle'] <= duration - montecarlo.HOLD
+
+
+def verdict_line(question, gained, test):
+    """Return one sentence: does ``question`` (an adaptation) help, harm, or make no difference."""
+    only_a, only_b, p = test
+    if p >= ALPHA:
+        word = 'no significant difference'
+    else:
+        word = 'helps' if only_a > only_b else 'harms'
+    return (f'{question}: {word} ({gained:+.1%} converged; {only_a} plants converge only '
+            f'with it, {only_b} only without; McNemar p = {p:.3g})')
+
+
+def run_family(fam, setup, args, executor, log):
+    """Tune the five variants on one family and run them on its held-out plants."""
+    config, _, plant, _, _, dt, *_ = setup
+    base = config.with_setpoint(args.setpoint)
+    drawn = families.controller_config(base, fam, plant.link_lengths)
+    friction = args.friction == 'on'
+
+    def draw(count, seed):
+        return montecarlo.draw(base, plant.link_masses, count, np.random.default_rng(seed),
+                               friction, fam, plant.link_lengths)[:3]
+
+    search_draw = draw(args.plants, args.seed)
+    held_draw = draw(args.holdout, args.seed + tune.HELD_OUT_SEED_OFFSET)
+    every = Estimates(np.concatenate([search_draw[1].phi_hat, held_draw[1].phi_hat]),
+                      np.concatenate([search_draw[1].phi_j_hat, held_draw[1].phi_j_hat]))
+    results = {}
+    for k, variant in enumerate(VARIANTS):
+        print(f'{fam.name}: variant {k + 1}/{len(VARIANTS)}, {variant.name} '
+              f'({variant.description})', file=sys.stderr, flush=True)
+        cfg = held(drawn, variant, every)
+        start = [starting_gains(results[variant.start]['gains'], cfg)] if variant.start else []
+        began = time.perf_counter()
+
+        def record(entry, name=variant.name):
+            log({'family': fam.name, 'variant': name, **entry})
+
+        try:
+            gains, _ = tune.search(cfg, [search_draw], dt, args.duration, args.trials,
+                                   args.seed, record, tune.Progress(args.trials), executor,
+                                   fixed=fixed_gains(variant, cfg), start=start)
+        except ConfigError as err:      # no candidate fits the limits
+            print(f'{fam.name}: {variant.name}: {err}', file=sys.stderr, flush=True)
+            results[variant.name] = {'gains': None, 'error': str(err)}
+            continue
+        tuned = tune.with_gains(cfg, gains)
+        fig = tune.evaluate(tuned, held_draw, dt, args.duration, executor)
+        results[variant.name] = {'gains': gains, 'fig': fig,
+                                 'bound': bound_breakdown(tuned).total,
+                                 'converged': converged_plants(fig, args.duration),
+                                 'wall_s': time.perf_counter() - began}
+    return results
+
+
+def pair_tests(results):
+    """Return [(a, b, mcnemar(a, b))] for every pair of variants that found gains."""
+    names = [v.name for v in VARIANTS if results[v.name].get('gains') is not None]
+    return [(a, b, mcnemar(results[a]['converged'], results[b]['converged']))
+            for i, a in enumerate(names) for b in names[i + 1:]]
+
+
+def family_markdown(fam, results, args, limits):
+    """Return the Markdown section of one family."""
+    lines = [f'## {fam.name}: {fam.description}', '',
+             '| variant | converged | settle p50 [s] | settle p95 [s] | worst peak / bound | '
+             'a-priori bound [N m] | non-finite | tuning wall [s] |',
+             '|---|---|---|---|---|---|---|---|']
+    for v in VARIANTS:
+        r = results[v.name]
+        if r.get('gains') is None:
+            lines.append(f'| {v.name} | no gains fit the limits {limits} | | | | | | |')
+            continue
+        f = r['fig']
+        lines.append(f'| {v.name} | {f["converged"]:.1%} | {tune.fmt(f["p50"])} | '
+                     f'{tune.fmt(f["p95"])} | '
+                     f'{", ".join(f"{w:.3f}" for w in f["worst_peak_over_bound"])} | '
+                     f'{", ".join(f"{b:.1f}" for b in r["bound"])} | {f["nonfinite"]} | '
+                     f'{r["wall_s"]:.0f} |')
+    tests = pair_tests(results)
+    lines += ['', '| pair (a vs b) | converge only under a | only under b | McNemar p |',
+              '|---|---|---|---|']
+    lines += [f'| {a} vs {b} | {t[0]} | {t[1]} | {t[2]:.3g} |' for a, b, t in tests]
+    lines += ['']
+    found = {(a, b): t for a, b, t in tests}
+    found.update({(b, a): (t[1], t[0], t[2]) for a, b, t in tests})     # the same test, turned
+    for question, with_it, without in QUESTIONS:
+        if (with_it, without) in found:
+            gained = (results[with_it]['fig']['converged']
+                      - results[without]['fig']['converged'])
+            lines.append(f'- {verdict_line(question, gained, found[(with_it, without)])}')
+    lines += ['', '| variant | kp | kv | epsilon | Gamma0 | Gamma1 |', '|---|---|---|---|---|---|']
+    for v in VARIANTS:
+        gains = results[v.name].get('gains')
+        if gains is not None:
+            lines.append(f'| {v.name} | ' + ' | '.join(
+                ', '.join(f'{x:.3g}' for x in np.ravel(gains[k])) for k in tune.GAINS) + ' |')
+    return lines + ['', f'![{fam.name}](verdict_{fam.name}.png)', '']
+
+
+def plot(path, fam, results, duration):
+    """Write the converged fraction (95 % interval) and the settle-time CDF of each variant."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, (bars, cdf) = plt.subplots(1, 2, figsize=(11, 4))
+    names = [v.name for v in VARIANTS if results[v.name].get('gains') is not None]
+    for i, name in enumerate(names):
+        conv = results[name]['converged']
+        ci = binomtest(int(conv.sum()), len(conv)).proportion_ci()
+        share = conv.mean()
+        bars.bar(i, share, color=f'C{i}')
+        bars.errorbar(i, share, [[share - ci.low], [ci.high - share]], color='k', capsize=4)
+        times = np.sort(results[name]['fig']['settle'][conv])
+        cdf.step(np.concatenate([[0.0], times]), np.arange(len(times) + 1) / len(conv),
+                 where='post', color=f'C{i}', label=name)
+    bars.set_xticks(range(len(names)), names, rotation=20)
+    bars.set_ylabel('converged to 1 mm (95 % interval)')
+    bars.set_ylim(0, 1)
+    cdf.set_xlim(0, duration)
+    cdf.set_xlabel('settle time [s]')
+    cdf.set_ylabel('share of held-out plants settled')
+    cdf.legend(fontsize='small')
+    fig.suptitle(f'{fam.name}: {fam.description}')
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def summary_of(results):
+    """Return the JSON-ready results of one family."""
+    out = {}
+    for name, r in results.items():
+        if r.get('gains') is None:
+            out[name] = {'error': r['error']}
+            continue
+        out[name] = {'gains': {k: np.ravel(v).tolist() for k, v in r['gains'].items()},
+                     'bound': r['bound'].tolist(), 'wall_s': r['wall_s'],
+                     **{k: v for k, v in r['fig'].items() if k != 'settle'}}
+    out['mcnemar'] = [{'a': a, 'b': b, 'only_a': t[0], 'only_b': t[1], 'p': t[2]}
+                      for a, b, t in pair_tests(results)]
+    return out
+
+
+def main(argv=None):
+    """Command-line entry point; returns the process exit code."""
+    parser = argparse.ArgumentParser(prog='verdict', description=__doc__.split('\n\n')[0])
+    parser.add_argument('params', nargs='+', help='parameter YAML (regulator: and sim:)')
+    parser.add_argument('--family', nargs='+', choices=tuple(families.FAMILIES),
+                        default=['paper'], help='scenario families (default: %(default)s)')
+    parser.add_argument('--plants', type=int, default=250, help='plants of the search draw')
+    parser.add_argument('--holdout', type=int, default=1000, help='plants of the held-out draw')
+    parser.add_argument('--trials', type=int, default=100, help='trials per variant')
+    parser.add_argument('--duration', type=float, default=30.0, help='T [s]')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--setpoint', type=float, nargs=2, default=montecarlo.SETPOINT,
+                        help='x_d [m] of the families with a fixed one (default: %(default)s)')
+    parser.add_argument('--friction', choices=('on', 'off'), default='on',
+                        help='plants drawn with friction, or friction-free (default: %(default)s)')
+    parser.add_argument('--workers', type=int, default=None,
+                        help='local worker processes (default: one per core)')
+    parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
+                        help='run the plants on this Dask cluster instead of local workers')
+    args = parser.parse_args(argv)
+    if min(args.plants, args.holdout, args.trials) < 1 or args.duration <= montecarlo.HOLD \
+            or (args.workers is not None and args.workers < 1):
+        parser.error('--plants, --holdout, --trials, --workers must be >= 1 and --duration > 1 s')
+    try:
+        setup = load_scenario(*[find_config(p) for p in args.params])
+        config, plant = setup[0], setup[2]
+        if not isinstance(config.model, TwoLinkArm) or plant.friction_model != 'sign' \
+                or plant.gravity or np.any(plant.viscous_friction):
+            raise ConfigError('model', "verdict runs the horizontal 'two_link' arm with 'sign' "
+                              'Coulomb friction (the Monte-Carlo plant, docs/verdict.md)')
+        if config.effort_limits is None:
+            raise ConfigError('effort_limits', 'verdict needs the limits every variant must fit')
+    except ValueError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    folder = new_run_dir('verdict')
+    start = time.perf_counter()
+    limits = config.effort_limits.tolist()
+    lines = [f'# verdict: {" + ".join(args.params)}', '',
+             f'Each variant: {args.trials} trials on {args.plants} '
+             f'{"friction" if args.friction == "on" else "friction-free"} plants (seed '
+             f'{args.seed}), T = {args.duration:g} s, effort limits {limits} N m; reported on '
+             f'{args.holdout} held-out plants (seed {args.seed + tune.HELD_OUT_SEED_OFFSET}), '
+             'the same for every variant.', '']
+    summary = {'args': vars(args), 'families': {}}
+    with pool(args.scheduler, args.workers) as executor, \
+            open(folder / 'trials.jsonl', 'w', encoding='utf-8') as trials_file:
+        def log(entry):
+            trials_file.write(json.dumps(entry) + '\n')
+            trials_file.flush()
+
+        for fam in (families.FAMILIES[name] for name in args.family):
+            results = run_family(fam, setup, args, executor, log)
+            lines += family_markdown(fam, results, args, limits)
+            plot(folder / f'verdict_{fam.name}.png', fam, results, args.duration)
+            summary['families'][fam.name] = summary_of(results)
+            (folder / 'verdict.md').write_text('\n'.join(lines) + '\n')     # after each family
+    summary['wall_s'] = time.perf_counter() - start
+    lines.insert(3, f'Wall time {summary["wall_s"]:.0f} s.')
+    (folder / 'verdict.md').write_text('\n'.join(lines) + '\n')
+    (folder / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    print('\n'.join(lines))
+    print(f'wrote {folder.resolve()}: verdict.md, verdict_*.png, summary.json, trials.jsonl',
+          file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
