@@ -431,17 +431,39 @@ def _kind(friction):
     return 'friction' if friction else 'friction-free'
 
 
+def budget_parser(prog, description, plants, duration, trials):
+    """
+    Return the parser of the options `tune` and `verdict` share.
+
+    The YAML files, the budget (search and held-out plants, T, trials, seed) and where
+    the plants run; ``check_budget`` rejects a budget below 1.
+    """
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument('params', nargs='+', help='parameter YAML (regulator: and sim:)')
+    parser.add_argument('--plants', type=int, default=plants,
+                        help='plants of the search draw (per friction case)')
+    parser.add_argument('--holdout', type=int, default=1000,
+                        help='plants of the held-out draw (per friction case)')
+    parser.add_argument('--duration', type=float, default=duration, help='T [s]')
+    parser.add_argument('--trials', type=int, default=trials, help='trials (per variant)')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--workers', type=int, default=None,
+                        help='local worker processes (default: one per core)')
+    parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
+                        help='run the plants on this Dask cluster instead of local workers')
+    return parser
+
+
+def check_budget(parser, args):
+    """Exit with the parser's usage error for a budget below 1 or T <= the hold time."""
+    if min(args.plants, args.holdout, args.trials) < 1 or args.duration <= montecarlo.HOLD \
+            or (args.workers is not None and args.workers < 1):
+        parser.error('--plants, --holdout, --trials, --workers must be >= 1 and --duration > 1 s')
+
+
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
-    parser = argparse.ArgumentParser(prog='tune', description=__doc__.split('\n\n')[0])
-    parser.add_argument('params', nargs='+', help='parameter YAML (regulator: and sim:)')
-    parser.add_argument('--plants', type=int, default=500,
-                        help='plants of the search draw, per friction case')
-    parser.add_argument('--holdout', type=int, default=1000,
-                        help='plants of the held-out draw, per friction case')
-    parser.add_argument('--duration', type=float, default=20.0, help='T [s]')
-    parser.add_argument('--trials', type=int, default=300)
-    parser.add_argument('--seed', type=int, default=0)
+    parser = budget_parser('tune', __doc__.split('\n\n')[0], 500, 20.0, 300)
     parser.add_argument('--setpoint', type=float, nargs=2, default=montecarlo.SETPOINT,
                         help='x_d of the drawn two-link plants [m] (default: %(default)s; '
                         "a urdf arm keeps the YAML's)")
@@ -454,14 +476,8 @@ def main(argv=None):
     parser.add_argument('--family', choices=tuple(families.FAMILIES), default='paper',
                         help='what the drawn two-link plants vary (docs/verdict.md; default: '
                         '%(default)s)')
-    parser.add_argument('--workers', type=int, default=None,
-                        help='local worker processes (default: one per core)')
-    parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
-                        help='run the plants on this Dask cluster instead of local workers')
     args = parser.parse_args(argv)
-    if min(args.plants, args.holdout, args.trials) < 1 or args.duration <= montecarlo.HOLD \
-            or (args.workers is not None and args.workers < 1):
-        parser.error('--plants, --holdout, --trials, --workers must be >= 1 and --duration > 1 s')
+    check_budget(parser, args)
     try:
         paths = [find_config(p) for p in args.params]
         setup = load_scenario(*paths)

@@ -33,7 +33,6 @@ other (docs/verdict.md).  Written to a run folder: verdict.md, a plot per
 family (verdict_FAMILY.png), summary.json and trials.jsonl.
 """
 
-import argparse
 from dataclasses import dataclass, replace
 import json
 import sys
@@ -281,27 +280,15 @@ def summary_of(results):
 
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
-    parser = argparse.ArgumentParser(prog='verdict', description=__doc__.split('\n\n')[0])
-    parser.add_argument('params', nargs='+', help='parameter YAML (regulator: and sim:)')
+    parser = tune.budget_parser('verdict', __doc__.split('\n\n')[0], 250, 30.0, 100)
     parser.add_argument('--family', nargs='+', choices=tuple(families.FAMILIES),
                         default=['paper'], help='scenario families (default: %(default)s)')
-    parser.add_argument('--plants', type=int, default=250, help='plants of the search draw')
-    parser.add_argument('--holdout', type=int, default=1000, help='plants of the held-out draw')
-    parser.add_argument('--trials', type=int, default=100, help='trials per variant')
-    parser.add_argument('--duration', type=float, default=30.0, help='T [s]')
-    parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--setpoint', type=float, nargs=2, default=montecarlo.SETPOINT,
                         help='x_d [m] of the families with a fixed one (default: %(default)s)')
     parser.add_argument('--friction', choices=('on', 'off'), default='on',
                         help='plants drawn with friction, or friction-free (default: %(default)s)')
-    parser.add_argument('--workers', type=int, default=None,
-                        help='local worker processes (default: one per core)')
-    parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
-                        help='run the plants on this Dask cluster instead of local workers')
     args = parser.parse_args(argv)
-    if min(args.plants, args.holdout, args.trials) < 1 or args.duration <= montecarlo.HOLD \
-            or (args.workers is not None and args.workers < 1):
-        parser.error('--plants, --holdout, --trials, --workers must be >= 1 and --duration > 1 s')
+    tune.check_budget(parser, args)
     try:
         setup = load_scenario(*[find_config(p) for p in args.params])
         config, plant = setup[0], setup[2]
