@@ -149,10 +149,11 @@ def draw(config, sim_masses, count, rng, friction=True, fam=PAPER, sim_lengths=N
 
     Lengths and friction are uniform in the estimate boxes (the truth may be
     anywhere in them; the length box is the family's, tools/families.py), lengths
-    rejected unless x_d is REACH_MARGIN inside the workspace (with the family's own
-    x_d per plant: unless the workspace is); masses per MASS_RANGE; estimates
-    uniform in the boxes; q0 uniform in [-pi, pi)^2, at rest.  Then the family's
-    draws: the true phi_J of a turned camera or bent tool, the per-plant x_d.
+    rejected unless x_d is REACH_MARGIN inside the workspace (for a family with an
+    x_d per plant: unless both links exceed REACH_MARGIN, so that the workspace has an
+    inside); masses per MASS_RANGE; estimates uniform in the boxes; q0 uniform in
+    [-pi, pi)^2, at rest.  Then the family's draws: the true phi_J of a turned camera
+    or bent tool, the per-plant x_d.
     ``config`` is the two-link one; the estimates come in the layout of
     families.controller_config(config, fam, sim_lengths) (``sim_lengths``: the
     sim's, for a family that scales the box).

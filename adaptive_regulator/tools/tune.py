@@ -24,10 +24,10 @@ axis, kv per joint, epsilon, Gamma0 and Gamma1 per entry, all on log scales
 (docs/tuning.md).  A candidate whose a-priori bound (core/bounds.py) exceeds
 effort_limits is never simulated: it scores below every feasible one, by its
 excess.  The others run on N plants drawn as `montecarlo` draws them (of one
-scenario family, tools/families.py), in the
-compiled engine (tools/engine.py) on local worker processes or a Dask
-cluster (tools/workers.py), in slices after each of which a poor trial is
-pruned; the objective is the fraction that settle to 1 mm within T (the
+scenario family, tools/families.py), in the compiled engine (tools/engine.py)
+on local worker processes or a Dask cluster (tools/workers.py), in slices
+after each of which a poor trial is pruned; the objective is the fraction
+that settle to 1 mm within T (the
 smaller over both friction cases with --friction both), then the p95 settle
 time.  The best set is reported on held-out draws of another seed, beside
 the input gains and the static-Jacobian baseline (tools/baselines.py) with the
