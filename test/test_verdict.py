@@ -151,12 +151,15 @@ def test_command_writes_the_report(tmp_path, monkeypatch, capsys):
     assert summary['static']['gains']['gamma_dynamic'] == [0.0, 0.0]
     assert summary['kinematic_off']['gains']['gamma_kinematic'] == [0.0] * 4
     assert len(summary['mcnemar']) == 10
+    assert summary['verdict_full'] == max(('full', 'full_warm'),
+                                          key=lambda n: summary[n]['search_value'])
     for name in names:                          # every variant inside the same limits
         assert np.all(np.array(summary[name]['bound']) <= [450.0, 150.0])
     records = [json.loads(line) for line in (folder / 'trials.jsonl').read_text().splitlines()]
     assert {r['variant'] for r in records} == set(names)
     text = (folder / 'verdict.md').read_text()
-    assert '| kinematic_off vs full_warm |' in text and '- kinematic adaptation: ' in text
+    assert '| kinematic_off vs full_warm |' in text
+    assert f"{summary['verdict_full']} against kinematic_off" in text
     assert (folder / 'verdict_tool_bend45.png').stat().st_size > 0
     assert 'tool_bend45: variant 5/5' in capsys.readouterr().err
 

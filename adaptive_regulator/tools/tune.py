@@ -363,6 +363,7 @@ def search(config, draws, dt, duration, trials, seed, log, progress=None, execut
         raise ConfigError('effort_limits', 'no candidate fits the limits; see `bound '
                           'PARAMS.yaml` for the part that breaks them')
     best = max(complete, key=lambda t: t.value)
+    study.set_user_attr('best_feasible_trial', best.number)
     return _gains_from(best.params, config, fixed), study
 
 

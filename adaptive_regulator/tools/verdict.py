@@ -29,7 +29,8 @@ so its part of the a-priori bound uses the estimates it holds, not the box
 (``held``).  All five then run on the same held-out plants; the report gives
 each one's converged fraction, settle p50 / p95 and peak / bound, and for each
 pair the exact McNemar test on the plants that converge under one but not the
-other (docs/verdict.md).  Written to a run folder: verdict.md, a plot per
+other (docs/verdict.md).  The verdict lines set the full adaptation ('full' or
+'full_warm', the higher on the search draw) against each variant without one.  Written to a run folder: verdict.md, a plot per
 family (verdict_FAMILY.png), summary.json and trials.jsonl.
 """
 
@@ -72,10 +73,11 @@ VARIANTS = (
     Variant('full_warm', "full adaptation, search started from kinematic_off's gains",
             True, True, 'kinematic_off'),
 )
-# The verdict lines: (question, adaptive variant, the variant without that adaptation).
-QUESTIONS = (('kinematic adaptation', 'full_warm', 'kinematic_off'),
-             ('friction adaptation', 'full_warm', 'friction_off'),
-             ('adaptation at all', 'full_warm', 'static'))
+# The verdict lines: (question, the variant without that adaptation), each against the
+# full adaptation: 'full' or 'full_warm', whichever scored higher on the search draw.
+QUESTIONS = (('kinematic adaptation', 'kinematic_off'),
+             ('friction adaptation', 'friction_off'),
+             ('adaptation at all', 'static'))
 
 
 def held(config, variant, estimates):
@@ -172,7 +174,7 @@ def run_family(fam, setup, args, executor, log):
             log({'family': fam.name, 'variant': name, **entry})
 
         try:
-            gains, _ = tune.search(cfg, [search_draw], dt, args.duration, args.trials,
+            gains, study = tune.search(cfg, [search_draw], dt, args.duration, args.trials,
                                    args.seed, record, tune.Progress(args.trials), executor,
                                    fixed=fixed_gains(variant, cfg), start=start)
         except ConfigError as err:      # no candidate fits the limits
@@ -181,11 +183,18 @@ def run_family(fam, setup, args, executor, log):
             continue
         tuned = tune.with_gains(cfg, gains)
         fig = tune.evaluate(tuned, held_draw, dt, args.duration, executor)
-        results[variant.name] = {'gains': gains, 'fig': fig,
+        results[variant.name] = {'gains': gains, 'fig': fig, 'search_value': study.trials[
+                                     study.user_attrs['best_feasible_trial']].value,
                                  'bound': bound_breakdown(tuned).total,
                                  'converged': converged_plants(fig, args.duration),
                                  'wall_s': time.perf_counter() - began}
     return results
+
+
+def full_choice(results):
+    """Return 'full' or 'full_warm': the one with the higher score on the search draw."""
+    scored = [n for n in ('full', 'full_warm') if results[n].get('gains') is not None]
+    return max(scored, key=lambda n: results[n]['search_value'], default=None)
 
 
 def pair_tests(results):
@@ -219,11 +228,13 @@ def family_markdown(fam, results, args, limits):
     lines += ['']
     found = {(a, b): t for a, b, t in tests}
     found.update({(b, a): (t[1], t[0], t[2]) for a, b, t in tests})     # the same test, turned
-    for question, with_it, without in QUESTIONS:
+    with_it = full_choice(results)
+    for question, without in QUESTIONS:
         if (with_it, without) in found:
             gained = (results[with_it]['fig']['converged']
                       - results[without]['fig']['converged'])
-            lines.append(f'- {verdict_line(question, gained, found[(with_it, without)])}')
+            lines.append(f'- {verdict_line(question, gained, found[(with_it, without)])}, '
+                         f'{with_it} against {without}')
     lines += ['', '| variant | kp | kv | epsilon | Gamma0 | Gamma1 |', '|---|---|---|---|---|---|']
     for v in VARIANTS:
         gains = results[v.name].get('gains')
@@ -272,7 +283,9 @@ def summary_of(results):
             continue
         out[name] = {'gains': {k: np.ravel(v).tolist() for k, v in r['gains'].items()},
                      'bound': r['bound'].tolist(), 'wall_s': r['wall_s'],
+                     'search_value': r['search_value'],
                      **{k: v for k, v in r['fig'].items() if k != 'settle'}}
+    out['verdict_full'] = full_choice(results)
     out['mcnemar'] = [{'a': a, 'b': b, 'only_a': t[0], 'only_b': t[1], 'p': t[2]}
                       for a, b, t in pair_tests(results)]
     return out
