@@ -228,8 +228,17 @@ class SimNode(Node):
         return not self.state0_delivered
 
     def advance(self, efforts):
-        """Apply each effort for one step, then measure and publish the new state."""
-        for effort in efforts:
+        """
+        Apply each effort for one step, then measure and publish the new state.
+
+        A real-time catch-up step after the first judges the command again when it is
+        applied: the publish before it can block for seconds (a reader killed while it
+        held its shared-memory port's lock, docs/nodes.md, "A publish that blocks"),
+        and the command judged at the tick's start must not be applied that late.
+        """
+        for i, effort in enumerate(efforts):
+            if i and self.mode == 'realtime':
+                effort = self.stepping.watchdog_effort(time.monotonic())
             self.arm.step(effort)
             if not self.arm.finite():
                 self.stop_diverged(effort)

@@ -17,8 +17,11 @@ Process faults with real processes: the controller or the plant killed (SIGKILL)
 
 A dead controller: the plant's watchdog must zero the effort within
 command_timeout, and the new controller must start from the estimates the old
-one saved.  A dead plant: the controller must treat the new plant's clock as
-a discontinuity, then control again with its estimates.  The measured times
+one saved.  That is judged on the plant's clock (the joint states' stamps), not
+by when the states arrive: the plant's publish can block for seconds after the
+kill, and it steps nothing meanwhile (docs/nodes.md, "A publish that blocks").
+A dead plant: the controller must treat the new plant's clock as a
+discontinuity, then control again with its estimates.  The measured times
 are printed (pytest -s) for the fault table of docs/safety.md.
 """
 
@@ -54,25 +57,29 @@ def test_controller_killed_then_restarted(processes, tmp_path, ros_env):
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node('observer', context=context)
-    efforts = []                                   # (wall time, applied effort)
+    efforts = []                                   # (wall time, applied effort, stamp [s])
     node.create_subscription(JointState, topics.JOINT_STATES,
-                             lambda m: efforts.append((time.monotonic(), np.array(m.effort))),
+                             lambda m: efforts.append((time.monotonic(), np.array(m.effort),
+                                                       topics.stamp_ns(m.header.stamp) * 1e-9)),
                              topics.SENSOR_QOS)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
     try:
-        def effort_since(start, active):
-            return next((t for t, e in list(efforts) if t > start and np.any(e != 0) == active),
-                        None)
+        def effort_since(start, active, clock=0):
+            """Return when (clock 0: arrival, 2: stamp) a state with(out) effort came after."""
+            return next((sample[clock] for sample in list(efforts)
+                         if sample[clock] > start and np.any(sample[1] != 0) == active), None)
 
         wait_for(lambda: effort_since(0, True), 60, what='the loop to close')
         wait_for(lambda: estimates.exists(), 30, what='a periodic save')
-        killed = time.monotonic()
+        killed, plant_killed = time.monotonic(), efforts[-1][2]    # on both clocks
         processes.stop(controller, signal.SIGKILL)
-        safe = wait_for(lambda: effort_since(killed, False), 10, what='zero effort')
-        assert safe - killed <= COMMAND_TIMEOUT + 0.1   # watchdog + one DDS hop, generous
+        safe = wait_for(lambda: effort_since(plant_killed, False, clock=2), 10,
+                        what='zero effort')
+        assert safe - plant_killed <= COMMAND_TIMEOUT + 0.1   # watchdog + one DDS hop
+        arrived = effort_since(killed, False)
         saved = json.loads(estimates.read_text())       # whole, despite the kill
         restarted = time.monotonic()
         second = processes.python(*controller_args)
@@ -81,7 +88,8 @@ def test_controller_killed_then_restarted(processes, tmp_path, ros_env):
         recovered = wait_for(lambda: effort_since(restarted, True), 60, what='control again')
         wait_for(lambda: any(f"phi_j_hat {saved['phi_j_hat']}" in line for line in said), 10,
                  what='the saved estimates to be loaded')
-        print(f'\ncontroller SIGKILL: zero effort after {(safe - killed) * 1e3:.1f} ms; '
+        print(f'\ncontroller SIGKILL: zero effort after {(safe - plant_killed) * 1e3:.1f} ms '
+              f'of plant time, seen {(arrived - killed) * 1e3:.1f} ms after the kill; '
               f'control again {recovered - restarted:.2f} s after the restart')
     finally:
         executor.shutdown()

@@ -31,7 +31,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_bridge.arm_urdf import planar_arm_urdf
-from std_msgs.msg import Float64MultiArray, String
+from sim_bridge.sim_node import SimNode
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.dds
@@ -256,3 +257,30 @@ def test_bad_parameter_exits_nonzero_naming_it(processes, override, name):
     assert sim.wait(timeout=30) != 0
     output = sim.stdout.read()
     assert name in output and 'not starting' in output, output
+
+
+def test_a_catch_up_step_after_a_blocked_publish_judges_the_command_again(ros_env,
+                                                                          monkeypatch):
+    """A publish that blocks (docs/nodes.md) does not let a tick apply an aged command."""
+    context = Context()
+    rclpy.init(context=context)
+    sim = SimNode(context=context, cli_args=['--ros-args', '--params-file', PARAMS,
+                                             '-p', 'mode:=realtime',
+                                             '-p', 'command_timeout:=0.05'])
+    try:
+        applied = []
+        step, publish = sim.arm.step, sim.state_pub.publish
+        monkeypatch.setattr(sim.arm, 'step', lambda effort: applied.append(list(effort)) or
+                            step(effort))
+        # Each state's publish takes longer than command_timeout, as a blocked one did.
+        monkeypatch.setattr(sim.state_pub, 'publish', lambda msg: time.sleep(0.06) or
+                            publish(msg))
+        command = Float64MultiArray(data=[2.0, -1.0])
+        command.layout.dim.append(MultiArrayDimension(label=f'{topics.ANSWERS}0'))
+        sim.on_command(command)
+        sim.stepping.anchor = time.monotonic() - 4 * DT      # four steps due at the tick
+        sim.on_tick()
+        assert applied == [[2.0, -1.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+    finally:
+        sim.destroy_node()
+        rclpy.try_shutdown(context=context)
