@@ -17,9 +17,11 @@ Process faults with real processes: the controller or the plant killed (SIGKILL)
 
 A dead controller: the plant's watchdog must zero the effort within
 command_timeout, and the new controller must start from the estimates the old
-one saved.  That is judged on the plant's clock (the joint states' stamps), not
-by when the states arrive: the plant's publish can block for seconds after the
-kill, and it steps nothing meanwhile (docs/nodes.md, "A publish that blocks").
+one saved.  That is judged on the plant's clock: from the stamp of the state
+that the dead controller's last command answers to the stamp of the first
+zero-effort state, not by when the states arrive (the plant's publish can block
+for seconds after the kill, stepping nothing: docs/nodes.md, "A publish that
+blocks"; and a loaded observer lags).
 A dead plant: the controller must treat the new plant's clock as a
 discontinuity, then control again with its estimates.  The measured times
 are printed (pytest -s) for the fault table of docs/safety.md.
@@ -37,6 +39,7 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -58,10 +61,16 @@ def test_controller_killed_then_restarted(processes, tmp_path, ros_env):
     rclpy.init(context=context)
     node = rclpy.create_node('observer', context=context)
     efforts = []                                   # (wall time, applied effort, stamp [s])
+    # Deep: a loaded observer falls behind, and should then get every state late rather
+    # than skip the first zero-effort one (5000, Fast DDS's cap without nodes/spin.py's
+    # profiles).
     node.create_subscription(JointState, topics.JOINT_STATES,
                              lambda m: efforts.append((time.monotonic(), np.array(m.effort),
                                                        topics.stamp_ns(m.header.stamp) * 1e-9)),
-                             topics.SENSOR_QOS)
+                             QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT))
+    answered = []                                  # the stamps [s] the commands answer
+    node.create_subscription(Float64MultiArray, topics.COMMANDS,
+                             lambda m: answered.append(topics.answered_stamp(m) * 1e-9), 1000)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
@@ -73,13 +82,19 @@ def test_controller_killed_then_restarted(processes, tmp_path, ros_env):
                          if sample[clock] > start and np.any(sample[1] != 0) == active), None)
 
         wait_for(lambda: effort_since(0, True), 60, what='the loop to close')
-        wait_for(lambda: estimates.exists(), 30, what='a periodic save')
-        killed, plant_killed = time.monotonic(), efforts[-1][2]    # on both clocks
+        wait_for(lambda: estimates.exists() and answered, 30, what='a save and a command')
+        killed = time.monotonic()
         processes.stop(controller, signal.SIGKILL)
-        safe = wait_for(lambda: effort_since(plant_killed, False, clock=2), 10,
-                        what='zero effort')
-        assert safe - plant_killed <= COMMAND_TIMEOUT + 0.1   # watchdog + one DDS hop
-        arrived = effort_since(killed, False)
+        arrived = wait_for(lambda: effort_since(killed, False), 10, what='zero effort')
+        def drained():                    # every command still queued here handled
+            count = len(answered)
+            time.sleep(1.0)
+            return len(answered) == count
+
+        wait_for(drained, 30, what="the dead controller's commands")
+        last = answered[-1]
+        safe = wait_for(lambda: effort_since(last, False, clock=2), 10, what='zero effort')
+        assert safe - last <= COMMAND_TIMEOUT + 0.1     # watchdog + one DDS hop, generous
         saved = json.loads(estimates.read_text())       # whole, despite the kill
         restarted = time.monotonic()
         second = processes.python(*controller_args)
@@ -88,8 +103,9 @@ def test_controller_killed_then_restarted(processes, tmp_path, ros_env):
         recovered = wait_for(lambda: effort_since(restarted, True), 60, what='control again')
         wait_for(lambda: any(f"phi_j_hat {saved['phi_j_hat']}" in line for line in said), 10,
                  what='the saved estimates to be loaded')
-        print(f'\ncontroller SIGKILL: zero effort after {(safe - plant_killed) * 1e3:.1f} ms '
-              f'of plant time, seen {(arrived - killed) * 1e3:.1f} ms after the kill; '
+        print(f'\ncontroller SIGKILL: zero effort {(safe - last) * 1e3:.1f} ms of plant time '
+              f'after the state the last command answers, seen {(arrived - killed) * 1e3:.1f} '
+              'ms after the kill; '
               f'control again {recovered - restarted:.2f} s after the restart')
     finally:
         executor.shutdown()
