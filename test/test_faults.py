@@ -86,6 +86,7 @@ def test_controller_killed_then_restarted(processes, tmp_path, ros_env):
         killed = time.monotonic()
         processes.stop(controller, signal.SIGKILL)
         arrived = wait_for(lambda: effort_since(killed, False), 10, what='zero effort')
+
         def drained():                    # every command still queued here handled
             count = len(answered)
             time.sleep(1.0)
