@@ -178,3 +178,19 @@ def test_warm_start_tries_the_given_gains_first(paper):
     np.testing.assert_allclose(records[1]['gains']['kp'], [50.0, 40.0])
     np.testing.assert_allclose(records[1]['gains']['gamma_kinematic'],
                                tune.RANGES['gamma_kinematic'][0])
+
+
+def test_candidates_from_an_earlier_run_fit_the_layout(paper, tmp_path, monkeypatch, capsys):
+    config, _ = paper
+    gains = {'kp': [50.0, 40.0], 'kv': [5.0, 2.0], 'epsilon': [0.05],
+             'gamma_dynamic': [10.0, 10.0], 'gamma_kinematic': [0.0, 0.0]}
+    turned = dict(gains, gamma_kinematic=[0.0] * 4)
+    summary = {'families': {'paper': {'kinematic_off': {'gains': gains}},
+                            'camera30': {'kinematic_off': {'gains': turned}},
+                            'wide_length': {'kinematic_off': {'error': 'no gains fit'}}}}
+    found = verdict.earlier_gains(summary, verdict.VARIANTS[2], config)
+    assert len(found) == 1                      # the [a, b] layout does not fit two_link
+    np.testing.assert_allclose(found[0]['gamma_kinematic'], tune.RANGES['gamma_kinematic'][0])
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    assert verdict.main([PAPER, '--candidates', str(tmp_path / 'missing.json')]) == 2
+    assert 'error: --candidates: cannot read' in capsys.readouterr().err

@@ -281,13 +281,14 @@ def fmt(value):
 
 
 def search(config, draws, dt, duration, trials, seed, log, progress=None, executor=None,
-           stages=STAGES, fixed=None, start=()):
+           stages=STAGES, fixed=None, start=(), candidates=()):
     """
     Run the Optuna study over ``draws`` (one per friction case); return (gains, study).
 
     ``fixed`` ({gain: values}) are not searched (tools/verdict.py switches an adaptation
     off with a Gamma of 0).  ``start`` (gain sets) are tried first, after the input gains;
     CMA-ES's initial mean is the first of them (else the centre of the ranges).
+    ``candidates`` (gain sets) are tried next, without moving that mean.
 
     ``log`` gets one dict per trial (trials.jsonl).  Infeasible candidates (bound over
     the limits) are scored below every feasible one, without simulation.  A feasible
@@ -354,7 +355,7 @@ def search(config, draws, dt, duration, trials, seed, log, progress=None, execut
     pruner = optuna.pruners.PercentilePruner(KEEP_PERCENT, n_startup_trials=PRUNE_AFTER)
     study = optuna.create_study(direction='maximize', sampler=sampler, pruner=pruner)
     # Trial 0 is the input gains (clipped into the ranges), so they compete as a candidate.
-    for flat in [_flat(gains_of(config), box)] + starts:
+    for flat in [_flat(gains_of(config), box)] + starts + [_flat(g, box) for g in candidates]:
         study.enqueue_trial(flat)
     study.optimize(objective, n_trials=trials, callbacks=[progress] if progress else [])
     complete = [t for t in study.trials if t.user_attrs.get('feasible')

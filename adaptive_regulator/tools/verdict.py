@@ -17,7 +17,7 @@ Where adaptation earns its place: each adaptation on and off, tuned alike, on pa
 
     verdict PARAMS.yaml [MORE.yaml ...] [--family NAME ...] [--plants N] [--holdout N]
         [--trials K] [--duration T] [--seed S] [--setpoint X Y] [--friction on|off]
-        [--workers N | --scheduler tcp://HOST:PORT]
+        [--candidates SUMMARY.json] [--workers N | --scheduler tcp://HOST:PORT]
 
 For each scenario family (tools/families.py) five variants of the law are
 tuned by `tune`'s search (tools/tune.py) under the same effort limits and the
@@ -29,13 +29,17 @@ so its part of the a-priori bound uses the estimates it holds, not the box
 (``held``).  All five then run on the same held-out plants; the report gives
 each one's converged fraction, settle p50 / p95 and peak / bound, and for each
 pair the exact McNemar test on the plants that converge under one but not the
-other (docs/verdict.md).  The verdict lines set the full adaptation ('full' or
+other (docs/verdict.md).  ``--candidates`` adds the tuned gains of an earlier
+run's summary.json (same variant, same phi_J layout, every family) as the first
+trials of each search: a search that missed a region another family's found is
+then not the verdict's weak point.  The verdict lines set the full adaptation ('full' or
 'full_warm', the higher on the search draw) against each variant without one.  Written to a run folder: verdict.md, a plot per
 family (verdict_FAMILY.png), summary.json and trials.jsonl.
 """
 
 from dataclasses import dataclass, replace
 import json
+import pathlib
 import sys
 import time
 
@@ -147,8 +151,22 @@ def verdict_line(question, gained, test):
             f'with it, {only_b} only without; McNemar p = {p:.3g})')
 
 
-def run_family(fam, setup, args, executor, log):
-    """Tune the five variants on one family and run them on its held-out plants."""
+def earlier_gains(summary, variant, config):
+    """Return the gains tuned for ``variant`` in an earlier run's ``summary`` that fit ``config``."""
+    sizes = {'kp': config.model.m, 'kv': config.model.n, 'epsilon': 1,
+             'gamma_dynamic': config.model.p, 'gamma_kinematic': config.model.p2}
+    found = [r[variant.name]['gains'] for r in (summary or {}).get('families', {}).values()
+             if 'gains' in r.get(variant.name, {})]
+    return [starting_gains({k: np.asarray(v, float) for k, v in g.items()}, config)
+            for g in found if all(len(g[k]) == n for k, n in sizes.items())]
+
+
+def run_family(fam, setup, args, executor, log, earlier=None):
+    """
+    Tune the five variants on one family and run them on its held-out plants.
+
+    ``earlier``: the summary.json of an earlier run, whose gains are tried first.
+    """
     config, _, plant, _, _, dt, *_ = setup
     base = config.with_setpoint(args.setpoint)
     drawn = families.controller_config(base, fam, plant.link_lengths)
@@ -176,7 +194,8 @@ def run_family(fam, setup, args, executor, log):
         try:
             gains, study = tune.search(cfg, [search_draw], dt, args.duration, args.trials,
                                    args.seed, record, tune.Progress(args.trials), executor,
-                                   fixed=fixed_gains(variant, cfg), start=start)
+                                   fixed=fixed_gains(variant, cfg), start=start,
+                                   candidates=earlier_gains(earlier, variant, cfg))
         except ConfigError as err:      # no candidate fits the limits
             print(f'{fam.name}: {variant.name}: {err}', file=sys.stderr, flush=True)
             results[variant.name] = {'gains': None, 'error': str(err)}
@@ -300,9 +319,19 @@ def main(argv=None):
                         help='x_d [m] of the families with a fixed one (default: %(default)s)')
     parser.add_argument('--friction', choices=('on', 'off'), default='on',
                         help='plants drawn with friction, or friction-free (default: %(default)s)')
+    parser.add_argument('--candidates', default=None, metavar='SUMMARY.json',
+                        help="an earlier verdict run's summary.json: its tuned gains are tried "
+                        'first in each search')
     args = parser.parse_args(argv)
     tune.check_budget(parser, args)
     try:
+        earlier = None
+        if args.candidates:
+            try:
+                earlier = json.loads(pathlib.Path(args.candidates).read_text())
+            except (OSError, ValueError) as err:
+                raise ConfigError('--candidates', f'cannot read {args.candidates}: {err}; give '
+                                  "the summary.json of an earlier verdict run") from None
         setup = load_scenario(*[find_config(p) for p in args.params])
         config, plant = setup[0], setup[2]
         if not isinstance(config.model, TwoLinkArm) or plant.friction_model != 'sign' \
@@ -331,7 +360,7 @@ def main(argv=None):
             trials_file.flush()
 
         for fam in (families.FAMILIES[name] for name in args.family):
-            results = run_family(fam, setup, args, executor, log)
+            results = run_family(fam, setup, args, executor, log, earlier)
             lines += family_markdown(fam, results, args, limits)
             plot(folder / f'verdict_{fam.name}.png', fam, results, args.duration)
             summary['families'][fam.name] = summary_of(results)
