@@ -31,10 +31,11 @@ each one's converged fraction, settle p50 / p95 and peak / bound, and for each
 pair the exact McNemar test on the plants that converge under one but not the
 other (docs/verdict.md).  ``--candidates`` adds the tuned gains of an earlier
 run's summary.json (same variant, same phi_J layout, every family) as the first
-trials of each search: a search that missed a region another family's found is
-then not the verdict's weak point.  The verdict lines set the full adaptation ('full' or
-'full_warm', the higher on the search draw) against each variant without one.  Written to a run folder: verdict.md, a plot per
-family (verdict_FAMILY.png), summary.json and trials.jsonl.
+trials of each search, so that a search that misses a region another family's
+search found does not decide the verdict.  The verdict lines set the full
+adaptation ('full' or 'full_warm', the higher on the search draw) against each
+variant without one.  Written to a run folder: verdict.md, a plot per family
+(verdict_FAMILY.png), summary.json and trials.jsonl.
 """
 
 from dataclasses import dataclass, replace
@@ -152,7 +153,7 @@ def verdict_line(question, gained, test):
 
 
 def earlier_gains(summary, variant, config):
-    """Return the gains tuned for ``variant`` in an earlier run's ``summary`` that fit ``config``."""
+    """Return the gains of ``variant`` in an earlier run's ``summary`` that fit ``config``."""
     sizes = {'kp': config.model.m, 'kv': config.model.n, 'epsilon': 1,
              'gamma_dynamic': config.model.p, 'gamma_kinematic': config.model.p2}
     found = [r[variant.name]['gains'] for r in (summary or {}).get('families', {}).values()
@@ -192,10 +193,10 @@ def run_family(fam, setup, args, executor, log, earlier=None):
             log({'family': fam.name, 'variant': name, **entry})
 
         try:
-            gains, study = tune.search(cfg, [search_draw], dt, args.duration, args.trials,
-                                   args.seed, record, tune.Progress(args.trials), executor,
-                                   fixed=fixed_gains(variant, cfg), start=start,
-                                   candidates=earlier_gains(earlier, variant, cfg))
+            gains, study = tune.search(
+                cfg, [search_draw], dt, args.duration, args.trials, args.seed, record,
+                tune.Progress(args.trials), executor, fixed=fixed_gains(variant, cfg),
+                start=start, candidates=earlier_gains(earlier, variant, cfg))
         except ConfigError as err:      # no candidate fits the limits
             print(f'{fam.name}: {variant.name}: {err}', file=sys.stderr, flush=True)
             results[variant.name] = {'gains': None, 'error': str(err)}
@@ -331,7 +332,7 @@ def main(argv=None):
                 earlier = json.loads(pathlib.Path(args.candidates).read_text())
             except (OSError, ValueError) as err:
                 raise ConfigError('--candidates', f'cannot read {args.candidates}: {err}; give '
-                                  "the summary.json of an earlier verdict run") from None
+                                  'the summary.json of an earlier verdict run') from None
         setup = load_scenario(*[find_config(p) for p in args.params])
         config, plant = setup[0], setup[2]
         if not isinstance(config.model, TwoLinkArm) or plant.friction_model != 'sign' \
