@@ -56,6 +56,9 @@ def test_verdict_line_says_helps_harms_or_no_difference():
     assert 'helps' in verdict.verdict_line('x', 0.1, (10, 0, 0.002))
     assert 'harms' in verdict.verdict_line('x', -0.1, (0, 10, 0.002))
     assert 'no significant difference' in verdict.verdict_line('x', 0.01, (3, 1, 0.625))
+    held = verdict.verdict_line('x', 0.1, (10, 0, 0.002), moved=0.004)
+    assert 'helps' in held and 'in effect off and the difference comes from the other' in held
+    assert 'in effect off' not in verdict.verdict_line('x', 0.1, (10, 0, 0.002), moved=0.2)
 
 
 def test_a_nan_trace_never_counts_as_converged():
@@ -159,7 +162,7 @@ def test_command_writes_the_report(tmp_path, monkeypatch, capsys):
     assert {r['variant'] for r in records} == set(names)
     text = (folder / 'verdict.md').read_text()
     assert '| kinematic_off vs full_warm |' in text
-    assert f"{summary['verdict_full']} against kinematic_off" in text
+    assert f"- {summary['verdict_full']} against kinematic_off: kinematic adaptation" in text
     assert (folder / 'verdict_tool_bend45.png').stat().st_size > 0
     assert 'tool_bend45: variant 5/5' in capsys.readouterr().err
 

@@ -78,11 +78,15 @@ VARIANTS = (
     Variant('full_warm', "full adaptation, search started from kinematic_off's gains",
             True, True, 'kinematic_off'),
 )
-# The verdict lines: (question, the variant without that adaptation), each against the
-# full adaptation: 'full' or 'full_warm', whichever scored higher on the search draw.
-QUESTIONS = (('kinematic adaptation', 'kinematic_off'),
-             ('friction adaptation', 'friction_off'),
-             ('adaptation at all', 'static'))
+# The verdict lines: (question, the variant without that adaptation, the estimate it
+# adapts), each against the full adaptation: 'full' or 'full_warm', whichever scored
+# higher on the search draw.
+QUESTIONS = (('kinematic adaptation', 'kinematic_off', 'moved_phi_j'),
+             ('friction adaptation', 'friction_off', 'moved_phi'),
+             ('adaptation at all', 'static', None))
+# Below this mean change over T, as a share of its box, an estimate is in effect held
+# (tune.adaptation_kept's rule): a difference then comes from the set's other gains.
+MOVED = 0.01
 
 
 def held(config, variant, estimates):
@@ -141,15 +145,25 @@ def converged_plants(fig, duration):
         return fig['settle'] <= duration - montecarlo.HOLD
 
 
-def verdict_line(question, gained, test):
-    """Return one sentence: does ``question`` (an adaptation) help, harm, or make no difference."""
+def verdict_line(question, gained, test, moved=None):
+    """
+    Return one sentence: does ``question`` (an adaptation) help, harm, or make no difference.
+
+    ``moved``: the largest mean change of the adapted estimate over T under the full
+    set, per box width; below MOVED the adaptation is in effect off in that set, so a
+    difference is the other gains' and not the adaptation's.
+    """
     only_a, only_b, p = test
     if p >= ALPHA:
         word = 'no significant difference'
     else:
         word = 'helps' if only_a > only_b else 'harms'
-    return (f'{question}: {word} ({gained:+.1%} converged; {only_a} plants converge only '
+    line = (f'{question}: {word} ({gained:+.1%} converged; {only_a} plants converge only '
             f'with it, {only_b} only without; McNemar p = {p:.3g})')
+    if moved is not None and moved < MOVED and p < ALPHA:
+        line += (f'; but its estimates move at most {moved:.1%} of their box over T, so the '
+                 'adaptation is in effect off and the difference comes from the other gains')
+    return line
 
 
 def earlier_gains(summary, variant, config):
@@ -249,12 +263,13 @@ def family_markdown(fam, results, args, limits):
     found = {(a, b): t for a, b, t in tests}
     found.update({(b, a): (t[1], t[0], t[2]) for a, b, t in tests})     # the same test, turned
     with_it = full_choice(results)
-    for question, without in QUESTIONS:
+    for question, without, estimate in QUESTIONS:
         if (with_it, without) in found:
-            gained = (results[with_it]['fig']['converged']
-                      - results[without]['fig']['converged'])
-            lines.append(f'- {verdict_line(question, gained, found[(with_it, without)])}, '
-                         f'{with_it} against {without}')
+            fig = results[with_it]['fig']
+            gained = fig['converged'] - results[without]['fig']['converged']
+            moved = max(fig[estimate]) if estimate else None
+            lines.append(f'- {with_it} against {without}: '
+                         f'{verdict_line(question, gained, found[(with_it, without)], moved)}')
     lines += ['', '| variant | kp | kv | epsilon | Gamma0 | Gamma1 |', '|---|---|---|---|---|---|']
     for v in VARIANTS:
         gains = results[v.name].get('gains')
