@@ -177,7 +177,7 @@ def test_warm_start_tries_the_given_gains_first(paper):
              'gamma_kinematic': np.zeros(2)}
     records = []
     tune.search(config, [draw], 1e-3, 1.5, 3, 0, records.append,
-                start=[verdict.starting_gains(start, config)])
+                start=[verdict.starting_gains(start)])
     np.testing.assert_allclose(records[1]['gains']['kp'], [50.0, 40.0])
     np.testing.assert_allclose(records[1]['gains']['gamma_kinematic'],
                                tune.RANGES['gamma_kinematic'][0])

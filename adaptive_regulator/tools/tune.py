@@ -67,6 +67,12 @@ KEEP_PERCENT = 25.0     # a trial below the best quarter at a slice is pruned ..
 PRUNE_AFTER = 10        # ... once this many trials have finished (docs/tuning.md)
 
 
+def gain_sizes(config):
+    """Return {gain: entries}: kp per task axis, kv per joint, one epsilon, Gammas per entry."""
+    return {'kp': config.model.m, 'kv': config.model.n, 'epsilon': 1,
+            'gamma_dynamic': config.model.p, 'gamma_kinematic': config.model.p2}
+
+
 def ranges(config, fixed=()):
     """
     Return {parameter name: (lower, upper)} of the search, per entry; none for ``fixed`` gains.
@@ -75,8 +81,7 @@ def ranges(config, fixed=()):
     is at least dynamic + kv, and at least dynamic + ||Kp|| kinematic per unit): a
     value above them could never be feasible.  A cut never goes below the lower end.
     """
-    sizes = {'kp': config.model.m, 'kv': config.model.n, 'epsilon': 1,
-             'gamma_dynamic': config.model.p, 'gamma_kinematic': config.model.p2}
+    sizes = gain_sizes(config)
     b = bound_breakdown(config)
     room = None if config.effort_limits is None else config.effort_limits - b.dynamic
     out = {}
@@ -105,8 +110,7 @@ def sample(trial, config, fixed=None):
 
 def _gains_from(values, config, fixed=None):
     """Return {gain: array} from Optuna's flat {name or name_i: value}, plus ``fixed``."""
-    sizes = {'kp': config.model.m, 'kv': config.model.n, 'epsilon': 1,
-             'gamma_dynamic': config.model.p, 'gamma_kinematic': config.model.p2}
+    sizes = gain_sizes(config)
     fixed = fixed or {}
     return {name: np.asarray(fixed[name], float) if name in fixed else
             np.array([values[name] if size == 1 else values[f'{name}_{i}']

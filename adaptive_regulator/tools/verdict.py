@@ -117,7 +117,7 @@ def fixed_gains(variant, config):
     return out
 
 
-def starting_gains(gains, config):
+def starting_gains(gains):
     """Return ``gains`` with a Gamma of 0 raised to the lower end of tune's range (off)."""
     out = dict(gains)
     for name in ('gamma_dynamic', 'gamma_kinematic'):
@@ -168,11 +168,10 @@ def verdict_line(question, gained, test, moved=None):
 
 def earlier_gains(summary, variant, config):
     """Return the gains of ``variant`` in an earlier run's ``summary`` that fit ``config``."""
-    sizes = {'kp': config.model.m, 'kv': config.model.n, 'epsilon': 1,
-             'gamma_dynamic': config.model.p, 'gamma_kinematic': config.model.p2}
+    sizes = tune.gain_sizes(config)
     found = [r[variant.name]['gains'] for r in (summary or {}).get('families', {}).values()
              if 'gains' in r.get(variant.name, {})]
-    return [starting_gains({k: np.asarray(v, float) for k, v in g.items()}, config)
+    return [starting_gains({k: np.asarray(v, float) for k, v in g.items()})
             for g in found if all(len(g[k]) == n for k, n in sizes.items())]
 
 
@@ -200,7 +199,7 @@ def run_family(fam, setup, args, executor, log, earlier=None):
         print(f'{fam.name}: variant {k + 1}/{len(VARIANTS)}, {variant.name} '
               f'({variant.description})', file=sys.stderr, flush=True)
         cfg = held(drawn, variant, every)
-        start = [starting_gains(results[variant.start]['gains'], cfg)] if variant.start else []
+        start = [starting_gains(results[variant.start]['gains'])] if variant.start else []
         began = time.perf_counter()
 
         def record(entry, name=variant.name):
