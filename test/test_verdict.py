@@ -154,6 +154,9 @@ def test_command_writes_the_report(tmp_path, monkeypatch, capsys):
     assert summary['static']['gains']['gamma_dynamic'] == [0.0, 0.0]
     assert summary['kinematic_off']['gains']['gamma_kinematic'] == [0.0] * 4
     assert len(summary['mcnemar']) == 10
+    assert set(summary['ablations']) == {'friction_off', 'kinematic_off'}
+    assert "against its own gains with kinematic_off's Gamma at 0: " in (
+        folder / 'verdict.md').read_text()
     assert summary['verdict_full'] == max(('full', 'full_warm'),
                                           key=lambda n: summary[n]['search_value'])
     for name in names:                          # every variant inside the same limits

@@ -29,7 +29,9 @@ so its part of the a-priori bound uses the estimates it holds, not the box
 (``held``).  All five then run on the same held-out plants; the report gives
 each one's converged fraction, settle p50 / p95 and peak / bound, and for each
 pair the exact McNemar test on the plants that converge under one but not the
-other (docs/verdict.md).  ``--candidates`` adds the tuned gains of an earlier
+other (docs/verdict.md).  The full set is also run with Gamma0 and with Gamma1
+at 0, its other gains kept: what the adaptation itself adds to it.
+``--candidates`` adds the tuned gains of an earlier
 run's summary.json (same variant, same phi_J layout, every family) as the first
 trials of each search, so that a search that misses a region another family's
 search found does not decide the verdict.  The verdict lines set the full
@@ -221,7 +223,28 @@ def run_family(fam, setup, args, executor, log, earlier=None):
                                  'bound': bound_breakdown(tuned).total,
                                  'converged': converged_plants(fig, args.duration),
                                  'wall_s': time.perf_counter() - began}
+    results['ablations'] = ablations(results, drawn, every, held_draw, dt, args.duration,
+                                     executor)
     return results
+
+
+def ablations(results, drawn, every, held_draw, dt, duration, executor):
+    """
+    Return {variant name: converged mask} of the full set with that variant's Gamma set to 0.
+
+    The same gains otherwise, the held bound, the same held-out plants: what the adaptation
+    itself adds to the set that won, apart from the other gains its search found.
+    """
+    full = full_choice(results)
+    out = {}
+    for variant in VARIANTS[1:3]:           # friction_off, kinematic_off
+        if full is None:
+            break
+        cfg = held(drawn, variant, every)
+        gains = dict(results[full]['gains'], **fixed_gains(variant, cfg))
+        fig = tune.evaluate(tune.with_gains(cfg, gains), held_draw, dt, duration, executor)
+        out[variant.name] = converged_plants(fig, duration)
+    return out
 
 
 def full_choice(results):
@@ -269,6 +292,11 @@ def family_markdown(fam, results, args, limits):
             moved = max(fig[estimate]) if estimate else None
             lines.append(f'- {with_it} against {without}: '
                          f'{verdict_line(question, gained, found[(with_it, without)], moved)}')
+        if without in results['ablations']:     # the same set, that Gamma at 0
+            held_set, conv = results['ablations'][without], results[with_it]['converged']
+            line = verdict_line(question, conv.mean() - held_set.mean(), mcnemar(conv, held_set))
+            lines.append(f"- {with_it} against its own gains with {without}'s Gamma at 0: "
+                         f'{line}')
     lines += ['', '| variant | kp | kv | epsilon | Gamma0 | Gamma1 |', '|---|---|---|---|---|---|']
     for v in VARIANTS:
         gains = results[v.name].get('gains')
@@ -311,7 +339,8 @@ def plot(path, fam, results, duration):
 def summary_of(results):
     """Return the JSON-ready results of one family."""
     out = {}
-    for name, r in results.items():
+    for name in (v.name for v in VARIANTS):
+        r = results[name]
         if r.get('gains') is None:
             out[name] = {'error': r['error']}
             continue
@@ -319,7 +348,10 @@ def summary_of(results):
                      'bound': r['bound'].tolist(), 'wall_s': r['wall_s'],
                      'search_value': r['search_value'],
                      **{k: v for k, v in r['fig'].items() if k != 'settle'}}
-    out['verdict_full'] = full_choice(results)
+    full = out['verdict_full'] = full_choice(results)
+    out['ablations'] = {name: {'converged': float(held_set.mean()),
+                               'mcnemar': mcnemar(results[full]['converged'], held_set)}
+                        for name, held_set in results['ablations'].items()}
     out['mcnemar'] = [{'a': a, 'b': b, 'only_a': t[0], 'only_b': t[1], 'p': t[2]}
                       for a, b, t in pair_tests(results)]
     return out
