@@ -236,10 +236,10 @@ def ablations(results, drawn, every, held_draw, dt, duration, executor):
     itself adds to the set that won, apart from the other gains its search found.
     """
     full = full_choice(results)
+    if full is None:
+        return {}
     out = {}
     for variant in VARIANTS[1:3]:           # friction_off, kinematic_off
-        if full is None:
-            break
         cfg = held(drawn, variant, every)
         gains = dict(results[full]['gains'], **fixed_gains(variant, cfg))
         fig = tune.evaluate(tune.with_gains(cfg, gains), held_draw, dt, duration, executor)
