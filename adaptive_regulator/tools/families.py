@@ -141,11 +141,15 @@ def true_kinematics(fam, lengths, rng):
                             lengths[:, 1] * np.sin(bend)])
 
 
-def initial_kinematic(fam, lengths_hat):
-    """Return the drawn length estimates in the controller's layout: believed b = 0."""
+def straight(fam, lengths):
+    """
+    Return link lengths in the controller's phi_J layout, b = 0: camera and tool unturned.
+
+    The drawn length estimates (the controller believes b = 0) and the nominal plant.
+    """
     if not fam.rotated:
-        return lengths_hat
-    return np.concatenate([lengths_hat, np.zeros_like(lengths_hat)], axis=1)
+        return lengths
+    return np.concatenate([lengths, np.zeros_like(lengths)], axis=1)
 
 
 def setpoints(lengths, margin, rng):

@@ -179,8 +179,7 @@ def draw(config, sim_masses, count, rng, friction=True, fam=PAPER, sim_lengths=N
             raise ValueError('phi_lower: a friction-free plant lies outside the phi box')
         fs = np.zeros_like(fs)
     estimates = Estimates(rng.uniform(config.phi_box.lower, config.phi_box.upper, (count, 2)),
-                          families.initial_kinematic(fam, rng.uniform(lower, upper,
-                                                                      (count, 2))))
+                          families.straight(fam, rng.uniform(lower, upper, (count, 2))))
     q0 = rng.uniform(-np.pi, np.pi, (count, 2))
     kinematics = families.true_kinematics(fam, lengths, rng)
     x_d = families.setpoints(lengths, REACH_MARGIN, rng) if fam.setpoints else None

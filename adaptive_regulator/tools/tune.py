@@ -226,10 +226,10 @@ def nominal_draw(plant, estimates, q0, fam=montecarlo.PAPER, phi_j_box=None):
     length estimate clipped into the family's ``phi_j_box``.
     """
     lengths = plant.link_lengths[None]
-    phi_j = families.initial_kinematic(fam, estimates.phi_j_hat[None])
+    phi_j = families.straight(fam, estimates.phi_j_hat[None])
     return (montecarlo.TwoLinkBatch(lengths, plant.link_masses[None],
                                     plant.coulomb_friction[None],
-                                    families.initial_kinematic(fam, lengths)),
+                                    families.straight(fam, lengths)),
             Estimates(estimates.phi_hat[None],
                       phi_j if phi_j_box is None else phi_j_box.clip(phi_j)), q0[None])
 
