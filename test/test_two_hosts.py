@@ -274,10 +274,15 @@ def cut_and_restore(link, processes, ros_env, cycles):
         assert not crossed, f'{len(crossed)} commands during the cut'
         assert not events(plant_events, 'effort', zero[1], restored), 'effort during the cut'
         diag_cut = sorted({e[3] for e in events(ctl_events, 'diag', cut_done, restored)})
-        # The controller itself goes safe: WARN in /diagnostics within joint_state_timeout.
+        # The controller itself goes safe: WARN in /diagnostics within joint_state_timeout
+        # (+ its 50 ms watch period) of the last joint state it had, which its last ~/state
+        # record marks: states still flow while the `ip` call that cuts the link runs.
         warned = [e for e in events(ctl_events, 'diag', cut, restored) if e[2] == 1]
         assert warned and warned[0][3].startswith('no joint state'), diag_cut
-        assert warned[0][1] - cut <= STATE_TIMEOUT + 0.1
+        last_update = [e for e in states() if e[1] < warned[0][1]][-1]
+        assert warned[0][1] - last_update[1] <= STATE_TIMEOUT + 0.1, (
+            f'warned {warned[0][1] - cut:.3f} s after the cut began, '
+            f'{last_update[1] - cut:.3f} s after it the last update')
 
         again = until(lambda: states(restored), 10, 'control again')[0]
         commands = events(ctl_events, 'command', restored)
