@@ -19,7 +19,6 @@ import json
 import math
 
 from adaptive_regulator.core.bounds import bound_breakdown
-from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.models import RotatedPlanarArm
 from adaptive_regulator.tools import families, montecarlo, tune, verdict
 from adaptive_regulator.tools.analysis import settle_time
@@ -72,7 +71,7 @@ def test_a_nan_trace_never_counts_as_converged():
 @pytest.mark.parametrize('name', sorted(families.FAMILIES))
 def test_family_draws_lie_in_the_controller_box(paper, name):
     config, masses = paper
-    fam = families.family(name)
+    fam = families.FAMILIES[name]
     cfg = families.controller_config(config, fam, SIM_LENGTHS)
     plants, est, q0, _ = montecarlo.draw(config, masses, 400, np.random.default_rng(2),
                                          fam=fam, sim_lengths=SIM_LENGTHS)
@@ -108,19 +107,18 @@ def test_family_draws_lie_in_the_controller_box(paper, name):
 def test_the_paper_family_is_montecarlos_draw(paper):
     config, masses = paper
     a = montecarlo.draw(config, masses, 50, np.random.default_rng(5))
-    b = montecarlo.draw(config, masses, 50, np.random.default_rng(5), fam=families.family('paper'))
+    paper_family = families.FAMILIES['paper']
+    b = montecarlo.draw(config, masses, 50, np.random.default_rng(5), fam=paper_family)
     np.testing.assert_array_equal(a[0].lengths, b[0].lengths)
     np.testing.assert_array_equal(a[1].phi_j_hat, b[1].phi_j_hat)
     assert b[0].kinematics is None and b[0].setpoints is None
-    assert families.controller_config(config, families.family('paper'), SIM_LENGTHS) is config
-    with pytest.raises(ConfigError, match='unknown family'):
-        families.family('camera45')
+    assert families.controller_config(config, paper_family, SIM_LENGTHS) is config
 
 
 def test_a_held_estimate_bounds_with_its_own_values(paper):
     """Gamma 0: the box shrinks to the estimates, so a believed b = 0 adds nothing."""
     config, masses = paper
-    fam = families.family('camera60')
+    fam = families.FAMILIES['camera60']
     cfg = families.controller_config(config, fam, SIM_LENGTHS)
     assert isinstance(cfg.model, RotatedPlanarArm)
     _, est, _, _ = montecarlo.draw(config, masses, 300, np.random.default_rng(1), fam=fam,

@@ -35,7 +35,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..core.errors import ConfigError
 from ..core.models import RotatedPlanarArm
 from ..core.regulator import Box
 
@@ -78,14 +77,6 @@ FAMILIES = {f.name: f for f in (
     Family('setpoints', "x_d drawn across each plant's workspace", setpoints=True),
     Family('tool_bend45', 'tool bent by an unknown angle in +-45 deg', bend_deg=45.0),
 )}
-
-
-def family(name):
-    """Return the family called ``name``, or raise ConfigError naming the known ones."""
-    if name not in FAMILIES:
-        raise ConfigError('--family', f"unknown family '{name}'; expected one of "
-                          f'{", ".join(FAMILIES)}')
-    return FAMILIES[name]
 
 
 def length_box(config, fam, sim_lengths):
