@@ -38,9 +38,11 @@ TwoLinkBatch.step:
   semi-implicit Euler (TwoLinkBatch).
 
 Plants run in parallel (numba prange over plants, all steps of a plant in
-registers).  The JIT compile is paid once per process (``warm_up``), and the
-compiled code is cached on disk (numba cache=True), so later processes only
-load it; test_engine checks the engine against the regulator.step path.
+registers).  sin and cos of q are carried from step to step and turned by the
+step's angle dt qdot (``_turn``), with libm every RESYNC steps.  The JIT
+compile is paid once per process (``warm_up``), and the compiled code is
+cached on disk (numba cache=True), so later processes only load it;
+test_engine checks the engine against the regulator.step path.
 """
 
 import time
@@ -52,6 +54,7 @@ TOLERANCE = 1e-3        # the 1 mm of montecarlo.TOLERANCE (docs/comparison.md)
 
 
 BLOCK = 8               # plants stepped in lockstep per thread: independent chains overlap
+RESYNC = 256            # steps between libm sin/cos of q; in between, the angles are turned
 PIECE = 64              # plants per task handed to a worker (tools/workers.py)
 
 
@@ -74,12 +77,15 @@ def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
         first = blk * BLOCK
         count = min(BLOCK, n - first)
         # State of the block's plants: q1 q2 w1 w2 | f1 f2 h1 h2 | p1 p2 | e2sum | hb1 hb2
-        st = np.zeros((BLOCK, 13))
+        # | sin q1, cos q1, sin q2, cos q2
+        st = np.zeros((BLOCK, 17))
         last = np.full(BLOCK, -1, dtype=np.int64)
         ok = np.ones(BLOCK, dtype=np.bool_)
         for j in range(count):
             i = first + j
             st[j, 0], st[j, 1] = q0[i, 0], q0[i, 1]
+            st[j, 13], st[j, 14] = np.sin(q0[i, 0]), np.cos(q0[i, 0])
+            st[j, 15], st[j, 16] = np.sin(q0[i, 1]), np.cos(q0[i, 1])
             st[j, 4], st[j, 5] = phi0[i, 0], phi0[i, 1]
             st[j, 6], st[j, 7] = phij0[i, 0], phij0[i, 1]
             st[j, 11], st[j, 12] = phij0[i, 2], phij0[i, 3]
@@ -89,10 +95,9 @@ def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
                 i = first + j
                 q1, q2, w1, w2 = st[j, 0], st[j, 1], st[j, 2], st[j, 3]
                 f1, f2, h1, h2 = st[j, 4], st[j, 5], st[j, 6], st[j, 7]
-                s1, co1 = np.sin(q1), np.cos(q1)
-                sin2, cos2 = np.sin(q2), np.cos(q2)
+                s1, co1, sin2, cos2 = st[j, 13], st[j, 14], st[j, 15], st[j, 16]
                 s12 = s1 * cos2 + co1 * sin2        # sin(q1 + q2), cos(q1 + q2) by the
-                co12 = co1 * cos2 - s1 * sin2       # addition theorems: 4 trig calls, not 6
+                co12 = co1 * cos2 - s1 * sin2       # addition theorems
                 e1 = kin[i, 0] * co1 + kin[i, 1] * co12 - xd[i, 0]
                 e2 = kin[i, 0] * s1 + kin[i, 1] * s12 - xd[i, 1]
                 if rotated:
@@ -158,7 +163,15 @@ def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
                 det = m11 * c2 - m12 * m12
                 w1 = w1 + dt * ((c2 * u1 - m12 * u2) / det)
                 w2 = w2 + dt * ((m11 * u2 - m12 * u1) / det)
-                st[j, 0], st[j, 1] = q1 + dt * w1, q2 + dt * w2
+                d1, d2 = dt * w1, dt * w2
+                q1, q2 = q1 + d1, q2 + d2
+                if k % RESYNC == RESYNC - 1 or not (abs(d1) < 0.1 and abs(d2) < 0.1):
+                    s1, co1, sin2, cos2 = np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2)
+                else:       # turned by the step's small angles: no libm call
+                    s1, co1 = _turn(s1, co1, d1)
+                    sin2, cos2 = _turn(sin2, cos2, d2)
+                st[j, 13], st[j, 14], st[j, 15], st[j, 16] = s1, co1, sin2, cos2
+                st[j, 0], st[j, 1] = q1, q2
                 st[j, 2], st[j, 3] = w1, w2
                 st[j, 4], st[j, 5], st[j, 6], st[j, 7] = f1, f2, h1, h2
         for j in range(count):
@@ -167,13 +180,29 @@ def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
             last_above[i] = last[j]
             peak[i, 0], peak[i, 1] = st[j, 8], st[j, 9]
             fin = ok[j]
-            for c in range(13):
+            for c in range(17):
                 fin = fin and np.isfinite(st[j, c])
             finite[i] = fin
             phi_out[i, 0], phi_out[i, 1] = st[j, 4], st[j, 5]
             phij_out[i, 0], phij_out[i, 1] = st[j, 6], st[j, 7]
             phij_out[i, 2], phij_out[i, 3] = st[j, 11], st[j, 12]
     return final, last_above, peak, finite, phi_out, phij_out
+
+
+@numba.njit(inline='always')
+def _turn(s, c, d):   # pragma: no cover (compiled)
+    """
+    Return (sin, cos) of the angle whose (sin, cos) is (s, c), turned by |d| < 0.1 rad.
+
+    sin d and cos d from their Taylor series to d^9 and d^10: the first term left out is
+    below 1e-18.  The kernel resyncs with libm every RESYNC steps, so rounding cannot
+    build up (docs/performance.md, "Compiled Monte-Carlo engine").
+    """
+    d2 = d * d
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
+    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (
+        1.0 - d2 / 90.0))))
+    return s * cd + c * sd, c * cd - s * sd
 
 
 @numba.njit(inline='always')
