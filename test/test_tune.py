@@ -16,6 +16,7 @@
 
 from dataclasses import replace
 import json
+import time
 
 from adaptive_regulator.core.regulator import Estimates
 from adaptive_regulator.tools import baselines, engine, montecarlo, tune
@@ -118,6 +119,22 @@ def test_pruned_trials_stop_early_and_never_win(paper, monkeypatch):
     best = max(complete, key=lambda r: r['value'])
     assert all(r['value'] <= best['value'] for r in pruned)
     np.testing.assert_allclose(gains['kv'], best['gains']['kv'])
+
+
+def test_timeout_ends_the_search_after_the_running_trial(paper, monkeypatch):
+    """A constructed engine that takes 0.05 s per slice: 100 trials would take 10 s."""
+    config, draw, dt = paper
+
+    def slow(cfg, part, dt, steps, executor=None):
+        time.sleep(0.05)
+        q0 = part[2]
+        return (np.zeros(len(q0)), np.full(len(q0), -1), np.zeros((len(q0), 2)),
+                np.ones(len(q0), bool), part[1])
+
+    monkeypatch.setattr(tune, 'simulate', slow)
+    records = []
+    tune.search(config, [draw], dt, 1.5, 100, 5, records.append, stages=2, timeout=0.3)
+    assert 1 <= len(records) < 100
 
 
 def test_static_baseline_is_the_static_jacobian_controller(paper):

@@ -58,7 +58,7 @@ from ..core.regulator import Estimates
 
 # Log-scale search ranges (docs/tuning.md).  A Gamma at its lower end is adaptation off:
 # over T = 20 s it moves an estimate by far less than its box.
-RANGES = {'kp': (1.0, 1e3), 'kv': (1e-2, 1e3), 'epsilon': (1e-4, 10.0),
+RANGES = {'kp': (1.0, 1e3), 'kv': (1e-2, 1e3), 'epsilon': (1e-4, 1e3),
           'gamma_dynamic': (1e-4, 1e5), 'gamma_kinematic': (1e-9, 1e1)}
 GAINS = tuple(RANGES)
 HELD_OUT_SEED_OFFSET = 1_000_003        # the held-out draw's seed: --seed + this
@@ -260,8 +260,9 @@ def adaptation_kept(gains, moved=None):
 class Progress:
     """Prints one line per trial: trials done (pruned), best so far, time left."""
 
-    def __init__(self, trials, stream=None):
-        self.trials, self.stream, self.start = trials, stream, time.perf_counter()
+    def __init__(self, trials, stream=None, timeout=None):
+        self.trials, self.stream, self.timeout = trials, stream, timeout
+        self.start = time.perf_counter()
 
     def __call__(self, study, trial):
         """Optuna callback after each trial."""
@@ -274,8 +275,11 @@ class Progress:
         text = (f'best {best.user_attrs["converged"]:.1%} settled, p95 '
                 f'{fmt(best.user_attrs["p95"])} s (trial {best.number})') if best else \
             'no feasible trial finished yet'
+        left = elapsed / done * (self.trials - done)
+        if self.timeout is not None:
+            left = max(0.0, min(left, self.timeout - elapsed))
         print(f'trial {done}/{self.trials} ({pruned} pruned): {text}; {elapsed:.0f} s '
-              f'elapsed, about {elapsed / done * (self.trials - done):.0f} s left',
+              f'elapsed, about {left:.0f} s left',
               file=self.stream or sys.stderr, flush=True)
 
 
@@ -285,7 +289,7 @@ def fmt(value):
 
 
 def search(config, draws, dt, duration, trials, seed, log, progress=None, executor=None,
-           stages=STAGES, fixed=None, start=(), candidates=()):
+           stages=STAGES, fixed=None, start=(), candidates=(), timeout=None):
     """
     Run the Optuna study over ``draws`` (one per friction case); return (gains, study).
 
@@ -293,6 +297,8 @@ def search(config, draws, dt, duration, trials, seed, log, progress=None, execut
     off with a Gamma of 0).  ``start`` (gain sets) are tried first, after the input gains;
     CMA-ES's initial mean is the first of them (else the centre of the ranges).
     ``candidates`` (gain sets) are tried next, without moving that mean.
+    ``timeout`` [s] ends the study after the trial running at that wall time (Optuna's
+    ``optimize(timeout=)``), even before ``trials``.
 
     ``log`` gets one dict per trial (trials.jsonl).  Infeasible candidates (bound over
     the limits) are scored below every feasible one, without simulation.  A feasible
@@ -361,7 +367,8 @@ def search(config, draws, dt, duration, trials, seed, log, progress=None, execut
     # Trial 0 is the input gains (clipped into the ranges), so they compete as a candidate.
     for flat in [_flat(gains_of(config), box)] + starts + [_flat(g, box) for g in candidates]:
         study.enqueue_trial(flat)
-    study.optimize(objective, n_trials=trials, callbacks=[progress] if progress else [])
+    study.optimize(objective, n_trials=trials, timeout=timeout,
+                   callbacks=[progress] if progress else [])
     complete = [t for t in study.trials if t.user_attrs.get('feasible')
                 and t.state == optuna.trial.TrialState.COMPLETE]
     if not complete:
@@ -453,6 +460,10 @@ def budget_parser(prog, description, plants, duration, trials):
     parser.add_argument('--duration', type=float, default=duration, help='T [s]')
     parser.add_argument('--trials', type=int, default=trials, help='trials (per variant)')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--timeout', type=float, default=None, metavar='SECONDS',
+                        help='end the search (per variant) after the trial running at '
+                        'SECONDS of wall time, even before --trials; the trial count then '
+                        'depends on the machine, so the same seed may give another result')
     parser.add_argument('--workers', type=int, default=None,
                         help='local worker processes (default: one per core)')
     parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
@@ -463,8 +474,10 @@ def budget_parser(prog, description, plants, duration, trials):
 def check_budget(parser, args):
     """Exit with the parser's usage error for a budget below 1 or T <= the hold time."""
     if min(args.plants, args.holdout, args.trials) < 1 or args.duration <= montecarlo.HOLD \
-            or (args.workers is not None and args.workers < 1):
-        parser.error('--plants, --holdout, --trials, --workers must be >= 1 and --duration > 1 s')
+            or (args.workers is not None and args.workers < 1) \
+            or (args.timeout is not None and not args.timeout > 0):
+        parser.error('--plants, --holdout, --trials, --workers must be >= 1, --duration > 1 s '
+                     'and --timeout > 0')
 
 
 def main(argv=None):
@@ -549,7 +562,8 @@ def main(argv=None):
                 target, target_draws = ((config, [nominal]) if args.nominal
                                         else (drawn, search_draws))
                 gains, _ = search(target, target_draws, dt, args.duration, args.trials,
-                                  args.seed, log, Progress(args.trials), executor)
+                                  args.seed, log, Progress(args.trials, timeout=args.timeout),
+                                  executor, timeout=args.timeout)
             search_wall = time.perf_counter() - start
             tuned = with_gains(drawn, gains)
             main_case = cases[0]
@@ -587,8 +601,11 @@ def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, h
     after = figs[f'after_{main_kind}']
     kept = adaptation_kept(gains, {'gamma_dynamic': after['moved_phi'],
                                    'gamma_kinematic': after['moved_phi_j']})
+    ran = len(history)
+    cut = f' (--timeout {args.timeout:g} s ended it before {args.trials})' \
+        if ran < args.trials else ''
     lines = [f'# tune: {" + ".join(args.params)}', '',
-             f'{args.trials} trials on {args.plants} {" + ".join(map(_kind, cases))} plants '
+             f'{ran} trials{cut} on {args.plants} {" + ".join(map(_kind, cases))} plants '
              f'(seed {args.seed}), '
              f'T = {args.duration:g} s, dt = {dt:g} s; reported on {args.holdout} '
              f'held-out plants per case (seed {args.seed + HELD_OUT_SEED_OFFSET}); x_d = '
@@ -643,7 +660,8 @@ def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, h
                for key, fig in figs.items()}
     summary.update({'gains': {k: np.ravel(v).tolist() for k, v in gains.items()},
                     'bound': after_b.total.tolist(), 'search_wall_s': search_wall,
-                    'wall_s': wall, 'trials': args.trials, 'plants': args.plants,
+                    'wall_s': wall, 'trials': ran, 'timeout_s': args.timeout,
+                    'plants': args.plants,
                     'holdout': args.holdout, 'seed': args.seed, 'friction': args.friction,
                     'family': args.family,
                     'pruned': sum(bool(h.get('pruned')) for h in history)})

@@ -210,8 +210,9 @@ def run_family(fam, setup, args, executor, log, earlier=None):
         try:
             gains, study = tune.search(
                 cfg, [search_draw], dt, args.duration, args.trials, args.seed, record,
-                tune.Progress(args.trials), executor, fixed=fixed_gains(variant, cfg),
-                start=start, candidates=earlier_gains(earlier, variant, cfg))
+                tune.Progress(args.trials, timeout=args.timeout), executor,
+                fixed=fixed_gains(variant, cfg), start=start,
+                candidates=earlier_gains(earlier, variant, cfg), timeout=args.timeout)
         except ConfigError as err:      # no candidate fits the limits
             print(f'{fam.name}: {variant.name}: {err}', file=sys.stderr, flush=True)
             results[variant.name] = {'gains': None, 'error': str(err)}
