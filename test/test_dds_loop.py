@@ -44,16 +44,27 @@ def loop(tmp_path, configs, duration):
     return bag, config, trace, summarize(trace, config)
 
 
+SPAN = 24.0     # [s] the paper scenario settles at 15.9 s; make demo runs the 40 s
+
+
+def first(trace, seconds):
+    """Return the samples of ``trace`` (the reference's arrays, one row per sample) up to t."""
+    count = int(np.searchsorted(trace['t'], seconds + 1e-9))
+    return {k: v[:count] if isinstance(v, np.ndarray) and len(v) == len(trace['t']) else v
+            for k, v in trace.items()}
+
+
 @pytest.mark.dds
 def test_paper_scenario_over_dds_matches_the_reference(ros_env, tmp_path, paper_reference):
-    bag, config, trace, dds = loop(tmp_path, [BASE], 40.0)
-    ref = paper_reference[3]
+    bag, config, trace, dds = loop(tmp_path, [BASE], SPAN)
+    ref = summarize(first(paper_reference[2], SPAN), paper_reference[0])
     assert trace['samples_dropped'] == 0
     # Every state from state 0 (t = 0) on: the plant starts time only once the recorder
     # acknowledged state 0 (sim_bridge/sim_node.py, await_state0_acks).
-    np.testing.assert_array_equal(np.round(trace['t'] * 1e9), np.arange(40_001) * 10**6)
+    steps = int(SPAN * 1000)
+    np.testing.assert_array_equal(np.round(trace['t'] * 1e9), np.arange(steps + 1) * 10**6)
     assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
-    assert dds['duration_s'] == pytest.approx(40.0, abs=2e-3)
+    assert dds['duration_s'] == pytest.approx(SPAN, abs=2e-3)
     assert dds['final_error_norm'] < 1e-3
     # Signs, frames, joint axes and units agree along the whole chain.
     assert dds['final_error_norm'] == pytest.approx(ref['final_error_norm'], rel=0.10)
@@ -63,14 +74,14 @@ def test_paper_scenario_over_dds_matches_the_reference(ros_env, tmp_path, paper_
     # Every command published, not only the ones matched to a sample, is within the bound.
     bound = np.array(dds['torque_bound_per_joint'])
     commands = np.array([m.data for _, m in read_topics(bag)[topics.COMMANDS]])
-    assert len(commands) >= 40_000
+    assert len(commands) >= steps
     assert np.all(np.abs(commands) <= bound)
 
 
 @pytest.mark.dds
 def test_unknown_tool_length_still_converges(ros_env, tmp_path):
-    bag, config, trace, dds = loop(tmp_path, [BASE, TOOL], 25.0)
-    ref = reference_run(BASE, TOOL, duration=25.0)[3]
+    bag, config, trace, dds = loop(tmp_path, [BASE, TOOL], 21.0)     # settles at 17.2 s
+    ref = reference_run(BASE, TOOL, duration=21.0)[3]
     assert config.phi_j_box.contains(np.array([1.8, 0.972]))   # the box holds the truth
     assert dds['initial_error_norm'] > 0.1
     assert dds['final_error_norm'] < 1e-3

@@ -60,7 +60,8 @@ def test_estimates_stay_in_their_boxes(friction_free):
 
 def test_static_friction_arm_rests_only_where_friction_holds_the_torque():
     """Dead band (docs/design.md): at rest Y = 0, so -Jhat^T Kp Tanh(e) must be within F_s."""
-    config, plant, trace, summary = reference_run(PAPER, FRICTION, duration=20.0)
+    # The arm comes to rest for good at 6.75 s (and once before, until 5.70 s).
+    config, plant, trace, summary = reference_run(PAPER, FRICTION, duration=10.0)
     at_rest = np.all(trace['qdot'] == 0.0, axis=1)
     stays = at_rest[:-1] & at_rest[1:]             # at rest at k and still at rest at k+1
     starts = at_rest[:-1] & ~at_rest[1:]            # at rest at k, moving at k+1

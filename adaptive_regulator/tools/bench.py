@@ -74,6 +74,7 @@ PARAMS = find_config('config/paper_two_link.yaml')
 PERCENTILES = (50, 90, 99, 99.9)
 RATES = (1000, 500, 250)    # [Hz] of the real-time runs; ros2_control loops run 100-1000 Hz
 IDLE = 1e-3         # [s] sleep before each step of the cold core figure: as at 1 kHz
+SECONDS = 10.0      # [s] default --seconds; the in-process stages scale with --seconds / this
 ECHO = ['adaptive_regulator.tools.bench', 'echo']
 CONTROLLER = ['adaptive_regulator.nodes.regulator_node']
 SAMPLE = (np.array([0.5, -0.5]), np.array([0.1, -0.2]), np.array([2.39, 0.86]))  # q, qdot, x
@@ -303,8 +304,9 @@ def run(seconds, domain, controller=CONTROLLER):
                 realtime[rate, name] = latency_figures(*round_trips(peer, seconds, env, rate))
         echo, loop = realtime[RATES[0], 'echo'], realtime[RATES[0], 'loop']
         print('3/5 controller compute ...', flush=True)
-        core, callback = core_times(), callback_times()
-        after_idle = core_times(2000, idle=IDLE)
+        scale = seconds / SECONDS
+        core, callback = core_times(_count(20000, scale)), callback_times(_count(20000, scale))
+        after_idle = core_times(_count(2000, scale), idle=IDLE)
         print(f'4/5 lockstep against the echo, then the controller, {seconds} s simulated '
               'each ...', flush=True)
         steps = {'echo': lockstep(ECHO, seconds, env),
@@ -314,7 +316,7 @@ def run(seconds, domain, controller=CONTROLLER):
     print('5/5 reference simulation ...', flush=True)
     for key in ('rtt_p50_us', 'rtt_p99_us'):
         loop[key.replace('rtt', 'ratio').replace('_us', '')] = loop[key] / echo[key]
-    return {**core_figures(core), 'echo': echo, 'loop': loop,
+    return {**core_figures(core, scale), 'echo': echo, 'loop': loop,
             'core_compute_after_idle_p50_us': float(np.percentile(after_idle, 50)),
             'callback_p50_us': float(np.percentile(callback, 50)),
             'callback_p99_us': float(np.percentile(callback, 99)),
@@ -324,14 +326,23 @@ def run(seconds, domain, controller=CONTROLLER):
             'lockstep_ratio_to_echo': steps['controller']['rtf'] / steps['echo']['rtf']}
 
 
-def core_figures(core):
-    """Return the machine, the core step times ``core`` [us] and a reference-simulation rate."""
+def _count(default, scale):
+    """Return ``default`` scaled by ``scale``, at least 100 (a p99 needs as many)."""
+    return max(100, int(default * scale))
+
+
+def core_figures(core, scale=1.0):
+    """
+    Return the machine, the core step times ``core`` [us] and the simulation rates.
+
+    ``scale`` (--seconds / SECONDS) scales the simulated seconds and plants of the rates.
+    """
     return {'machine': {'cpus': os.cpu_count(), 'processor': platform.processor(),
                         'python': platform.python_version(), 'load_1min': os.getloadavg()[0]},
             'core_compute_p50_us': float(np.percentile(core, 50)),
             'core_compute_p99_us': float(np.percentile(core, 99)),
-            'reference_steps_per_s': reference_rate(),
-            **montecarlo_rates()}
+            'reference_steps_per_s': reference_rate(5.0 * scale),
+            **montecarlo_rates(_count(20000, scale), numpy_plants=_count(5000, scale))}
 
 
 def montecarlo_rates(plants=20000, seconds=1.0, numpy_plants=5000, numpy_seconds=0.2):
@@ -426,8 +437,10 @@ def main(argv=None):
         return spin_node(EchoNode, 'echo', sys.argv)
     parser = argparse.ArgumentParser(prog='bench',
                                      description=__doc__.split('\n\n')[0].strip())
-    parser.add_argument('--seconds', type=float, default=10.0,
-                        help='length of each latency and lockstep run [s]')
+    parser.add_argument('--seconds', type=float, default=SECONDS,
+                        help='length of each latency and lockstep run [s]; the in-process '
+                        'stages scale with it (%(default)s: 20 000 timed updates, 5 s per '
+                        'reference run, 20 000 Monte-Carlo plants)')
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID to use (default: one that no other demo, bench '
                         'or test run here has claimed)')
@@ -462,7 +475,8 @@ def main(argv=None):
         print(f'wrote {folder.resolve() / "profile.png"}')
         return 0
     folder = new_run_dir('bench')
-    result = core_figures(core_times()) if args.core else \
+    scale = args.seconds / SECONDS
+    result = core_figures(core_times(_count(20000, scale)), scale) if args.core else \
         run(args.seconds, args.domain_id, [args.controller])
     (folder / 'bench.json').write_text(json.dumps(result, indent=2) + '\n')
     text = table(result)
