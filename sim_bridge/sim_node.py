@@ -298,6 +298,7 @@ class SimNode(Node):
 
     def publish(self):
         """Publish the pose (on its steps), the joint state of step k, then /clock (on its)."""
+        began = time.monotonic()        # an answer to state k is younger than this
         now = stamp(self.stepping.stamp_ns())
         if self.k % self.pose_every == 0:
             measured_k, (x, y, z) = self.poses[0]  # pose_latency_steps ago (or state 0)
@@ -310,7 +311,7 @@ class SimNode(Node):
         self.state_msg.position, self.state_msg.velocity = q.tolist(), qdot.tolist()
         self.state_msg.effort = self.effort.tolist()
         self.state_pub.publish(self.state_msg)
-        self.stepping.published(time.monotonic())
+        self.stepping.published(time.monotonic(), began)
         # Last: no node here waits on /clock, and the controller waits on the state.
         if self.k % self.clock_every == 0:
             self.clock_msg.clock = now

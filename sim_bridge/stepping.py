@@ -21,9 +21,10 @@ to step with, in order, and whether to re-publish state 0.
 
 - Watchdog (both modes): a command older than ``command_timeout`` is replaced
   by zero effort.  Its age is the wall time since it arrived and, for a command
-  that names the state it answers, also the simulated time since that state:
-  a command held up in the network (a cut link, retransmitted later) is never
-  applied late.
+  that names the state it answers, also the simulated time since that state
+  and the wall time since that state began to go out (the command cannot be
+  older): a command held up in the network (a cut link, retransmitted later)
+  or in the plant's own queue (a publish that blocked) is never applied late.
 - 'realtime': step k is due at anchor + k dt, the anchor being the first tick;
   at most ``MAX_LAG_STEPS`` are caught up at once, then the anchor moves on.
 - 'lockstep': state k waits for the command that answers it: the command that
@@ -61,6 +62,8 @@ class Stepping:
         self.late = 0                       # realtime: answers to a state already superseded
         self.zero_steps = 0                 # steps taken on the watchdog's zero effort
         self.published_at = None            # when state k went out
+        self.sent_at = {}                   # stamp [ns] -> when that state began to go out
+        self.keep = int(np.ceil(command_timeout / dt)) + 2     # states kept in sent_at
         self.started = mode == 'realtime'
         self.anchor = None                  # realtime: the time of state 0
         self.lockstep_timeouts = 0          # lockstep: steps taken without an answer
@@ -80,6 +83,9 @@ class Stepping:
         age = now - self.command_time
         if self.command_answers is not None:
             age = max(age, (self.stamp_ns() - self.command_answers) * 1e-9)
+            sent = self.sent_at.get(self.command_answers)
+            if sent is not None:
+                age = max(age, now - sent)
         return age
 
     def watchdog_effort(self, now):
@@ -151,6 +157,14 @@ class Stepping:
         """Note that one step was taken."""
         self.k += 1
 
-    def published(self, now):
-        """Note that state k went out at ``now``."""
+    def published(self, now, began=None):
+        """
+        Note that state k went out at ``now``, its publishing having begun at ``began``.
+
+        A state re-published (state 0 before the start) keeps its first time.  States
+        older than command_timeout in simulated time are forgotten: their answers are
+        too old by that rule already.
+        """
         self.published_at = now
+        self.sent_at.setdefault(self.stamp_ns(), now if began is None else began)
+        self.sent_at.pop(self.stamp_ns(self.k - self.keep), None)

@@ -123,6 +123,30 @@ def test_a_command_answering_an_old_state_is_never_applied_in_real_time():
     np.testing.assert_array_equal(s.watchdog_effort(1.0 + 9 * DT), [0.0, 0.0])
 
 
+def test_an_answer_to_a_state_whose_publish_blocked_is_never_applied_after_the_block():
+    """The answer is younger than its state's send began: a 2 s block makes it 2 s old."""
+    s = realtime()
+    step_all(s, s.on_tick(1.0)[0])
+    s.published(3.0, began=1.0)         # the publish of state 1 blocked from 1.0 s to 3.0 s
+    s.on_command(np.array([4.0, 4.0]), 3.001, True, answers=s.stamp_ns())
+    np.testing.assert_array_equal(s.watchdog_effort(3.001), [0.0, 0.0])
+    step_all(s, s.on_tick(3.0 + DT)[0])
+    s.published(3.0 + DT + 1e-4, began=3.0 + DT)      # state 2 went out at once
+    s.on_command(np.array([5.0, 5.0]), 3.0 + DT + 0.01, True, answers=s.stamp_ns())
+    np.testing.assert_array_equal(s.watchdog_effort(3.0 + DT + 0.01), [5.0, 5.0])
+
+
+def test_a_republished_state_keeps_its_first_time_and_old_states_are_forgotten():
+    s = lockstep()
+    s.published(0.0)
+    s.published(0.5)                    # state 0 again
+    assert s.sent_at == {0: 0.0}
+    for k in range(1, 10):
+        s.stepped()
+        s.published(float(k))
+    assert sorted(s.sent_at) == [s.stamp_ns(k) for k in range(10 - s.keep, 10)]
+
+
 def test_missed_periods_count_states_not_answered_before_the_next_one():
     s = realtime()
     step_all(s, s.on_tick(1.0)[0])                                       # k = 1
