@@ -48,7 +48,7 @@ SPAN = 24.0     # [s] the paper scenario settles at 15.9 s; make demo runs the 4
 
 
 def first(trace, seconds):
-    """Return the samples of ``trace`` (the reference's arrays, one row per sample) up to t."""
+    """Return ``trace`` cut to its samples up to ``seconds`` (the arrays of one row each)."""
     count = int(np.searchsorted(trace['t'], seconds + 1e-9))
     return {k: v[:count] if isinstance(v, np.ndarray) and len(v) == len(trace['t']) else v
             for k, v in trace.items()}
