@@ -19,7 +19,7 @@ import os
 from pathlib import Path
 
 from adaptive_regulator.tools import bench
-from adaptive_regulator.tools.bench_profile import py_spy, self_time
+from adaptive_regulator.tools.bench_profile import py_spy, self_time, UNREADABLE
 import numpy as np
 import pytest
 
@@ -110,16 +110,21 @@ FOLDED = '\n'.join([
     'main (a.py:1);spin_node (node_main.py:54);Publisher.publish (rclpy/publisher.py:70) 1',
     'main (a.py:1);spin_node (node_main.py:54);Publisher.publish (rclpy/publisher.py:68) 1',
     'main (a.py:1);_find_and_load (<frozen importlib._bootstrap>:1176) 1',
+    # A leaf read while it changed (non-blocking sampling): source text, newlines and all.
+    'main (a.py:1);# Unless required by applicable law or agreed to in writing, software',
+    ' (LICENSE-2.0',
+    ':-1237538389) 1',
     ''])
 
 
 def test_self_time_groups_samples_by_function():
     samples, top = self_time(FOLDED)
-    assert samples == 6
-    assert top == [('spin_node (node_main.py)', 0.5),
-                   ('Publisher.publish (rclpy/publisher.py)', 2 / 6),
-                   ('_find_and_load (<frozen importlib._bootstrap>)', 1 / 6)]
-    assert self_time(FOLDED, top=1)[1] == [('spin_node (node_main.py)', 0.5)]
+    assert samples == 7
+    assert top == [('spin_node (node_main.py)', 3 / 7),
+                   ('Publisher.publish (rclpy/publisher.py)', 2 / 7),
+                   ('_find_and_load (<frozen importlib._bootstrap>)', 1 / 7),
+                   (UNREADABLE, 1 / 7)]
+    assert self_time(FOLDED, top=1)[1] == [('spin_node (node_main.py)', 3 / 7)]
 
 
 def _can_profile():

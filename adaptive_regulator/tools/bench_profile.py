@@ -54,6 +54,9 @@ def py_spy():
     return found
 
 
+UNREADABLE = '(a frame read while it changed)'
+
+
 def self_time(folded, top=TOP):
     """
     Return (samples, [(function, share of samples), ...]): the ``top`` functions by self time.
@@ -63,11 +66,16 @@ def self_time(folded, top=TOP):
     counts for the Python function that called it: rclpy's executor (taking
     messages and converting them) runs in C++ under spin_node.
     """
-    counts = Counter()
+    counts, torn = Counter(), ''
     for line in folded.splitlines():
-        stack, _, count = line.rpartition(' ')
-        if stack:
-            counts[re.sub(r':\d+\)$', ')', stack.rsplit(';', 1)[-1])] += int(count)
+        stack, _, count = (torn + line).rpartition(' ')
+        if not count.isdigit():
+            # Non-blocking sampling can read a frame while it changes: its name is then
+            # garbage that may hold newlines, and the sample ends on a later line.
+            torn = f'{torn}{line}\n' if line else torn
+            continue
+        torn, leaf = '', stack.rsplit(';', 1)[-1]
+        counts[UNREADABLE if '\n' in leaf else re.sub(r':\d+\)$', ')', leaf)] += int(count)
     samples = sum(counts.values())
     return samples, [(name, n / samples) for name, n in counts.most_common(top)]
 
