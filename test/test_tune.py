@@ -184,6 +184,20 @@ def test_command_writes_the_run_folder(tmp_path, monkeypatch, capsys):
     assert 'trial 5/5' in capsys.readouterr().err
 
 
+def test_both_friction_cases_split_the_plants(tmp_path, monkeypatch):
+    """--friction both: half the plants with friction, half without, so a trial costs one case."""
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    limits = tmp_path / 'limits.yaml'
+    limits.write_text(yaml.safe_dump({'regulator': {'ros__parameters': {
+        'effort_limits': [450.0, 150.0]}}}))      # the input gains (trial 0) fit them
+    assert tune.main([PAPER, str(limits), '--plants', '6', '--holdout', '4', '--duration', '2',
+                      '--trials', '2', '--friction', 'both', '--workers', '1']) == 0
+    folder = next(p for p in tmp_path.iterdir() if p.is_dir())
+    first = json.loads((folder / 'trials.jsonl').read_text().splitlines()[0])
+    assert first['plants'] == 3 and len(first['converged_each']) == 2
+    assert '6 friction + friction-free plants (3 each)' in (folder / 'tune.md').read_text()
+
+
 def test_a_family_whose_box_is_not_the_yamls_writes_no_tuned_yaml(tmp_path, monkeypatch):
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
     limits = tmp_path / 'limits.yaml'

@@ -70,8 +70,10 @@ def summarize(trace, config):
 
 def headline(summary):
     """Return the one-line result of a run: final error, settle time, peak torque."""
+    settle = summary['settle_time_1mm']
+    settle = 'not within the run' if settle is None else f'{settle:.3f} s'
     return (f'final |e| = {summary["final_error_norm"] * 1000:.3f} mm, settle(1 mm) = '
-            f'{summary["settle_time_1mm"]} s, peak |tau| = '
+            f'{settle}, peak |tau| = '
             f'{[round(v, 2) for v in summary["max_abs_effort"]]} N m (a-priori bound '
             f'{[round(v, 1) for v in summary["torque_bound_per_joint"]]})')
 

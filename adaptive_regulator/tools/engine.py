@@ -45,6 +45,7 @@ cached on disk (numba cache=True), so later processes only load it;
 test_engine checks the engine against the regulator.step path.
 """
 
+import os
 import time
 
 import numba
@@ -55,7 +56,7 @@ TOLERANCE = 1e-3        # the 1 mm of montecarlo.TOLERANCE (docs/comparison.md)
 
 BLOCK = 8               # plants stepped in lockstep per thread: independent chains overlap
 RESYNC = 256            # steps between libm sin/cos of q; in between, the angles are turned
-PIECE = 64              # plants per task handed to a worker (tools/workers.py)
+PIECE = 64              # plants per task handed to a worker, at most (tools/workers.py)
 
 
 # fastmath without 'nnan'/'ninf' (a NaN must stay visible) and without 'reassoc' (the sums
@@ -283,12 +284,13 @@ def run_pieces(executor, config, plants, estimates, q0, dt, steps, pieces=None):
     """
     Run the plants in ``pieces`` slices mapped over ``executor``; return run_chunk's result.
 
-    By default, slices of at most PIECE plants.
+    By default, slices of at most PIECE plants, and at least one per core, so that a small
+    batch (a 50-plant slice of a tune trial) still keeps every local worker busy.
 
     Each plant is independent of the others, so the result does not depend on the split.
     """
     from .workers import join, split, take
-    pieces = pieces or -(-len(q0) // PIECE)
+    pieces = pieces or max(-(-len(q0) // PIECE), os.cpu_count() or 1)
     tasks = [(config, *take(plants, estimates, q0, sl), dt, steps)
              for sl in split(len(q0), pieces)]
     return join(list(executor.map(run_task, tasks)))

@@ -62,6 +62,7 @@ RANGES = {'kp': (1.0, 1e3), 'kv': (1e-2, 1e3), 'epsilon': (1e-4, 1e3),
           'gamma_dynamic': (1e-4, 1e5), 'gamma_kinematic': (1e-9, 1e1)}
 GAINS = tuple(RANGES)
 HELD_OUT_SEED_OFFSET = 1_000_003        # the held-out draw's seed: --seed + this
+TRIALS = 500            # the default budget: 500 trials on 500 plants (docs/tuning.md)
 STAGES = 5              # slices of the search draw, each followed by a pruning decision
 KEEP_PERCENT = 25.0     # a trial below the best quarter at a slice is pruned ...
 PRUNE_AFTER = 10        # ... once this many trials have finished (docs/tuning.md)
@@ -444,7 +445,8 @@ def _kind(friction):
     return 'friction' if friction else 'friction-free'
 
 
-def budget_parser(prog, description, plants, duration, trials):
+def budget_parser(prog, description, plants, duration, trials,
+                  plants_help='plants of the search draw'):
     """
     Return the parser of the options `tune` and `verdict` share.
 
@@ -453,8 +455,7 @@ def budget_parser(prog, description, plants, duration, trials):
     """
     parser = argparse.ArgumentParser(prog=prog, description=description)
     parser.add_argument('params', nargs='+', help='parameter YAML (regulator: and sim:)')
-    parser.add_argument('--plants', type=int, default=plants,
-                        help='plants of the search draw (per friction case)')
+    parser.add_argument('--plants', type=int, default=plants, help=plants_help)
     parser.add_argument('--holdout', type=int, default=1000,
                         help='plants of the held-out draw (per friction case)')
     parser.add_argument('--duration', type=float, default=duration, help='T [s]')
@@ -482,7 +483,9 @@ def check_budget(parser, args):
 
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
-    parser = budget_parser('tune', __doc__.split('\n\n')[0], 500, 20.0, 300)
+    parser = budget_parser('tune', __doc__.split('\n\n')[0], 500, 20.0, TRIALS,
+                           'plants of the search draw; with --friction both, half of them '
+                           '(rounded up) with friction and half without')
     parser.add_argument('--setpoint', type=float, nargs=2, default=montecarlo.SETPOINT,
                         help='x_d of the drawn two-link plants [m] (default: %(default)s; '
                         "a urdf arm keeps the YAML's)")
@@ -539,7 +542,9 @@ def main(argv=None):
                                        plant.link_lengths)[:3]
             config = families.controller_config(config, fam, plant.link_lengths)
             nominal = nominal_draw(plant, est0, q0, fam, config.phi_j_box)
-        search_draws = [draw(args.plants, args.seed, f) for f in cases]
+        # --friction both splits the plants, so a trial costs what one case costs.
+        per_case = -(-args.plants // len(cases))
+        search_draws = [draw(per_case, args.seed, f) for f in cases]
         held = {f: draw(args.holdout, args.seed + HELD_OUT_SEED_OFFSET, f) for f in held_cases}
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)
@@ -606,7 +611,8 @@ def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, h
         if ran < args.trials else ''
     lines = [f'# tune: {" + ".join(args.params)}', '',
              f'{ran} trials{cut} on {args.plants} {" + ".join(map(_kind, cases))} plants '
-             f'(seed {args.seed}), '
+             + (f'({-(-args.plants // 2)} each) ' if len(cases) > 1 else '')
+             + f'(seed {args.seed}), '
              f'T = {args.duration:g} s, dt = {dt:g} s; reported on {args.holdout} '
              f'held-out plants per case (seed {args.seed + HELD_OUT_SEED_OFFSET}); x_d = '
              f'{list(args.setpoint)}; search {search_wall:.0f} s, all {wall:.0f} s wall.' +
