@@ -441,6 +441,11 @@ def plot(path, before, after, history):
 CASES = {'on': (True,), 'off': (False,), 'both': (True, False)}     # --friction: drawn cases
 
 
+def per_case(plants, cases):
+    """Return the search plants of each friction case: --friction both splits them (rounded up)."""
+    return -(-plants // len(cases))
+
+
 def _kind(friction):
     return 'friction' if friction else 'friction-free'
 
@@ -542,9 +547,7 @@ def main(argv=None):
                                        plant.link_lengths)[:3]
             config = families.controller_config(config, fam, plant.link_lengths)
             nominal = nominal_draw(plant, est0, q0, fam, config.phi_j_box)
-        # --friction both splits the plants, so a trial costs what one case costs.
-        per_case = -(-args.plants // len(cases))
-        search_draws = [draw(per_case, args.seed, f) for f in cases]
+        search_draws = [draw(per_case(args.plants, cases), args.seed, f) for f in cases]
         held = {f: draw(args.holdout, args.seed + HELD_OUT_SEED_OFFSET, f) for f in held_cases}
     except ValueError as err:
         print(f'error: {err}', file=sys.stderr)
@@ -611,7 +614,7 @@ def write_report(folder, args, argv, paths, config, drawn, tuned, gains, figs, h
         if ran < args.trials else ''
     lines = [f'# tune: {" + ".join(args.params)}', '',
              f'{ran} trials{cut} on {args.plants} {" + ".join(map(_kind, cases))} plants '
-             + (f'({-(-args.plants // 2)} each) ' if len(cases) > 1 else '')
+             + (f'({per_case(args.plants, cases)} each) ' if len(cases) > 1 else '')
              + f'(seed {args.seed}), '
              f'T = {args.duration:g} s, dt = {dt:g} s; reported on {args.holdout} '
              f'held-out plants per case (seed {args.seed + HELD_OUT_SEED_OFFSET}); x_d = '
