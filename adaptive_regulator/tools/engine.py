@@ -45,7 +45,6 @@ cached on disk (numba cache=True), so later processes only load it;
 test_engine checks the engine against the regulator.step path.
 """
 
-import os
 import time
 
 import numba
@@ -284,15 +283,14 @@ def run_pieces(executor, config, plants, estimates, q0, dt, steps, pieces=None):
     """
     Run the plants in ``pieces`` slices mapped over ``executor``; return run_chunk's result.
 
-    By default, slices of at most PIECE plants, and at least one per core, so that a small
-    batch (a 50-plant slice of a tune trial) still keeps every local worker busy.
+    By default, slices of at most PIECE plants, and at least one per core
+    (workers.worker_slices).
 
     Each plant is independent of the others, so the result does not depend on the split.
     """
-    from .workers import join, split, take
-    pieces = pieces or max(-(-len(q0) // PIECE), os.cpu_count() or 1)
-    tasks = [(config, *take(plants, estimates, q0, sl), dt, steps)
-             for sl in split(len(q0), pieces)]
+    from .workers import join, split, take, worker_slices
+    parts = split(len(q0), pieces) if pieces else worker_slices(len(q0), PIECE)
+    tasks = [(config, *take(plants, estimates, q0, sl), dt, steps) for sl in parts]
     return join(list(executor.map(run_task, tasks)))
 
 

@@ -52,7 +52,7 @@ from sim_bridge.pybullet_arm import PyBulletArm
 
 from . import montecarlo
 from .scenario import load_scenario
-from .workers import join, pool, split, take
+from .workers import join, pool, take, worker_slices
 from ..core.regulator import Estimates, step
 
 CHUNK = 16              # plants per chunk: about 50 us of controller per plant-step
@@ -210,7 +210,7 @@ def run(config, plants, estimates, q0, dt, steps, executor=None, chunk=CHUNK):
     In this process, or mapped over ``executor`` (tools/workers.py) with at least as
     many chunks as cores, when there are as many plants, so that no worker idles.
     """
-    parts = split(len(q0), max(-(-len(q0) // chunk), os.cpu_count() or 1))
+    parts = worker_slices(len(q0), chunk)
     tasks = [(config, *take(plants, estimates, q0, sl), dt, steps) for sl in parts]
     return join([run_chunk(*task) for task in tasks] if executor is None else
                 [job.result() for job in [executor.submit(run_chunk, *task) for task in tasks]])

@@ -72,6 +72,16 @@ def join(results):
     return tuple(np.concatenate([r[i] for r in results]) for i in range(4)) + (est,)
 
 
+def worker_slices(count, largest):
+    """
+    Return slices of range(count) of at most ``largest`` plants, and at least one per core.
+
+    So that a small batch (a 50-plant slice of a tune trial) still keeps every local
+    worker busy.
+    """
+    return split(count, max(-(-count // largest), os.cpu_count() or 1))
+
+
 def split(count, parts):
     """Return ``parts`` contiguous slices covering range(count), as even as possible."""
     edges = np.linspace(0, count, max(1, min(parts, count)) + 1).round().astype(int)
