@@ -9,9 +9,22 @@
   - Writers: a heartbeat every 0.1 s instead of 3 s, so that reliable readers acknowledge
     (and ask again for what they missed) within 0.1 s: the lockstep plant waits for the
     acknowledgement of state 0 before time starts (sim_bridge/sim_node.py).
+  - Participants: an announcement every 0.5 s instead of 3 s. A process that starts while
+    another's participant stays up was sometimes found only at the next announcement:
+    3.5-4 s instead of 0.5-1.2 s to its first answer, in 7 of 24 peer starts against one
+    running plant; none with 0.5 s (docs/performance.md, "Discovery").
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
+    <participant profile_name="adaptive_regulator_participant" is_default_profile="true">
+      <rtps>
+        <builtin>
+          <discovery_config>
+            <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
+          </discovery_config>
+        </builtin>
+      </rtps>
+    </participant>
     <data_reader profile_name="adaptive_regulator_reader" is_default_profile="true">
       <topic>
         <resourceLimitsQos>

@@ -18,7 +18,6 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
     bench [--seconds S]      (make bench)
     bench --core             (3a and 5 only, no DDS)
     bench --profile          (py-spy profiles instead)
-    bench echo --ros-args ...  (the echo peer)
 
 1.-2. Real time at 1000, 500 and 250 Hz, the bare echo and the real loop taking
    turns at each rate: the plant node (realtime) against a process that
@@ -52,12 +51,9 @@ import numpy as np
 import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.logging import LoggingSeverity
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
-from sensor_msgs.msg import JointState
 from sim_bridge.sim_node import SimNode
-from std_msgs.msg import Float64MultiArray
 
 from . import bench_profile, engine, montecarlo
 from .processes import claim_domain, private_env
@@ -68,35 +64,16 @@ from .workers import pool
 from ..core.regulator import DixonRegulator, Estimates
 from ..nodes import topics
 from ..nodes.regulator_node import RegulatorNode
-from ..nodes.spin import spin_node
+from ..nodes.spin import use_profiles
 
 PARAMS = find_config('config/paper_two_link.yaml')
 PERCENTILES = (50, 90, 99, 99.9)
 RATES = (1000, 500, 250)    # [Hz] of the real-time runs; ros2_control loops run 100-1000 Hz
 IDLE = 1e-3         # [s] sleep before each step of the cold core figure: as at 1 kHz
 SECONDS = 10.0      # [s] default --seconds; the in-process stages scale with --seconds / this
-ECHO = ['adaptive_regulator.tools.bench', 'echo']
+ECHO = ['adaptive_regulator.tools.bench_echo']
 CONTROLLER = ['adaptive_regulator.nodes.regulator_node']
 SAMPLE = (np.array([0.5, -0.5]), np.array([0.1, -0.2]), np.array([2.39, 0.86]))  # q, qdot, x
-
-
-class EchoNode(Node):
-    """
-    Answer every joint state with a command of the same length: the middleware's floor.
-
-    It receives and answers as the controller does: a raw subscription decoded by
-    rosbags, and a serialized command that names the state it answers.
-    """
-
-    def __init__(self, **kwargs):
-        super().__init__('echo', **kwargs)
-        self._pub = self.create_publisher(Float64MultiArray, topics.COMMANDS, topics.PUBLISH_QOS)
-        topics.subscribe_decoded(self, JointState, topics.JOINT_STATES, self._on_state,
-                                 topics.SENSOR_QOS)
-
-    def _on_state(self, msg):
-        label = topics.ANSWERS + str(topics.stamp_ns(msg.header.stamp))
-        self._pub.publish(topics.float64_array_cdr(np.zeros(len(msg.position)), label))
 
 
 class TimedSim(SimNode):
@@ -292,6 +269,7 @@ def run(seconds, domain, controller=CONTROLLER):
 
     ``controller`` is the peer of the loop and lockstep figures, as ``python -m`` arguments.
     """
+    use_profiles()                  # the in-process plant is configured as the plant process
     env = private_env(domain)
     os.environ.update(env)          # the in-process plant too
     rclpy.init()
@@ -431,10 +409,8 @@ def table(result):
 
 
 def main(argv=None):
-    """Run the benchmarks (or, with 'echo', the echo peer); return the exit code."""
+    """Run the benchmarks; return the exit code."""
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ['echo']:
-        return spin_node(EchoNode, 'echo', sys.argv)
     parser = argparse.ArgumentParser(prog='bench',
                                      description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--seconds', type=float, default=SECONDS,
