@@ -20,11 +20,14 @@ import subprocess
 import sys
 import time
 
+from adaptive_regulator.core.regulator import DixonRegulator
 from adaptive_regulator.tools.analysis import summarize
 from adaptive_regulator.tools.processes import claim_domain
 from adaptive_regulator.tools.reference import simulate
 from adaptive_regulator.tools.scenario import load_scenario
+import numpy as np
 import pytest
+from sim_bridge.pybullet_arm import PyBulletArm
 
 PAPER = 'config/paper_two_link.yaml'
 
@@ -34,6 +37,45 @@ def reference_run(*paths, duration):
     config, est, plant, q0, qdot0, dt, *_ = load_scenario(*paths)
     trace = simulate(config, est, plant, q0, qdot0, dt, duration)
     return config, plant, trace, summarize(trace, config)
+
+
+def pybullet_loop(arm, config, estimates, dt, steps):
+    """
+    Run the nodes' lockstep loop without DDS: PyBulletArm stepped with DixonRegulator.step.
+
+    The camera sees the arm's tool point, noise-free and without latency (the YAML
+    defaults).  Returns the trace of ``steps`` states as load_trace names them: q,
+    qdot, x, e, tau and the estimates after each update.
+    """
+    reg, m = DixonRegulator(config, estimates), config.model.m
+    keys = ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat')
+    rows = {key: [] for key in keys}
+    for k in range(steps):
+        q, qdot = arm.state()
+        x = arm.end_effector_position()[:m]
+        tau, e = reg.step(q, qdot, x, 0.0 if k == 0 else dt)
+        for key, value in zip(keys, (q, qdot, x, e, tau, reg.estimates.phi_hat,
+                                     reg.estimates.phi_j_hat)):
+            rows[key].append(value)
+        arm.step(tau)
+    arm.close()
+    return {'t': np.arange(steps) * dt, **{key: np.array(rows[key]) for key in keys}}
+
+
+def scenario_arm(setup):
+    """Return the PyBulletArm the plant node builds for a load_scenario ``setup``."""
+    plant = setup.plant
+    if getattr(plant, 'urdf_path', ''):     # at the plant's default gravity, 9.81 m/s^2
+        return PyBulletArm(plant.urdf_path, plant.tip_link, plant.tool_offset,
+                           [0.0, 0.0, -9.81], plant, setup.q0, setup.qdot0, setup.dt)
+    return PyBulletArm.planar(plant, setup.joints, setup.q0, setup.qdot0, setup.dt)
+
+
+def scenario_loop(*paths, duration):
+    """Return the pybullet_loop trace of the scenario of ``paths`` over ``duration`` [s]."""
+    setup = load_scenario(*paths)
+    return pybullet_loop(scenario_arm(setup), setup.config, setup.estimates, setup.dt,
+                         int(round(duration / setup.dt)) + 1)
 
 
 @pytest.fixture(scope='session')

@@ -24,7 +24,7 @@ from adaptive_regulator.tools.analysis import summarize
 from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
 from adaptive_regulator.tools.demo import RECORDED, run_demo
 from adaptive_regulator.tools.scenario import load_scenario
-from conftest import reference_run
+from conftest import reference_run, scenario_loop
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
@@ -44,7 +44,59 @@ def loop(tmp_path, configs, duration):
     return bag, config, trace, summarize(trace, config)
 
 
-SPAN = 24.0     # [s] the paper scenario settles at 15.9 s; make demo runs the 40 s
+SPAN = 6.0      # [s] over DDS; the loop without DDS carries the scenarios to their settle
+SCENARIOS = {'paper': ([BASE], 24.0), 'unknown_tool': ([BASE, TOOL], 21.0)}   # settle 15.9, 17.2 s
+KEYS = ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat')
+
+
+@pytest.mark.dds
+@pytest.mark.parametrize('name', SCENARIOS)
+def test_the_loop_over_dds_is_the_loop_without_dds(ros_env, tmp_path, name):
+    """
+    Sample by sample, the nodes over DDS equal PyBulletArm stepped with the core law.
+
+    Signs, frames, joint axes, units and the pairing of every state with its command
+    agree along the whole chain: a difference anywhere shows in the first steps.
+    Measured over 6 s (2026-12-18): at most 2e-12 N m apart in torque and 2e-13 in the
+    states and estimates (the node's dt comes from the stamps); 1e-9 leaves room for a
+    BLAS that sums in another order.  The settle itself is the next test's, without DDS.
+    """
+    configs = SCENARIOS[name][0]
+    bag, config, trace, dds = loop(tmp_path, configs, SPAN)
+    alone = scenario_loop(*configs, duration=SPAN)
+    assert trace['samples_dropped'] == 0
+    # Every state from state 0 (t = 0) on: the plant starts time only once the recorder
+    # acknowledged state 0 (sim_bridge/sim_node.py, await_state0_acks).
+    steps = int(SPAN * 1000)
+    np.testing.assert_array_equal(np.round(trace['t'] * 1e9), np.arange(steps + 1) * 10**6)
+    assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
+    for key in KEYS:
+        np.testing.assert_allclose(trace[key], alone[key], rtol=0, atol=1e-9, err_msg=key)
+    assert dds['initial_error_norm'] > 0.1
+    assert dds['lyapunov_max_increase'] <= 1e-9 * trace['V'][0]
+    assert dds['estimates_in_bounds']
+    # Every command published, not only the ones matched to a sample, is within the bound.
+    bound = np.array(dds['torque_bound_per_joint'])
+    commands = np.array([m.data for _, m in read_topics(bag)[topics.COMMANDS]])
+    assert len(commands) >= steps
+    assert np.all(np.abs(commands) <= bound)
+    check_bag_with_the_official_reader(bag, config, trace)
+
+
+@pytest.mark.parametrize('name', SCENARIOS)
+def test_the_loop_without_dds_settles_as_the_reference(name, paper_reference):
+    """Without DDS, the arm settles below 1 mm as the analytic plant does (within 10 %)."""
+    configs, duration = SCENARIOS[name]
+    config = load_scenario(*configs).config
+    alone = summarize(scenario_loop(*configs, duration=duration), config)
+    ref = summarize(first(paper_reference[2], duration), paper_reference[0]) \
+        if name == 'paper' else reference_run(*configs, duration=duration)[3]
+    if name == 'unknown_tool':      # the box holds the truth the controller does not know
+        assert config.phi_j_box.contains(np.array([1.8, 0.972]))
+    assert alone['final_error_norm'] < 1e-3
+    assert alone['settle_time_1mm'] == pytest.approx(ref['settle_time_1mm'], rel=0.10)
+    assert alone['final_error_norm'] == pytest.approx(ref['final_error_norm'], rel=0.10)
+    assert alone['effort_within_bound'] and alone['estimates_in_bounds']
 
 
 def first(trace, seconds):
@@ -54,70 +106,60 @@ def first(trace, seconds):
             for k, v in trace.items()}
 
 
-@pytest.mark.dds
-def test_paper_scenario_over_dds_matches_the_reference(ros_env, tmp_path, paper_reference):
-    bag, config, trace, dds = loop(tmp_path, [BASE], SPAN)
-    ref = summarize(first(paper_reference[2], SPAN), paper_reference[0])
-    assert trace['samples_dropped'] == 0
-    # Every state from state 0 (t = 0) on: the plant starts time only once the recorder
-    # acknowledged state 0 (sim_bridge/sim_node.py, await_state0_acks).
-    steps = int(SPAN * 1000)
-    np.testing.assert_array_equal(np.round(trace['t'] * 1e9), np.arange(steps + 1) * 10**6)
-    assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
-    assert dds['duration_s'] == pytest.approx(SPAN, abs=2e-3)
-    assert dds['final_error_norm'] < 1e-3
-    # Signs, frames, joint axes and units agree along the whole chain.
-    assert dds['final_error_norm'] == pytest.approx(ref['final_error_norm'], rel=0.10)
-    assert dds['settle_time_1mm'] == pytest.approx(ref['settle_time_1mm'], rel=0.10)
-    assert dds['lyapunov_max_increase'] <= 1e-9 * trace['V'][0]
-    assert dds['estimates_in_bounds']
-    # Every command published, not only the ones matched to a sample, is within the bound.
-    bound = np.array(dds['torque_bound_per_joint'])
-    commands = np.array([m.data for _, m in read_topics(bag)[topics.COMMANDS]])
-    assert len(commands) >= steps
-    assert np.all(np.abs(commands) <= bound)
-
-
-@pytest.mark.dds
-def test_unknown_tool_length_still_converges(ros_env, tmp_path):
-    bag, config, trace, dds = loop(tmp_path, [BASE, TOOL], 21.0)     # settles at 17.2 s
-    ref = reference_run(BASE, TOOL, duration=21.0)[3]
-    assert config.phi_j_box.contains(np.array([1.8, 0.972]))   # the box holds the truth
-    assert dds['initial_error_norm'] > 0.1
-    assert dds['final_error_norm'] < 1e-3
-    assert dds['effort_within_bound']
-    assert dds['settle_time_1mm'] == pytest.approx(ref['settle_time_1mm'], rel=0.10)
-    check_bag_with_the_official_reader(bag, config, trace)
-
-
 def check_bag_with_the_official_reader(bag, config, trace):
     """Decode every message of every topic with mcap and mcap-ros2-support; check the markers."""
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     expected = {t['topic_metadata']['name']: t['message_count']
                 for t in info['topics_with_message_count']}
-    counts, last = Counter(), {}
+    counts, shown = Counter(), {topics.MARKERS: [], topics.PLANT_MARKERS: []}
     with open(bag / info['relative_file_paths'][0], 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         for _, channel, _, decoded in reader.iter_decoded_messages():
             counts[channel.topic] += 1
-            last[channel.topic] = decoded
+            if channel.topic in shown:
+                shown[channel.topic].append(decoded)
+            elif channel.topic == topics.ROBOT_DESCRIPTION:
+                description = decoded.data
     assert set(counts) == set(RECORDED) and dict(counts) == expected
-    assert last[topics.ROBOT_DESCRIPTION].data.startswith('<?xml')
-    assert '<robot name="planar_arm">' in last[topics.ROBOT_DESCRIPTION].data
-    shown = {(m.ns, m.id): m for m in last[topics.MARKERS].markers}
-    assert sorted(shown) == [('believed', 0), ('believed', 1), ('believed', 2),
-                             ('measured', 0), ('setpoint', 0)]
-    position = shown['setpoint', 0].pose.position
-    np.testing.assert_array_equal([position.x, position.y], config.setpoint)
-    measured = shown['measured', 0].pose.position
-    assert np.hypot(*(np.array([measured.x, measured.y]) - config.setpoint)) < 1e-3
-    # The believed arm's links are the final estimates (they barely move at the end).
-    believed = np.array([[p.x, p.y] for p in shown['believed', 0].points])
-    np.testing.assert_allclose(np.linalg.norm(np.diff(believed, axis=0), axis=1),
-                               trace['phi_j_hat'][-1], rtol=1e-3)
-    # The true arm ends at the measured end effector (a noise-free pose, the arm at rest).
-    true = last[topics.PLANT_MARKERS].markers[0].points
-    np.testing.assert_allclose([true[-1].x, true[-1].y], [measured.x, measured.y], atol=1e-4)
+    assert description.startswith('<?xml') and '<robot name="planar_arm">' in description
+    # Each marker array shows the state its stamp names (markers go out at 30 Hz, by a timer).
+    index = {ns: i for i, ns in enumerate(np.round(trace['t'] * 1e9).astype(np.int64))}
+    checked = 0
+    for array in shown[topics.MARKERS]:
+        markers = {(m.ns, m.id): m for m in array.markers}
+        assert sorted(markers) == [('believed', 0), ('believed', 1), ('believed', 2),
+                                   ('measured', 0), ('setpoint', 0)]
+        i = index.get(stamp_ns(markers['setpoint', 0].header.stamp))
+        if i is None:
+            continue
+        checked += 1
+        np.testing.assert_array_equal(xy(markers['setpoint', 0].pose.position), config.setpoint)
+        # The measured point: the pose of this state, or of the next if it came first.
+        measured = xy(markers['measured', 0].pose.position)
+        assert any(np.allclose(measured, trace['x'][j], rtol=0, atol=1e-12)
+                   for j in (i, min(i + 1, len(index) - 1)))
+        # The believed arm: the chain of the estimates at q, after this state's update.
+        believed = np.array([xy(p) for p in markers['believed', 0].points])
+        np.testing.assert_allclose(believed, config.model.chain_points(
+            trace['q'][i], trace['phi_j_hat'][i]), rtol=0, atol=1e-12)
+    for array in shown[topics.PLANT_MARKERS]:
+        i = index.get(stamp_ns(array.markers[0].header.stamp))
+        if i is not None:
+            # The true arm ends at the camera's noise-free pose of the same state.
+            checked += 1
+            np.testing.assert_allclose(xy(array.markers[0].points[-1]), trace['x'][i],
+                                       rtol=0, atol=1e-12)
+    assert checked > SPAN * 30          # most of both nodes' arrays, at 30 Hz
+
+
+def stamp_ns(stamp):
+    """Return a builtin_interfaces Time as integer nanoseconds."""
+    return stamp.sec * 10**9 + stamp.nanosec
+
+
+def xy(point):
+    """Return a Point's x and y (the planar arm's task space)."""
+    return np.array([point.x, point.y])
 
 
 @pytest.mark.dds

@@ -27,6 +27,7 @@ from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
 from adaptive_regulator.tools.demo import run_demo
 from adaptive_regulator.tools.scenario import load_scenario
 from adaptive_regulator.tools.truth import true_terms
+from conftest import scenario_loop
 import numpy as np
 import pytest
 import rclpy
@@ -69,26 +70,45 @@ def test_a_mass_box_update_must_hold_the_current_estimates(ros_env):
         rclpy.try_shutdown()
 
 
+SPAN = 3.0      # [s] over DDS; the loop without DDS carries the iiwa to its settle
+
+
 @pytest.mark.dds
-def test_iiwa_reaches_a_3d_setpoint_over_dds(ros_env, tmp_path):
-    bag = run_demo([IIWA], 8.0, tmp_path, int(os.environ['ROS_DOMAIN_ID']), timeout=240)
+def test_iiwa_over_dds_is_the_loop_without_dds(ros_env, tmp_path):
+    """
+    Sample by sample, 7 joints over DDS equal PyBulletArm on the URDF stepped with the law.
+
+    The joint order, the 3-D pose and the URDF's gravity agree along the chain; the settle
+    is the next test's.  Measured over 3 s (2026-12-18): at most 3e-13 N m apart in torque,
+    2e-14 in the states and estimates; the tolerance is test_dds_loop.py's.
+    """
+    bag = run_demo([IIWA], SPAN, tmp_path, int(os.environ['ROS_DOMAIN_ID']), timeout=240)
     config, _, plant, *_ = load_scenario(IIWA)
     trace = load_trace(bag, config, plant)
     summary = summarize(trace, config)
-    print(f'iiwa over DDS: {headline(summary)}; largest step increase of V '
-          f'{summary["lyapunov_max_increase"]}')
+    alone = scenario_loop(IIWA, duration=SPAN)
+    assert trace['samples_dropped'] == 0 and len(trace['t']) == len(alone['t'])
+    assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
+    for key in ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat'):
+        np.testing.assert_allclose(trace[key], alone[key], rtol=0, atol=1e-9, err_msg=key)
     # V with PyBullet's M(q): a number, and the true values are there for the plot.
     assert np.isfinite(summary['lyapunov_max_increase']) and 'lyapunov_unavailable' not in summary
     np.testing.assert_allclose(trace['phi_j_true'], config.model.phi_j_values())
-    assert trace['samples_dropped'] == 0
-    assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
-    assert summary['initial_error_norm'] > 0.5
-    assert summary['final_error_norm'] < 1e-3
     assert summary['estimates_in_bounds']
     bound = torque_bound_per_joint(config)
     commands = np.array([m.data for _, m in read_topics(bag)[topics.COMMANDS]])
-    assert len(commands) >= 8000
+    assert len(commands) >= SPAN * 1000
     assert np.all(np.abs(commands) <= bound)
+
+
+def test_iiwa_reaches_a_3d_setpoint():
+    """Without DDS (the test above shows it is the same loop): below 1 mm within 8 s."""
+    config = load_scenario(IIWA).config
+    summary = summarize(scenario_loop(IIWA, duration=8.0), config)
+    print(f'iiwa: {headline(summary)}')
+    assert summary['initial_error_norm'] > 0.5
+    assert summary['final_error_norm'] < 1e-3
+    assert summary['effort_within_bound'] and summary['estimates_in_bounds']
 
 
 def test_v_needs_the_plant_of_the_controllers_urdf(tmp_path):

@@ -17,13 +17,13 @@
 from concurrent.futures import ProcessPoolExecutor
 
 from adaptive_regulator.core.bounds import torque_bound_per_joint
-from adaptive_regulator.core.regulator import DixonRegulator, Estimates
+from adaptive_regulator.core.regulator import Estimates
 from adaptive_regulator.tools import tune, urdf_trials, workers
 from adaptive_regulator.tools.scenario import load_scenario
+from conftest import pybullet_loop, scenario_arm
 import numpy as np
 import pybullet
 import pytest
-from sim_bridge.pybullet_arm import PyBulletArm
 
 IIWA = 'config/kuka_iiwa.yaml'
 
@@ -69,20 +69,10 @@ def test_a_plant_carries_its_drawn_masses_and_lengths(iiwa):
 
 
 def by_hand(setup, steps):
-    """Run the node's loop without DDS: PyBulletArm on the URDF file, DixonRegulator.step."""
-    plant, config = setup.plant, setup.config
-    arm = PyBulletArm(plant.urdf_path, plant.tip_link, plant.tool_offset, [0.0, 0.0, -9.81],
-                      plant, setup.q0, setup.qdot0, setup.dt)
-    reg = DixonRegulator(config, setup.estimates)
-    errors, peak = [], np.zeros(7)
-    for k in range(steps):
-        q, qdot = arm.state()
-        tau, e = reg.step(q, qdot, arm.end_effector_position(), 0.0 if k == 0 else setup.dt)
-        errors.append(np.linalg.norm(e))
-        peak = np.maximum(peak, np.abs(tau))
-        arm.step(tau)
-    arm.close()
-    return np.array(errors), peak, reg.estimates
+    """Return the node's loop without DDS: its error norms, peak torques and last estimates."""
+    run = pybullet_loop(scenario_arm(setup), setup.config, setup.estimates, setup.dt, steps)
+    return (np.linalg.norm(run['e'], axis=1), np.abs(run['tau']).max(axis=0),
+            Estimates(run['phi_hat'][-1], run['phi_j_hat'][-1]))
 
 
 def test_the_nominal_plant_runs_the_nodes_loop(iiwa):
