@@ -47,9 +47,11 @@ REGULATE_AGAIN = 1.0        # [s] after the later cuts
 
 # An observer run inside a namespace (python -c OBSERVER ROLE).  It prints one line per
 # event, stamped with CLOCK_MONOTONIC, which network namespaces share with the test:
-#   plant:      'effort MONO 0|1' when the effort applied (in /joint_states) turns zero/nonzero
-#   controller: 'state MONO T |e|' per ~/state record, 'command MONO 0|1' per command (zero
-#               or not), 'diag MONO LEVEL MESSAGE' per /diagnostics status
+#   plant:      'effort MONO 0|1 STAMP' when the effort applied (in /joint_states) turns
+#               zero/nonzero, with the stamp [ns] of that joint state
+#   controller: 'state MONO T |e|' per ~/state record, 'command MONO 0|1 STAMP' per command
+#               (zero or not; the stamp [ns] it answers, -1 for none), 'diag MONO LEVEL
+#               MESSAGE' per /diagnostics status
 OBSERVER = """
 import sys
 import time
@@ -69,7 +71,8 @@ def on_joint_state(msg):
     active = int(any(msg.effort))
     if active != applied[0]:
         applied[0] = active
-        print('effort', time.monotonic(), active, flush=True)
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        print('effort', time.monotonic(), active, stamp, flush=True)
 
 
 def on_state(msg):
@@ -77,7 +80,9 @@ def on_state(msg):
 
 
 def on_command(msg):
-    print('command', time.monotonic(), int(any(msg.data)), flush=True)
+    stamp = topics.answered_stamp(msg)
+    print('command', time.monotonic(), int(any(msg.data)), -1 if stamp is None else stamp,
+          flush=True)
 
 
 def on_diag(msg):
@@ -183,7 +188,7 @@ def _event(line):
             return kind, float(mono), float(rest[0]), float(rest[1])
         if kind == 'diag':
             return kind, float(mono), int(rest[0]), rest[1].strip()
-        return kind, float(mono), int(rest[0]) if rest else None
+        return (kind, float(mono), *(int(v) for v in rest))
     except (IndexError, ValueError):
         return 'said', 0.0, line
 
@@ -298,14 +303,20 @@ def cut_and_restore(link, processes, ros_env, cycles):
         diag_after = until(lambda: events(ctl_events, 'diag', again[1] + 1.1), 5,
                            'diagnostics after the restore')
         # The plant's effort since the restore.  Control cannot be back before hold_off of safe
-        # commands: effort before that is a command from before the cut, which DDS delivered
-        # late; later gaps are the watchdog's (commands more than command_timeout apart).
-        resumable = commands[0][1] + HOLD_OFF / 2
+        # commands, counted in joint-state stamps from the state the first of them answers:
+        # effort at a state before that is a command from before the cut, which DDS delivered
+        # late.  (Not in wall time: states that queued during the cut can reach the
+        # controller in a burst, and it passes hold_off within a few ms.)  Later gaps are the
+        # watchdog's (commands more than command_timeout apart).
+        resumable = commands[0][3] + round(HOLD_OFF / 2 * 1e9)
         plant_after = events(plant_events, 'effort', restored)
-        stale = [(on[1], off[1]) for on, off in zip(plant_after, plant_after[1:])
-                 if on[2] == 1 and on[1] < resumable]
-        plant_again = next((e[1] for e in plant_after if e[2] == 1 and e[1] >= resumable), None)
-        assert plant_again, 'no effort at the plant after the restore'
+        stale = [(on[1], off[1] if off else float('inf'))
+                 for on, off in zip(plant_after, plant_after[1:] + [None])
+                 if on[2] == 1 and on[3] < resumable]
+        plant_again = next((e for e in plant_after if e[2] == 1 and e[3] >= resumable), None)
+        assert plant_again, f'no effort at the plant after the restore but stale {stale}'
+        held = (plant_again[3] - commands[0][3]) * 1e-6     # [ms] of stamps
+        plant_again = plant_again[1]
         gaps = len(events(plant_events, 'effort', plant_again)) // 2
 
         assert zero[2] == 0 and zero[1] - cut <= COMMAND_TIMEOUT + 0.1     # watchdog, generous
@@ -323,7 +334,8 @@ def cut_and_restore(link, processes, ros_env, cycles):
               f'{(warned[0][1] - cut) * 1e3:.0f} ms after it; no commands during the cut '
               f'(/diagnostics: {", ".join(diag_cut)}); after the restore: {late}zero commands at '
               f'{ms[0]} ms ({reason}), control again at {ms[1]} ms (effort at the '
-              f'plant at {ms[2]} ms, then {gaps} watchdog gaps); |e| {before[3] * 1e3:.2f} mm at '
+              f'plant at {ms[2]} ms, {held:.0f} ms of stamps after the state of the first zero '
+              f'command, then {gaps} watchdog gaps); |e| {before[3] * 1e3:.2f} mm at '
               f'the cut, {again[3] * 1e3:.2f} mm at the restore, {after[3] * 1e3:.2f} mm '
               f'{regulate:.0f} s later')
         stale_all += stale
