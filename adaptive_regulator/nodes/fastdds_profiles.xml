@@ -11,7 +11,7 @@
     acknowledgement of state 0 before time starts (sim_bridge/sim_node.py).
   - Participants: an announcement every 0.5 s instead of 3 s. A process that starts while
     another's participant stays up was sometimes found only at the next announcement:
-    3.5-4 s instead of 0.5-1.2 s to its first answer, in 7 of 24 peer starts against one
+    3.5-4 s instead of 0.4-1.5 s to its first answer, in 8 of 24 peer starts against one
     running plant; none with 0.5 s (docs/performance.md, "Discovery").
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
