@@ -101,7 +101,13 @@ def test_controller_killed_then_restarted(processes, tmp_path, ros_env):
         second = processes.python(*controller_args)
         said = []
         threading.Thread(target=lambda: said.extend(second.stdout), daemon=True).start()
-        recovered = wait_for(lambda: effort_since(restarted, True), 60, what='control again')
+        try:
+            recovered = wait_for(lambda: effort_since(restarted, True), 60, what='control again')
+        except pytest.fail.Exception as err:
+            since = [sample for sample in list(efforts) if sample[0] > restarted]
+            pytest.fail(f'{err}; {len(since)} states since the restart (the last at stamp '
+                        f'{since[-1][2] if since else None} s); the restarted controller '
+                        'said:\n' + ''.join(said[-20:]))
         wait_for(lambda: any(f"phi_j_hat {saved['phi_j_hat']}" in line for line in said), 10,
                  what='the saved estimates to be loaded')
         print(f'\ncontroller SIGKILL: zero effort {(safe - last) * 1e3:.1f} ms of plant time '
