@@ -217,6 +217,7 @@ def test_lockstep_start_waits_for_subscribers_and_pose_latency(processes, probe)
 
 
 def test_realtime_watchdog_zeroes_the_effort(processes, probe):
+    launched = time.monotonic()
     start_sim(processes, 'mode:=realtime', 'command_timeout:=0.05')
     probe.spin_until(lambda: probe.states, 30, 'a joint state')
     probe.spin_until(lambda: probe.send([2.0, -1.0]) or list(probe.states[-1].effort)
@@ -224,11 +225,14 @@ def test_realtime_watchdog_zeroes_the_effort(processes, probe):
     probe.spin_until(lambda: list(probe.states[-1].effort) == [0.0, 0.0], 5,
                      'zero effort after the commands stop')
     # Paced to the wall clock: a loaded machine may fall behind (so no lower bound but
-    # "it runs"), never run ahead; a free-running plant would step many times faster.
-    start, first = time.monotonic(), step_of(probe.states[-1])
+    # "it runs"), never run ahead: simulated time stays below the wall time since the
+    # launch, which the probe's own lag only lowers.  (A rate over 0.5 s of arrivals was
+    # 1.92 once in a fresh clone: the probe had caught up on states it got late.)  A
+    # free-running plant would step many times faster.
+    first = step_of(probe.states[-1])
     probe.spin_for(0.5)
-    rate = (step_of(probe.states[-1]) - first) * DT / (time.monotonic() - start)
-    assert 0.0 < rate < 1.2
+    assert step_of(probe.states[-1]) > first
+    assert step_of(probe.states[-1]) * DT < time.monotonic() - launched
 
 
 def test_duration_ends_the_process_cleanly(processes):
