@@ -30,6 +30,7 @@ import pytest
 from sim_bridge.pybullet_arm import PyBulletArm
 
 PAPER = 'config/paper_two_link.yaml'
+LOOP_KEYS = ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat')    # pybullet_loop's arrays
 
 
 def reference_run(*paths, duration):
@@ -48,18 +49,29 @@ def pybullet_loop(arm, config, estimates, dt, steps):
     qdot, x, e, tau and the estimates after each update.
     """
     reg, m = DixonRegulator(config, estimates), config.model.m
-    keys = ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat')
-    rows = {key: [] for key in keys}
+    rows = {key: [] for key in LOOP_KEYS}
     for k in range(steps):
         q, qdot = arm.state()
         x = arm.end_effector_position()[:m]
         tau, e = reg.step(q, qdot, x, 0.0 if k == 0 else dt)
-        for key, value in zip(keys, (q, qdot, x, e, tau, reg.estimates.phi_hat,
-                                     reg.estimates.phi_j_hat)):
+        for key, value in zip(LOOP_KEYS, (q, qdot, x, e, tau, reg.estimates.phi_hat,
+                                          reg.estimates.phi_j_hat)):
             rows[key].append(value)
         arm.step(tau)
     arm.close()
-    return {'t': np.arange(steps) * dt, **{key: np.array(rows[key]) for key in keys}}
+    return {'t': np.arange(steps) * dt, **{key: np.array(rows[key]) for key in LOOP_KEYS}}
+
+
+def assert_same_loop(trace, alone):
+    """
+    Assert that a bag's trace (load_trace) is the pybullet_loop trace ``alone``, sample by sample.
+
+    Within 1e-9: room for a BLAS that sums in another order (test_dds_loop.py has the
+    measured differences).
+    """
+    assert len(trace['t']) == len(alone['t'])
+    for key in LOOP_KEYS:
+        np.testing.assert_allclose(trace[key], alone[key], rtol=0, atol=1e-9, err_msg=key)
 
 
 def scenario_arm(setup):

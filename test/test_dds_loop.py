@@ -24,7 +24,7 @@ from adaptive_regulator.tools.analysis import summarize
 from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
 from adaptive_regulator.tools.demo import RECORDED, run_demo
 from adaptive_regulator.tools.scenario import load_scenario
-from conftest import reference_run, scenario_loop
+from conftest import assert_same_loop, reference_run, scenario_loop
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
@@ -46,7 +46,6 @@ def loop(tmp_path, configs, duration):
 
 SPAN = 6.0      # [s] over DDS; the loop without DDS carries the scenarios to their settle
 SCENARIOS = {'paper': ([BASE], 24.0), 'unknown_tool': ([BASE, TOOL], 21.0)}   # settle 15.9, 17.2 s
-KEYS = ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat')
 
 
 @pytest.mark.dds
@@ -58,8 +57,8 @@ def test_the_loop_over_dds_is_the_loop_without_dds(ros_env, tmp_path, name):
     Signs, frames, joint axes, units and the pairing of every state with its command
     agree along the whole chain: a difference anywhere shows in the first steps.
     Measured over 6 s (2026-12-18): at most 2e-12 N m apart in torque and 2e-13 in the
-    states and estimates (the node's dt comes from the stamps); 1e-9 leaves room for a
-    BLAS that sums in another order.  The settle itself is the next test's, without DDS.
+    states and estimates (the node's dt comes from the stamps), within assert_same_loop's
+    1e-9.  The settle itself is the next test's, without DDS.
     """
     configs = SCENARIOS[name][0]
     bag, config, trace, dds = loop(tmp_path, configs, SPAN)
@@ -70,8 +69,7 @@ def test_the_loop_over_dds_is_the_loop_without_dds(ros_env, tmp_path, name):
     steps = int(SPAN * 1000)
     np.testing.assert_array_equal(np.round(trace['t'] * 1e9), np.arange(steps + 1) * 10**6)
     assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
-    for key in KEYS:
-        np.testing.assert_allclose(trace[key], alone[key], rtol=0, atol=1e-9, err_msg=key)
+    assert_same_loop(trace, alone)
     assert dds['initial_error_norm'] > 0.1
     assert dds['lyapunov_max_increase'] <= 1e-9 * trace['V'][0]
     assert dds['estimates_in_bounds']
@@ -87,12 +85,12 @@ def test_the_loop_over_dds_is_the_loop_without_dds(ros_env, tmp_path, name):
 def test_the_loop_without_dds_settles_as_the_reference(name, paper_reference):
     """Without DDS, the arm settles below 1 mm as the analytic plant does (within 10 %)."""
     configs, duration = SCENARIOS[name]
-    config = load_scenario(*configs).config
+    config, _, plant, *_ = load_scenario(*configs)
     alone = summarize(scenario_loop(*configs, duration=duration), config)
     ref = summarize(first(paper_reference[2], duration), paper_reference[0]) \
         if name == 'paper' else reference_run(*configs, duration=duration)[3]
-    if name == 'unknown_tool':      # the box holds the truth the controller does not know
-        assert config.phi_j_box.contains(np.array([1.8, 0.972]))
+    # The box holds the truth, which for the unknown tool the controller does not know.
+    assert config.phi_j_box.contains(plant.true_phi(config.model)[1])
     assert alone['final_error_norm'] < 1e-3
     assert alone['settle_time_1mm'] == pytest.approx(ref['settle_time_1mm'], rel=0.10)
     assert alone['final_error_norm'] == pytest.approx(ref['final_error_norm'], rel=0.10)

@@ -27,7 +27,7 @@ from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
 from adaptive_regulator.tools.demo import run_demo
 from adaptive_regulator.tools.scenario import load_scenario
 from adaptive_regulator.tools.truth import true_terms
-from conftest import scenario_loop
+from conftest import assert_same_loop, scenario_loop
 import numpy as np
 import pytest
 import rclpy
@@ -80,17 +80,16 @@ def test_iiwa_over_dds_is_the_loop_without_dds(ros_env, tmp_path):
 
     The joint order, the 3-D pose and the URDF's gravity agree along the chain; the settle
     is the next test's.  Measured over 3 s (2026-12-18): at most 3e-13 N m apart in torque,
-    2e-14 in the states and estimates; the tolerance is test_dds_loop.py's.
+    2e-14 in the states and estimates.
     """
     bag = run_demo([IIWA], SPAN, tmp_path, int(os.environ['ROS_DOMAIN_ID']), timeout=240)
     config, _, plant, *_ = load_scenario(IIWA)
     trace = load_trace(bag, config, plant)
     summary = summarize(trace, config)
     alone = scenario_loop(IIWA, duration=SPAN)
-    assert trace['samples_dropped'] == 0 and len(trace['t']) == len(alone['t'])
+    assert trace['samples_dropped'] == 0
     assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
-    for key in ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat'):
-        np.testing.assert_allclose(trace[key], alone[key], rtol=0, atol=1e-9, err_msg=key)
+    assert_same_loop(trace, alone)
     # V with PyBullet's M(q): a number, and the true values are there for the plot.
     assert np.isfinite(summary['lyapunov_max_increase']) and 'lyapunov_unavailable' not in summary
     np.testing.assert_allclose(trace['phi_j_true'], config.model.phi_j_values())
