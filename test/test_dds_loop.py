@@ -127,7 +127,7 @@ def check_bag_with_the_official_reader(bag, config, trace):
         markers = {(m.ns, m.id): m for m in array.markers}
         assert sorted(markers) == [('believed', 0), ('believed', 1), ('believed', 2),
                                    ('measured', 0), ('setpoint', 0)]
-        i = index.get(stamp_ns(markers['setpoint', 0].header.stamp))
+        i = index.get(topics.stamp_ns(markers['setpoint', 0].header.stamp))
         if i is None:
             continue
         checked += 1
@@ -141,18 +141,13 @@ def check_bag_with_the_official_reader(bag, config, trace):
         np.testing.assert_allclose(believed, config.model.chain_points(
             trace['q'][i], trace['phi_j_hat'][i]), rtol=0, atol=1e-12)
     for array in shown[topics.PLANT_MARKERS]:
-        i = index.get(stamp_ns(array.markers[0].header.stamp))
+        i = index.get(topics.stamp_ns(array.markers[0].header.stamp))
         if i is not None:
             # The true arm ends at the camera's noise-free pose of the same state.
             checked += 1
             np.testing.assert_allclose(xy(array.markers[0].points[-1]), trace['x'][i],
                                        rtol=0, atol=1e-12)
     assert checked > SPAN * 30          # most of both nodes' arrays, at 30 Hz
-
-
-def stamp_ns(stamp):
-    """Return a builtin_interfaces Time as integer nanoseconds."""
-    return stamp.sec * 10**9 + stamp.nanosec
 
 
 def xy(point):

@@ -71,8 +71,7 @@ def on_joint_state(msg):
     active = int(any(msg.effort))
     if active != applied[0]:
         applied[0] = active
-        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        print('effort', time.monotonic(), active, stamp, flush=True)
+        print('effort', time.monotonic(), active, topics.stamp_ns(msg.header.stamp), flush=True)
 
 
 def on_state(msg):
@@ -313,10 +312,9 @@ def cut_and_restore(link, processes, ros_env, cycles):
         stale = [(on[1], off[1] if off else float('inf'))
                  for on, off in zip(plant_after, plant_after[1:] + [None])
                  if on[2] == 1 and on[3] < resumable]
-        plant_again = next((e for e in plant_after if e[2] == 1 and e[3] >= resumable), None)
-        assert plant_again, f'no effort at the plant after the restore but stale {stale}'
-        held = (plant_again[3] - commands[0][3]) * 1e-6     # [ms] of stamps
-        plant_again = plant_again[1]
+        resumed = next((e for e in plant_after if e[2] == 1 and e[3] >= resumable), None)
+        assert resumed, f'no effort at the plant after the restore but stale {stale}'
+        plant_again, held = resumed[1], (resumed[3] - commands[0][3]) * 1e-6   # [s], [ms]
         gaps = len(events(plant_events, 'effort', plant_again)) // 2
 
         assert zero[2] == 0 and zero[1] - cut <= COMMAND_TIMEOUT + 0.1     # watchdog, generous
