@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>adaptive_regulator</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>
     Adaptive task-space regulation of amplitude-limited robot manipulators with
     uncertain kinematics and dynamics (W. E. Dixon, IEEE TAC 2007): a controller

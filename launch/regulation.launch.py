@@ -44,7 +44,7 @@ DISCOVERY_RANGE = 'LOCALHOST'  # unless ROS_AUTOMATIC_DISCOVERY_RANGE or discove
 def robot_state_publisher(context):
     """Return robot_state_publisher on the plant's URDF and the task frame's transform."""
     from adaptive_regulator.params.schema import PLANT_NODE, PLANT_PARAMS, resolve
-    from adaptive_regulator.tools.scenario import load_sections
+    from adaptive_regulator.tools.lib.scenario import load_sections
     from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
     from launch.actions import LogInfo
     from launch_ros.actions import Node

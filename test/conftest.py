@@ -20,11 +20,12 @@ import subprocess
 import sys
 import time
 
-from adaptive_regulator.core.regulator import DixonRegulator
-from adaptive_regulator.tools.analysis import summarize
-from adaptive_regulator.tools.processes import claim_domain
-from adaptive_regulator.tools.reference import simulate
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.batch.loop import closed_loop, reference_trace
+from adaptive_regulator.batch.urdf_plants import PyBulletStepper
+from adaptive_regulator.core.regulator import DixonRegulator, Estimates
+from adaptive_regulator.tools.lib.processes import claim_domain
+from adaptive_regulator.tools.lib.run_figures import summarize
+from adaptive_regulator.tools.lib.scenario import load_scenario
 import numpy as np
 import pytest
 from sim_bridge.pybullet_arm import PyBulletArm
@@ -35,30 +36,29 @@ LOOP_KEYS = ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat')    # pybullet
 
 def reference_run(*paths, duration):
     """Return (config, plant, trace, summary) of the reference simulation of ``paths``."""
-    config, est, plant, q0, qdot0, dt, *_ = load_scenario(*paths)
-    trace = simulate(config, est, plant, q0, qdot0, dt, duration)
-    return config, plant, trace, summarize(trace, config)
+    setup = load_scenario(*paths)
+    trace = reference_trace(setup, duration)
+    return setup.config, setup.plant, trace, summarize(trace, config=setup.config)
 
 
 def pybullet_loop(arm, config, estimates, dt, steps):
     """
-    Run the nodes' lockstep loop without DDS: PyBulletArm stepped with DixonRegulator.step.
+    Run the nodes' lockstep loop without DDS: PyBulletArm stepped by batch.loop.closed_loop.
 
     The camera sees the arm's tool point, noise-free and without latency (the YAML
     defaults).  Returns the trace of ``steps`` states as load_trace names them: q,
     qdot, x, e, tau and the estimates after each update.
     """
-    reg, m = DixonRegulator(config, estimates), config.model.m
+    reg = DixonRegulator(config, Estimates(estimates.phi_hat[None], estimates.phi_j_hat[None]))
     rows = {key: [] for key in LOOP_KEYS}
-    for k in range(steps):
-        q, qdot = arm.state()
-        x = arm.end_effector_position()[:m]
-        tau, e = reg.step(q, qdot, x, 0.0 if k == 0 else dt)
+
+    def observe(k, q, qdot, x, tau, e):
         for key, value in zip(LOOP_KEYS, (q, qdot, x, e, tau, reg.estimates.phi_hat,
                                           reg.estimates.phi_j_hat)):
-            rows[key].append(value)
-        arm.step(tau)
-    arm.close()
+            rows[key].append(value[0])
+    stepper = PyBulletStepper([arm], m=config.model.m)
+    closed_loop(reg, stepper, dt, steps, observe)
+    stepper.close()
     return {'t': np.arange(steps) * dt, **{key: np.array(rows[key]) for key in LOOP_KEYS}}
 
 

@@ -18,8 +18,8 @@ import json
 import os
 from pathlib import Path
 
-from adaptive_regulator.tools import bench
-from adaptive_regulator.tools.bench_profile import py_spy, self_time, UNREADABLE
+from adaptive_regulator.tools.dev import bench
+from adaptive_regulator.tools.dev.bench_profile import py_spy, self_time, UNREADABLE
 import numpy as np
 import pytest
 
@@ -34,7 +34,7 @@ def _run_bench(processes, tmp_path, *args, timeout=300):
     """Run the bench command in its own session; return (exit code, output, run folder)."""
     tmp_path.mkdir(exist_ok=True)
     env = {**processes.env, 'ADAPTIVE_REGULATOR_RUNS': str(tmp_path)}
-    proc = processes.python('-m', 'adaptive_regulator.tools.bench', *args, '--domain-id',
+    proc = processes.python('-m', 'adaptive_regulator.tools.dev.bench', *args, '--domain-id',
                             processes.env['ROS_DOMAIN_ID'], env=env)
     out, _ = proc.communicate(timeout=timeout)
     folders = list(tmp_path.iterdir())

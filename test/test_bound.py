@@ -21,7 +21,7 @@ from adaptive_regulator.core.bounds import (bound_breakdown, check_effort_limits
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.models import PlanarArm, TwoLinkArm
 from adaptive_regulator.core.regulator import RegulatorConfig
-from adaptive_regulator.tools import bound
+from adaptive_regulator.tools.commands import bound
 import numpy as np
 import pytest
 import yaml

@@ -18,9 +18,9 @@ import json
 
 from adaptive_regulator.core.models import PlanarArm, RotatedPlanarArm
 from adaptive_regulator.core.regulator import DixonRegulator
-from adaptive_regulator.tools import compare
-from adaptive_regulator.tools.baselines import DataSheetPD, KnownModel, StaticJacobian
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.commands import compare
+from adaptive_regulator.tools.lib.baselines import DataSheetPD, KnownModel, StaticJacobian
+from adaptive_regulator.tools.lib.scenario import load_scenario
 import numpy as np
 import pytest
 
@@ -57,7 +57,8 @@ def test_rotated_arm_is_the_planar_arm_seen_through_a_turned_camera():
 
 
 def test_static_jacobian_is_the_law_with_adaptation_off():
-    config, est = load_scenario(BASE)[:2]
+    setup = load_scenario(BASE)
+    config, est = setup.config, setup.estimates
     static, rng = StaticJacobian(config, est), np.random.default_rng(13)
     for _ in range(20):
         q, qdot, x = rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
@@ -83,7 +84,7 @@ def test_known_model_is_transpose_jacobian_pd_with_exact_compensation():
 
 @pytest.mark.parametrize('q0, elbow', [([0.5, -0.5], -1), ([0.5, 0.5], 1)])
 def test_data_sheet_goal_is_the_ik_branch_nearest_q0(q0, elbow):
-    config = load_scenario(BASE)[0]
+    config = load_scenario(BASE).config
     user = DataSheetPD(config, compare.DATASHEET_LENGTHS, q0)
     np.testing.assert_allclose(PlanarArm(2).forward_kinematics(user.q_d,
                                                                compare.DATASHEET_LENGTHS),

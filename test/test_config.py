@@ -20,8 +20,8 @@ import sys
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.params.build import plant_from_params, regulator_from_params
 from adaptive_regulator.params.schema import CONTROLLER_PARAMS, PLANT_PARAMS, resolve
-from adaptive_regulator.tools.scenario import load_scenario
-from adaptive_regulator.tools.scenario import load_sections
+from adaptive_regulator.tools.lib.scenario import load_scenario
+from adaptive_regulator.tools.lib.scenario import load_sections
 import pytest
 import yaml
 
@@ -116,7 +116,8 @@ def test_later_files_override_earlier_ones(tmp_path):
 def test_reference_command_reports_bad_parameter_and_exits_nonzero(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text(yaml.safe_dump({'regulator': {'ros__parameters': {'kv': [1.0, -1.0]}}}))
-    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.tools.reference', BASE,
+    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.tools.commands.reference',
+                           BASE,
                            str(bad)], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert 'kv:' in proc.stderr

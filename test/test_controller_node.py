@@ -22,7 +22,7 @@ from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.regulator import adapt, control
 from adaptive_regulator.nodes import topics
 from adaptive_regulator.nodes.regulator_node import RegulatorNode
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.lib.scenario import load_scenario
 from conftest import wait_for
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point, PointStamped, PoseStamped
@@ -92,7 +92,8 @@ def pose(x, t=0.0, frame='world'):
 
 def test_command_is_the_core_law_in_the_configured_joint_order(rig):
     ctrl, pubs, received, spin_until = rig
-    config, est = load_scenario(PARAMS)[:2]
+    setup = load_scenario(PARAMS)
+    config, est = setup.config, setup.estimates
     q, qdot, x = np.array([0.5, -0.5]), np.array([0.3, -0.2]), np.array([2.39, 0.86])
     pubs['pose'].publish(pose(x, 3.0))
     spin_until(lambda: ctrl._x is not None)
@@ -116,7 +117,8 @@ def test_command_is_the_core_law_in_the_configured_joint_order(rig):
 
 def test_adaptation_integrates_over_the_stamp_difference(rig):
     ctrl, pubs, received, spin_until = rig
-    config, est = load_scenario(PARAMS)[:2]
+    setup = load_scenario(PARAMS)
+    config, est = setup.config, setup.estimates
     x = np.array([2.39, 0.86])
     pubs['pose'].publish(pose(x, 1.0))
     spin_until(lambda: ctrl._x is not None)
@@ -293,7 +295,8 @@ def test_messages_that_do_not_decode_are_dropped_with_a_warning(rig, capfd):
     spin_until(lambda: ctrl._x is not None)
     pubs['js'].publish(joint_state(['joint1', 'joint2'], q, qdot, 1.0))
     spin_until(lambda: received['cmd'])
-    config, est = load_scenario(PARAMS)[:2]
+    setup = load_scenario(PARAMS)
+    config, est = setup.config, setup.estimates
     np.testing.assert_allclose(received['cmd'][0], control(config, est, q, qdot, x)[0],
                                rtol=1e-12)
 

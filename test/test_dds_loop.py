@@ -20,10 +20,11 @@ import re
 import time
 
 from adaptive_regulator.nodes import topics
-from adaptive_regulator.tools.analysis import summarize
-from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
-from adaptive_regulator.tools.demo import RECORDED, run_demo
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.lib.bag_trace import load_trace, read_topics
+from adaptive_regulator.tools.lib.dds_run import RECORDED, run_demo
+from adaptive_regulator.tools.lib.run_figures import summarize
+from adaptive_regulator.tools.lib.scenario import load_scenario
+from conftest import assert_same_loop, reference_run, scenario_loop
 from conftest import assert_same_loop, reference_run, scenario_loop
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -39,7 +40,8 @@ def loop(tmp_path, configs, duration):
     """Run the DDS loop on the YAML; return the bag, config, trace and summary."""
     bag = run_demo(configs, duration, tmp_path, int(os.environ['ROS_DOMAIN_ID']),
                    timeout=60 + 10 * duration)
-    config, _, plant, *_ = load_scenario(*configs)
+    setup = load_scenario(*configs)
+    config, plant = setup.config, setup.plant
     trace = load_trace(bag, config, plant)
     return bag, config, trace, summarize(trace, config)
 
@@ -85,7 +87,8 @@ def test_the_loop_over_dds_is_the_loop_without_dds(ros_env, tmp_path, name):
 def test_the_loop_without_dds_settles_as_the_reference(name, paper_reference):
     """Without DDS, the arm settles below 1 mm as the analytic plant does (within 10 %)."""
     configs, duration = SCENARIOS[name]
-    config, _, plant, *_ = load_scenario(*configs)
+    setup = load_scenario(*configs)
+    config, plant = setup.config, setup.plant
     alone = summarize(scenario_loop(*configs, duration=duration), config)
     ref = summarize(first(paper_reference[2], duration), paper_reference[0]) \
         if name == 'paper' else reference_run(*configs, duration=duration)[3]

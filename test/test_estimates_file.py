@@ -18,7 +18,7 @@ from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.regulator import Estimates
 from adaptive_regulator.nodes import estimates_file
 from adaptive_regulator.nodes.regulator_node import RegulatorNode
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.lib.scenario import load_scenario
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest
@@ -30,7 +30,7 @@ PARAMS = 'config/paper_two_link.yaml'
 
 
 def test_round_trip_is_atomic_and_exact(tmp_path):
-    config, est = load_scenario(PARAMS)[:2]
+    config = load_scenario(PARAMS).config
     path = tmp_path / 'est.json'
     assert estimates_file.load(path, config) is None
     learned = Estimates(np.array([0.3, 0.1]), np.array([1.234567890123, 0.5]))
@@ -46,7 +46,7 @@ def test_round_trip_is_atomic_and_exact(tmp_path):
                                      '{"phi_hat": [0.1, 0.1], "phi_j_hat": [9.0, 0.5]}',
                                      '{"phi_hat": [0.1], "phi_j_hat": [1.0, 0.5]}'])
 def test_a_bad_file_names_estimates_file(tmp_path, content):
-    config = load_scenario(PARAMS)[0]
+    config = load_scenario(PARAMS).config
     path = tmp_path / 'est.json'
     path.write_text(content)
     with pytest.raises(ConfigError, match='^estimates_file:'):
@@ -73,7 +73,7 @@ def test_a_restarted_controller_starts_from_what_the_last_one_learned(ros_env, t
         first.destroy_node()                            # saves
         second = RegulatorNode(**args)
         np.testing.assert_array_equal(second._reg.estimates.phi_j_hat, learned.phi_j_hat)
-        initial = load_scenario(PARAMS)[1]
+        initial = load_scenario(PARAMS).estimates
         assert not np.array_equal(learned.phi_j_hat, initial.phi_j_hat)
         second.destroy_node()
     finally:

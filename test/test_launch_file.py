@@ -24,7 +24,7 @@ import types
 
 from adaptive_regulator.nodes import topics
 from adaptive_regulator.params.schema import PLANT_PARAMS, resolve
-from adaptive_regulator.tools.scenario import load_sections
+from adaptive_regulator.tools.lib.scenario import load_sections
 import pytest
 from sim_bridge.arm_urdf import robot_description, root_link
 import yaml

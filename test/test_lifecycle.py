@@ -19,7 +19,7 @@ import subprocess
 import sys
 import time
 
-from adaptive_regulator.tools import lifecycle
+from adaptive_regulator.tools.commands import lifecycle
 from conftest import wait_for
 from geometry_msgs.msg import PoseStamped
 import numpy as np
@@ -175,7 +175,7 @@ def test_every_transition_with_the_safe_hold_and_kept_estimates(processes, probe
 def test_the_command_line_tool(processes, ros_env):
     processes.python('-m', 'adaptive_regulator.nodes.regulator_node', '--ros-args',
                      '--params-file', PARAMS, '-p', 'autostart:=false')
-    tool = [sys.executable, '-m', 'adaptive_regulator.tools.lifecycle', '/regulator']
+    tool = [sys.executable, '-m', 'adaptive_regulator.tools.commands.lifecycle', '/regulator']
     run = subprocess.run(tool + ['set', 'configure'], capture_output=True, text=True,
                          timeout=60, env=ros_env)
     assert (run.returncode, run.stdout.strip()) == (0, 'configure: done, now inactive [2]')

@@ -25,7 +25,7 @@ import random
 import time
 
 from adaptive_regulator.nodes import topics
-from adaptive_regulator.tools.bag_analysis import answer_lags
+from adaptive_regulator.tools.lib.bag_trace import answer_lags
 from conftest import wait_for
 import pytest
 import rclpy

@@ -16,11 +16,17 @@
 
 import json
 
+from adaptive_regulator.batch import two_link
+from adaptive_regulator.batch.convergence import HOLD, settle_times
+from adaptive_regulator.batch.draws import BatchResult, Draw
+from adaptive_regulator.batch.figures import BoundExceeded, check_bound, report
+from adaptive_regulator.batch.loop import closed_loop
+from adaptive_regulator.batch.simulate import simulate
 from adaptive_regulator.core.bounds import torque_bound_per_joint
 from adaptive_regulator.core.plant import PlanarPlant
 from adaptive_regulator.core.regulator import DixonRegulator, Estimates
-from adaptive_regulator.tools import montecarlo
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.commands import montecarlo
+from adaptive_regulator.tools.lib.scenario import load_scenario
 import numpy as np
 import pytest
 
@@ -29,11 +35,10 @@ BASE = 'config/paper_two_link.yaml'
 
 @pytest.fixture(scope='module')
 def setup():
-    config, _, plant, _, _, dt, *_ = load_scenario(BASE)
-    config = config.with_setpoint(montecarlo.SETPOINT)
-    plants, est, q0, _ = montecarlo.draw(config, plant.link_masses, 6,
-                                         np.random.default_rng(21))
-    return config, plants, est, q0, dt
+    scenario = load_scenario(BASE)
+    config = scenario.config.with_setpoint(two_link.SETPOINT)
+    draw, _ = two_link.draw(config, scenario.plant.link_masses, 6, np.random.default_rng(21))
+    return config, draw.plants, draw.estimates, draw.q0, scenario.dt
 
 
 def test_draws_lie_in_the_boxes_and_reach_the_setpoint(setup):
@@ -53,10 +58,9 @@ def test_batched_loop_matches_the_scalar_core(setup):
     """The scalar core (DixonRegulator, PlanarPlant.step) per plant against one batched loop."""
     config, plants, est, q0, dt = setup
     batch = DixonRegulator(config, est)
-    q, qdot, taus = q0.copy(), np.zeros_like(q0), []
-    for k in range(400):
-        q, qdot, tau, _ = montecarlo.advance(batch, plants, q, qdot, dt, first=k == 0)
-        taus.append(tau)
+    stepper, taus = plants.start(config.model, q0, dt), []
+    closed_loop(batch, stepper, dt, 400, lambda k, q, qdot, x, tau, e: taus.append(tau))
+    q, qdot = stepper.q, stepper.qdot
     for i in range(len(q0)):
         plant = PlanarPlant(plants.lengths[i], plants.masses[i], plants.coulomb_friction[i],
                             np.zeros(2))
@@ -73,26 +77,20 @@ def test_batched_loop_matches_the_scalar_core(setup):
                                    rtol=0, atol=1e-12)
 
 
-class Understated(DixonRegulator):
-    """The regulator claiming a fifth of its true a-priori bound."""
-
-    def torque_bound(self):
-        return 0.2 * super().torque_bound()
-
-
 def test_understated_bound_fails_the_check(setup):
     config, plants, est, q0, dt = setup
-    out = montecarlo.run(config, plants, est, q0, dt, 0.3, 4)
-    assert np.all(out.worst <= 1.0) and np.all(out.peak > 0) and out.finite.all()
-    with pytest.raises(montecarlo.BoundExceeded, match='exceeds the a-priori bound'):
-        montecarlo.run(config, plants, est, q0, dt, 0.3, 4, controller_class=Understated)
+    out = simulate(config, Draw(plants, est, q0), dt, 301, 'numpy')
+    bound = torque_bound_per_joint(config)
+    worst = check_bound(out.peak, bound, out.finite)
+    assert np.all(worst <= 1.0) and np.all(out.peak > 0) and out.finite.all()
+    np.testing.assert_allclose(worst, (out.peak / bound).max(axis=0))
+    with pytest.raises(BoundExceeded, match='exceeds the a-priori bound'):
+        check_bound(out.peak, 0.2 * bound, out.finite)
 
 
 @pytest.mark.parametrize('engine', ['numpy', 'compiled'])
 def test_command_fails_loudly_on_a_violated_bound(tmp_path, monkeypatch, capsys, engine):
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
-    monkeypatch.setattr(DixonRegulator, 'torque_bound',
-                        lambda self: 0.2 * torque_bound_per_joint(self.config))
     monkeypatch.setattr(montecarlo, 'torque_bound_per_joint',
                         lambda config: 0.2 * torque_bound_per_joint(config))
     rc = montecarlo.main(['--plants', '8', '--duration', '0.2', '--engine', engine])
@@ -108,11 +106,11 @@ def test_command_reports_figures(tmp_path, monkeypatch, capsys):
     rows = np.genfromtxt(folder / 'plants.csv', delimiter=',', names=True)
     assert summary['plants'] == len(rows) == 30
     # The summary is what the per-plant table says, plant by plant.
-    settled = rows['settle_time_s'] <= 1.0 - montecarlo.HOLD       # nan: never settled
+    settled = rows['settle_time_s'] <= 1.0 - HOLD       # nan: never settled
     assert summary['converged_fraction'] == pytest.approx(settled.mean())
     assert summary['final_error_percentiles_mm']['50'] == pytest.approx(
         1000 * np.median(rows['final_error_m']))
-    config = load_scenario(BASE)[0]
+    config = load_scenario(BASE).config
     peaks = np.column_stack([rows['peak_tau1'], rows['peak_tau2']])
     np.testing.assert_allclose(summary['worst_peak_over_bound'],
                                (peaks / torque_bound_per_joint(config)).max(axis=0))
@@ -139,7 +137,8 @@ def test_command_runs_a_family(tmp_path, monkeypatch, engine):
 def test_convergence_needs_the_error_to_stay_below_1mm_for_the_hold_time():
     final = np.array([1e-4, 1e-4, 1e-4, 5e-3])
     settle = np.array([2.0, 19.5, np.nan, np.nan])
-    summary = montecarlo.report(final, settle, np.ones(2), 20.0)
+    result = BatchResult(final, np.zeros(4), np.zeros((4, 2)), np.ones(4, dtype=bool), None)
+    summary = report(result, settle, np.ones(2), 20.0)
     assert summary['converged_fraction'] == 0.25
     assert summary['settle_time_percentiles_s']['50'] == 2.0
 
@@ -148,7 +147,7 @@ def diverging(plants, rows):
     """Return ``plants`` with the masses of ``rows`` at 1e-200 kg: det M underflows to 0."""
     masses = plants.masses.copy()
     masses[rows] = 1e-200
-    return montecarlo.TwoLinkBatch(plants.lengths, masses, plants.coulomb_friction)
+    return two_link.TwoLinkBatch(plants.lengths, masses, plants.coulomb_friction)
 
 
 def test_a_diverging_plant_is_a_counted_failure_not_a_settled_one(setup):
@@ -158,32 +157,34 @@ def test_a_diverging_plant_is_a_counted_failure_not_a_settled_one(setup):
     # The construction does diverge: the first plant step already leaves the reals.
     q, qdot = bad.step(q0, np.zeros_like(q0), np.ones_like(q0), dt)
     assert not np.isfinite(qdot[rows]).all() and np.isfinite(qdot[[0, 2, 3, 5]]).all()
-    out = montecarlo.run(config, bad, est, q0, dt, 1.5, 4)
+    bound = torque_bound_per_joint(config)
+    out = simulate(config, Draw(bad, est, q0), dt, 1501, 'numpy')
     np.testing.assert_array_equal(np.flatnonzero(~out.finite), rows)
-    assert np.isnan(out.settle[rows]).all() and np.isinf(out.final[rows]).all()
+    assert np.isnan(settle_times(out, dt, 1501)[rows]).all()
     # The healthy plants are what they are without the diverging ones.
     good = [0, 2, 3, 5]
-    ref = montecarlo.run(config, plants[good], Estimates(est.phi_hat[good], est.phi_j_hat[good]),
-                         q0[good], dt, 1.5, 4)
+    ref = simulate(config, Draw(plants[good], Estimates(est.phi_hat[good], est.phi_j_hat[good]),
+                                q0[good]), dt, 1501, 'numpy')
     np.testing.assert_array_equal(out.final[good], ref.final)
-    np.testing.assert_array_equal(out.worst, ref.worst)
+    worst = check_bound(out.peak, bound, out.finite)
+    np.testing.assert_array_equal(worst, check_bound(ref.peak, bound, ref.finite))
     # A settle time of 0.2 s counts, with HOLD = 1 s of a 1.5 s run; the NaN plants never do.
-    settle = out.settle.copy()
+    settle = settle_times(out, dt, 1501)
     settle[good] = 0.2
-    summary = montecarlo.report(out.final, settle, out.worst, 1.5, out.finite)
+    summary = report(out, settle, worst, 1.5)
     assert summary['converged_fraction'] == pytest.approx(4 / 6)
     assert summary['nonfinite_plants'] == 2 and summary['nonfinite_first'] == rows
 
 
 def test_command_exits_1_and_names_the_nonfinite_plants(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
-    draw = montecarlo.draw
+    draw = two_link.draw
 
     def bad_draw(*args, **kwargs):
-        plants, *rest = draw(*args, **kwargs)
-        return (diverging(plants, [3]), *rest)
+        good, acceptance = draw(*args, **kwargs)
+        return Draw(diverging(good.plants, [3]), good.estimates, good.q0), acceptance
 
-    monkeypatch.setattr(montecarlo, 'draw', bad_draw)
+    monkeypatch.setattr(two_link, 'draw', bad_draw)
     assert montecarlo.main(['--plants', '5', '--duration', '0.1']) == 1
     err = capsys.readouterr().err
     assert '1 plants had a NaN or Inf' in err and '[3]' in err

@@ -17,14 +17,14 @@
 import pathlib
 
 from adaptive_regulator.params.schema import CONTROLLER_PARAMS, PLANT_PARAMS, type_name
-from adaptive_regulator.tools import param_docs
+from adaptive_regulator.tools.dev import param_docs
 
 PAGE = pathlib.Path(__file__).resolve().parent.parent / 'docs' / 'parameters.md'
 
 
 def test_page_is_what_the_generator_writes():
     assert PAGE.read_text(encoding='utf-8') == param_docs.render(), \
-        'docs/parameters.md is stale: run python -m adaptive_regulator.tools.param_docs'
+        'docs/parameters.md is stale: run python -m adaptive_regulator.tools.dev.param_docs'
 
 
 def test_every_parameter_has_a_row_with_its_default():

@@ -25,11 +25,12 @@ import time
 
 from adaptive_regulator.nodes import topics
 from adaptive_regulator.nodes.recorder import DEPTH
-from adaptive_regulator.tools import bag_analysis, bag_recover
-from adaptive_regulator.tools.analysis import summarize
-from adaptive_regulator.tools.bag_analysis import load_trace
-from adaptive_regulator.tools.plotting import plot_run
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.commands import analyze, bag_recover
+from adaptive_regulator.tools.lib.bag_trace import load_trace
+from adaptive_regulator.tools.lib.plotting import plot_run
+from adaptive_regulator.tools.lib.run_figures import summarize
+from adaptive_regulator.tools.lib.scenario import load_scenario
+from conftest import wait_for
 from conftest import wait_for
 from geometry_msgs.msg import PoseStamped
 import numpy as np
@@ -293,7 +294,8 @@ def write_bag(path, config):
 
 
 def test_load_trace_of_a_hand_made_bag(tmp_path):
-    config, _, plant, *_ = load_scenario(PARAMS)
+    setup = load_scenario(PARAMS)
+    config, plant = setup.config, setup.plant
     write_bag(tmp_path / 'bag', config)
     trace = load_trace(tmp_path / 'bag', config, plant, joints=['joint1', 'joint2'])
     ks = [k for k in range(STEPS) if k != NO_RECORD_K]
@@ -322,8 +324,8 @@ def test_load_trace_of_a_hand_made_bag(tmp_path):
     assert summary['settle_time_1mm'] == pytest.approx(1.0 + 0.01 * SETTLE_K)
     assert summary['max_abs_effort'] == [10.0, 3.0]
 
-    assert bag_analysis.main([str(tmp_path / 'bag'), PARAMS,
-                              '--summary', str(tmp_path / 's.json')]) == 0
+    assert analyze.main([str(tmp_path / 'bag'), PARAMS,
+                         '--summary', str(tmp_path / 's.json')]) == 0
     assert '"samples_dropped": 1' in (tmp_path / 's.json').read_text()
 
 
@@ -356,6 +358,7 @@ def test_a_stalled_recorder_says_exactly_what_it_lost_per_topic(processes, tmp_p
 BURST = """
 import sys, time
 from adaptive_regulator.nodes import recorder, spin
+if sys.argv[1] == 'limits':
 if sys.argv[1] == 'limits':
     spin.use_profiles()
 import rclpy

@@ -19,7 +19,7 @@ import subprocess
 import sys
 
 from adaptive_regulator.core.errors import ConfigError
-from adaptive_regulator.tools.scenario import find_config, load_scenario, load_sections
+from adaptive_regulator.tools.lib.scenario import find_config, load_scenario, load_sections
 import pytest
 import rclpy
 from rclpy.node import Node
@@ -78,7 +78,7 @@ def test_shipped_configs_are_found_from_any_folder(tmp_path, monkeypatch):
 
 
 def test_reference_runs_from_another_folder(tmp_path):
-    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.tools.reference',
+    proc = subprocess.run([sys.executable, '-m', 'adaptive_regulator.tools.commands.reference',
                            'config/paper_two_link.yaml', '--duration', '0.1', '--quiet',
                            '--summary', 'summary.json'], cwd=tmp_path, capture_output=True,
                           text=True, timeout=120)

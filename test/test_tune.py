@@ -18,9 +18,13 @@ from dataclasses import replace
 import json
 import time
 
-from adaptive_regulator.core.regulator import Estimates
-from adaptive_regulator.tools import baselines, engine, montecarlo, tune
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.batch import compiled as engine, two_link
+from adaptive_regulator.batch.draws import BatchResult
+from adaptive_regulator.batch.simulate import simulate
+from adaptive_regulator.tools.commands import tune
+from adaptive_regulator.tools.lib import baselines, gain_search
+from adaptive_regulator.tools.lib.gain_search import SearchSpec
+from adaptive_regulator.tools.lib.scenario import load_scenario
 import numpy as np
 import pytest
 import yaml
@@ -30,11 +34,11 @@ PAPER = 'config/paper_two_link.yaml'
 
 @pytest.fixture(scope='module')
 def paper():
-    config, _, plant, _, _, dt, *_ = load_scenario(PAPER)
-    config = config.with_setpoint(montecarlo.SETPOINT)
-    draw = montecarlo.draw(config, plant.link_masses, 12, np.random.default_rng(8))[:3]
+    setup = load_scenario(PAPER)
+    config = setup.config.with_setpoint(two_link.SETPOINT)
+    draw, _ = two_link.draw(config, setup.plant.link_masses, 12, np.random.default_rng(8))
     engine.warm_up()
-    return config, draw, dt
+    return config, draw, setup.dt
 
 
 def by_hand(gains):
@@ -46,16 +50,15 @@ def by_hand(gains):
 def test_candidates_over_the_limits_are_never_simulated(paper, monkeypatch):
     config, draw, dt = paper
     simulated = []
-    run = engine.run_chunk
 
-    def counting(cfg, *args):
+    def counting(cfg, *args, **kwargs):
         simulated.append((cfg.kp.copy(), cfg.kv.copy()))
-        return run(cfg, *args)
+        return simulate(cfg, *args, **kwargs)
 
-    monkeypatch.setattr(engine, 'run_chunk', counting)
+    monkeypatch.setattr(gain_search, 'simulate', counting)
     config = replace(config, effort_limits=np.array([200.0, 60.0]))     # the input gains: over
     records = []
-    tune.search(config, [draw], dt, 1.5, 12, 3, records.append)
+    gain_search.search(SearchSpec(config, [draw], dt, 1.5, 12, 3), records.append)
     feasible = [r for r in records if r['feasible']]
     assert 0 < len(feasible) < len(records)
     assert {tuple(kp) for kp, _ in simulated} == {tuple(r['gains']['kp']) for r in feasible}
@@ -71,47 +74,48 @@ def test_same_seed_same_result(paper):
     runs = []
     for _ in range(2):
         records = []
-        gains, _ = tune.search(config, [draw], dt, 1.5, 6, 11, records.append)
+        gains, _ = gain_search.search(SearchSpec(config, [draw], dt, 1.5, 6, 11), records.append)
         runs.append((gains, [(r['gains'], r['value']) for r in records]))
     assert runs[0][1] == runs[1][1]
-    for name in tune.GAINS:
+    for name in gain_search.GAINS:
         np.testing.assert_array_equal(runs[0][0][name], runs[1][0][name])
     other = []
-    tune.search(config, [draw], dt, 1.5, 6, 12, other.append)
+    gain_search.search(SearchSpec(config, [draw], dt, 1.5, 6, 12), other.append)
     assert [r['gains'] for r in other] != [g for g, _ in runs[0][1]]
 
 
 def test_score_ranks_one_more_plant_above_any_p95():
     settled_more = {'converged': 0.51, 'p95': 19.9}
     faster = {'converged': 0.50, 'p95': 0.1}
-    assert tune.score([settled_more], 20.0, 100) > tune.score([faster], 20.0, 100)
-    assert tune.score([{'converged': 0.5, 'p95': 3.0}], 20.0, 100) > tune.score([faster | {
-        'p95': 4.0}], 20.0, 100)
+    assert gain_search.score([settled_more], 20.0, 100) > gain_search.score([faster], 20.0, 100)
+    assert gain_search.score([{'converged': 0.5, 'p95': 3.0}], 20.0, 100) > gain_search.score(
+        [faster | {'p95': 4.0}], 20.0, 100)
 
 
 def test_score_of_two_draws_is_set_by_the_worse_one():
     good, bad = {'converged': 0.95, 'p95': 5.0}, {'converged': 0.40, 'p95': 5.0}
     even = {'converged': 0.60, 'p95': 5.0}
-    assert tune.score([good, bad], 20.0, 100) < tune.score([even, even], 20.0, 100)
-    assert tune.score([good, bad], 20.0, 100) == tune.score([bad, good], 20.0, 100)
+    assert gain_search.score([good, bad], 20.0, 100) < gain_search.score([even, even], 20.0, 100)
+    assert gain_search.score([good, bad], 20.0, 100) == gain_search.score([bad, good], 20.0, 100)
 
 
 def test_pruned_trials_stop_early_and_never_win(paper, monkeypatch):
     """A constructed engine: the share of plants that settle grows with kv[0]."""
     config, draw, dt = paper
-    count = len(draw[2])
+    count = len(draw)
 
     def fake(cfg, part, dt, steps, executor=None):
-        plants, est, q0 = part
         share = np.clip(np.log10(cfg.kv[0]) / 3 + 0.5, 0.0, 1.0)
-        rank = (np.arange(len(q0)) + 0.5) / len(q0)
+        rank = (np.arange(len(part)) + 0.5) / len(part)
         last = np.where(rank < share, -1, steps - 1)       # settled at once, or never
-        return (np.zeros(len(q0)), last, np.zeros((len(q0), 2)), np.ones(len(q0), bool), est)
+        return BatchResult(np.zeros(len(part)), last, np.zeros((len(part), 2)),
+                           np.ones(len(part), bool), part.estimates)
 
-    monkeypatch.setattr(tune, 'simulate', fake)
-    monkeypatch.setattr(tune, 'PRUNE_AFTER', 3)
+    monkeypatch.setattr(gain_search, 'simulate', fake)
+    monkeypatch.setattr(gain_search, 'PRUNE_AFTER', 3)
     records = []
-    gains, _ = tune.search(config, [draw], dt, 1.5, 30, 5, records.append, stages=4)
+    gains, _ = gain_search.search(SearchSpec(config, [draw], dt, 1.5, 30, 5, stages=4),
+                                  records.append)
     pruned = [r for r in records if r.get('pruned')]
     complete = [r for r in records if r['feasible'] and not r.get('pruned')]
     assert pruned and all(r['plants'] < count for r in pruned)
@@ -127,34 +131,34 @@ def test_timeout_ends_the_search_after_the_running_trial(paper, monkeypatch):
 
     def slow(cfg, part, dt, steps, executor=None):
         time.sleep(0.05)
-        q0 = part[2]
-        return (np.zeros(len(q0)), np.full(len(q0), -1), np.zeros((len(q0), 2)),
-                np.ones(len(q0), bool), part[1])
+        return BatchResult(np.zeros(len(part)), np.full(len(part), -1),
+                           np.zeros((len(part), 2)), np.ones(len(part), bool), part.estimates)
 
-    monkeypatch.setattr(tune, 'simulate', slow)
+    monkeypatch.setattr(gain_search, 'simulate', slow)
     records = []
-    tune.search(config, [draw], dt, 1.5, 100, 5, records.append, stages=2, timeout=0.3)
+    gain_search.search(SearchSpec(config, [draw], dt, 1.5, 100, 5, timeout=0.3, stages=2),
+                       records.append)
     assert 1 <= len(records) < 100
 
 
 def test_static_baseline_is_the_static_jacobian_controller(paper):
-    config, (plants, est, q0), dt = paper
-    held, (_, est0, _) = tune.static(config, (plants, est, q0), friction_guess=False)
-    np.testing.assert_array_equal(est0.phi_hat, 0.0)
+    config, draw, dt = paper
+    held, held_draw = gain_search.static(config, draw, friction_guess=False)
+    np.testing.assert_array_equal(held_draw.estimates.phi_hat, 0.0)
     steps = 801
-    out = engine.run_chunk(held, plants, est0, q0, dt, steps)
-    ref = montecarlo.run_chunk(baselines.StaticJacobian(config, est0), plants, q0, dt, steps)
-    assert np.abs(out[0] - ref[0]).max() <= 1e-9
-    np.testing.assert_array_equal(out[4].phi_j_hat, est.phi_j_hat)     # nothing adapts
+    out = simulate(held, held_draw, dt, steps, 'compiled')
+    ref = simulate(config, held_draw, dt, steps, 'numpy', controller=baselines.StaticJacobian)
+    assert np.abs(out.final - ref.final).max() <= 1e-9
+    np.testing.assert_array_equal(out.estimates.phi_j_hat, draw.estimates.phi_j_hat)   # held
 
 
 def test_adaptation_at_the_lower_end_is_called_off():
-    lines = tune.adaptation_kept({'gamma_dynamic': [30.0, 1e-4 * 3],
-                                  'gamma_kinematic': [1e-9 * 2, 0.5]})
+    lines = gain_search.adaptation_kept({'gamma_dynamic': [30.0, 1e-4 * 3],
+                                         'gamma_kinematic': [1e-9 * 2, 0.5]})
     assert 'kept' in lines[0] and 'adaptation off' in lines[1]
     assert 'adaptation off' in lines[2] and 'kept' in lines[3]
-    moved = tune.adaptation_kept({'gamma_dynamic': [30.0], 'gamma_kinematic': [0.5]},
-                                 {'gamma_dynamic': [0.3], 'gamma_kinematic': [0.002]})
+    moved = gain_search.adaptation_kept({'gamma_dynamic': [30.0], 'gamma_kinematic': [0.5]},
+                                        {'gamma_dynamic': [0.3], 'gamma_kinematic': [0.002]})
     assert 'in effect off' not in moved[0] and moved[1].endswith('0.2% of its box over T: '
                                                                  'in effect off)')
 
@@ -210,10 +214,6 @@ def test_a_family_whose_box_is_not_the_yamls_writes_no_tuned_yaml(tmp_path, monk
     assert summary['family'] == 'camera30' and len(summary['gains']['gamma_kinematic']) == 4
     assert not (folder / 'tuned.yaml').exists()
     assert 'No tuned.yaml: family camera30' in (folder / 'tune.md').read_text()
-
-
-def test_estimates_type_is_kept(paper):
-    assert isinstance(paper[1][1], Estimates)
 
 
 def test_no_candidate_inside_the_limits_is_one_clear_error(tmp_path, monkeypatch, capsys):

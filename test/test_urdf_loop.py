@@ -21,12 +21,13 @@ from adaptive_regulator.core.bounds import torque_bound_per_joint
 from adaptive_regulator.core.regulator import Estimates
 from adaptive_regulator.nodes import topics
 from adaptive_regulator.nodes.regulator_node import RegulatorNode
-from adaptive_regulator.tools import reference
-from adaptive_regulator.tools.analysis import headline, summarize
-from adaptive_regulator.tools.bag_analysis import load_trace, read_topics
-from adaptive_regulator.tools.demo import run_demo
-from adaptive_regulator.tools.scenario import load_scenario
-from adaptive_regulator.tools.truth import true_terms
+from adaptive_regulator.tools.commands import reference
+from adaptive_regulator.tools.lib.bag_trace import load_trace, read_topics
+from adaptive_regulator.tools.lib.dds_run import run_demo
+from adaptive_regulator.tools.lib.run_figures import headline, summarize
+from adaptive_regulator.tools.lib.scenario import load_scenario
+from adaptive_regulator.tools.lib.true_plant import true_terms
+from conftest import assert_same_loop, scenario_loop
 from conftest import assert_same_loop, scenario_loop
 import numpy as np
 import pytest
@@ -37,7 +38,8 @@ IIWA = 'config/kuka_iiwa.yaml'
 
 
 def test_iiwa_config_starts_20_percent_off_with_the_truth_in_the_boxes():
-    config, est, *_ = load_scenario(IIWA)
+    setup = load_scenario(IIWA)
+    config, est = setup.config, setup.estimates
     model = config.model
     assert (model.n, model.m, model.p, model.p2) == (7, 3, 12, 6)
     truth_j = model.phi_j_values()
@@ -83,7 +85,8 @@ def test_iiwa_over_dds_is_the_loop_without_dds(ros_env, tmp_path):
     2e-14 in the states and estimates.
     """
     bag = run_demo([IIWA], SPAN, tmp_path, int(os.environ['ROS_DOMAIN_ID']), timeout=240)
-    config, _, plant, *_ = load_scenario(IIWA)
+    setup = load_scenario(IIWA)
+    config, plant = setup.config, setup.plant
     trace = load_trace(bag, config, plant)
     summary = summarize(trace, config)
     alone = scenario_loop(IIWA, duration=SPAN)
@@ -112,7 +115,8 @@ def test_iiwa_reaches_a_3d_setpoint():
 
 def test_v_needs_the_plant_of_the_controllers_urdf(tmp_path):
     """Where V cannot be computed the summary says why, beside lyapunov_max_increase."""
-    config, _, plant, *_ = load_scenario(IIWA)
+    setup = load_scenario(IIWA)
+    config, plant = setup.config, setup.plant
     other = tmp_path / 'copy.urdf'
     other.write_text(open(plant.urdf_path, encoding='utf-8').read())
     mass, phi, phi_j, why_not = true_terms(config, replace(plant, urdf_path=str(other)),

@@ -18,11 +18,15 @@ from dataclasses import replace
 import json
 import math
 
+from adaptive_regulator.batch import families, two_link
+from adaptive_regulator.batch.convergence import settle_time
 from adaptive_regulator.core.bounds import bound_breakdown
 from adaptive_regulator.core.models import RotatedPlanarArm
-from adaptive_regulator.tools import families, montecarlo, tune, verdict
-from adaptive_regulator.tools.analysis import settle_time
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.commands import verdict
+from adaptive_regulator.tools.lib import gain_search
+from adaptive_regulator.tools.lib.gain_search import SearchSpec
+from adaptive_regulator.tools.lib.scenario import load_scenario
+import numpy as np
 import numpy as np
 import pytest
 import yaml
@@ -33,8 +37,8 @@ SIM_LENGTHS = np.array([1.8, 0.81])
 
 @pytest.fixture(scope='module')
 def paper():
-    config, _, plant, *_ = load_scenario(PAPER)
-    return config.with_setpoint(montecarlo.SETPOINT), plant.link_masses
+    setup = load_scenario(PAPER)
+    return setup.config.with_setpoint(two_link.SETPOINT), setup.plant.link_masses
 
 
 def test_mcnemar_on_a_constructed_case():
@@ -73,8 +77,9 @@ def test_family_draws_lie_in_the_controller_box(paper, name):
     config, masses = paper
     fam = families.FAMILIES[name]
     cfg = families.controller_config(config, fam, SIM_LENGTHS)
-    plants, est, q0, _ = montecarlo.draw(config, masses, 400, np.random.default_rng(2),
-                                         fam=fam, sim_lengths=SIM_LENGTHS)
+    draw, _ = two_link.draw(config, masses, 400, np.random.default_rng(2), fam=fam,
+                            sim_lengths=SIM_LENGTHS)
+    plants, est, q0 = draw.plants, draw.estimates, draw.q0
     truth = plants.lengths if plants.kinematics is None else plants.kinematics
     assert cfg.phi_j_box.contains(truth) and cfg.phi_j_box.contains(est.phi_j_hat)
     assert cfg.phi_box.contains(est.phi_hat)
@@ -98,20 +103,20 @@ def test_family_draws_lie_in_the_controller_box(paper, name):
     if fam.setpoints:
         r = np.linalg.norm(plants.setpoints, axis=1)
         (l1, l2) = plants.lengths.T
-        assert np.all((np.abs(l1 - l2) + montecarlo.REACH_MARGIN <= r)
-                      & (r <= l1 + l2 - montecarlo.REACH_MARGIN))
+        assert np.all((np.abs(l1 - l2) + two_link.REACH_MARGIN <= r)
+                      & (r <= l1 + l2 - two_link.REACH_MARGIN))
     if fam.l2_scale:
         assert cfg.phi_j_box.upper[1] == pytest.approx(2.5 * SIM_LENGTHS[1])
 
 
-def test_the_paper_family_is_montecarlos_draw(paper):
+def test_the_paper_family_is_the_default_draw(paper):
     config, masses = paper
-    a = montecarlo.draw(config, masses, 50, np.random.default_rng(5))
+    a, _ = two_link.draw(config, masses, 50, np.random.default_rng(5))
     paper_family = families.FAMILIES['paper']
-    b = montecarlo.draw(config, masses, 50, np.random.default_rng(5), fam=paper_family)
-    np.testing.assert_array_equal(a[0].lengths, b[0].lengths)
-    np.testing.assert_array_equal(a[1].phi_j_hat, b[1].phi_j_hat)
-    assert b[0].kinematics is None and b[0].setpoints is None
+    b, _ = two_link.draw(config, masses, 50, np.random.default_rng(5), fam=paper_family)
+    np.testing.assert_array_equal(a.plants.lengths, b.plants.lengths)
+    np.testing.assert_array_equal(a.estimates.phi_j_hat, b.estimates.phi_j_hat)
+    assert b.plants.kinematics is None and b.plants.setpoints is None
     assert families.controller_config(config, paper_family, SIM_LENGTHS) is config
 
 
@@ -121,8 +126,8 @@ def test_a_held_estimate_bounds_with_its_own_values(paper):
     fam = families.FAMILIES['camera60']
     cfg = families.controller_config(config, fam, SIM_LENGTHS)
     assert isinstance(cfg.model, RotatedPlanarArm)
-    _, est, _, _ = montecarlo.draw(config, masses, 300, np.random.default_rng(1), fam=fam,
-                                   sim_lengths=SIM_LENGTHS)
+    est = two_link.draw(config, masses, 300, np.random.default_rng(1), fam=fam,
+                        sim_lengths=SIM_LENGTHS)[0].estimates
     static = verdict.held(cfg, verdict.VARIANTS[0], est)
     assert not static.gamma_dynamic.any() and not static.gamma_kinematic.any()
     np.testing.assert_array_equal(static.phi_j_box.abs_max[2:], 0.0)
@@ -171,17 +176,17 @@ def test_command_writes_the_report(tmp_path, monkeypatch, capsys):
 def test_warm_start_tries_the_given_gains_first(paper):
     """full_warm's search starts from kinematic_off's winner: it is a trial of the search."""
     config, masses = paper
-    draw = montecarlo.draw(config, masses, 6, np.random.default_rng(3))[:3]
+    draw, _ = two_link.draw(config, masses, 6, np.random.default_rng(3))
     config = replace(config, effort_limits=np.array([450.0, 150.0]))
     start = {'kp': np.array([50.0, 40.0]), 'kv': np.array([5.0, 2.0]),
              'epsilon': np.array([0.05]), 'gamma_dynamic': np.array([10.0, 10.0]),
              'gamma_kinematic': np.zeros(2)}
     records = []
-    tune.search(config, [draw], 1e-3, 1.5, 3, 0, records.append,
-                start=[verdict.starting_gains(start)])
+    gain_search.search(SearchSpec(config, [draw], 1e-3, 1.5, 3, 0,
+                                  start=[verdict.starting_gains(start)]), records.append)
     np.testing.assert_allclose(records[1]['gains']['kp'], [50.0, 40.0])
     np.testing.assert_allclose(records[1]['gains']['gamma_kinematic'],
-                               tune.RANGES['gamma_kinematic'][0])
+                               gain_search.RANGES['gamma_kinematic'][0])
 
 
 def test_candidates_from_an_earlier_run_fit_the_layout(paper, tmp_path, monkeypatch, capsys):
@@ -194,7 +199,8 @@ def test_candidates_from_an_earlier_run_fit_the_layout(paper, tmp_path, monkeypa
                             'wide_length': {'kinematic_off': {'error': 'no gains fit'}}}}
     found = verdict.earlier_gains(summary, verdict.VARIANTS[2], config)
     assert len(found) == 1                      # the [a, b] layout does not fit two_link
-    np.testing.assert_allclose(found[0]['gamma_kinematic'], tune.RANGES['gamma_kinematic'][0])
+    np.testing.assert_allclose(found[0]['gamma_kinematic'],
+                               gain_search.RANGES['gamma_kinematic'][0])
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
     assert verdict.main([PAPER, '--candidates', str(tmp_path / 'missing.json')]) == 2
     assert 'error: --candidates: cannot read' in capsys.readouterr().err

@@ -14,9 +14,13 @@
 
 """Scale-out: local worker processes and a Dask cluster give the in-process results."""
 
+from adaptive_regulator.batch import compiled as engine, two_link, workers
+from adaptive_regulator.batch.simulate import simulate
 from adaptive_regulator.core.errors import ConfigError
-from adaptive_regulator.tools import engine, montecarlo, tune, workers
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.lib import gain_search
+from adaptive_regulator.tools.lib.gain_search import SearchSpec
+from adaptive_regulator.tools.lib.scenario import load_scenario
+import distributed
 import distributed
 import numpy as np
 import pytest
@@ -24,17 +28,17 @@ import pytest
 
 @pytest.fixture(scope='module')
 def paper():
-    config, _, plant, _, _, dt, *_ = load_scenario('config/paper_two_link.yaml')
-    config = config.with_setpoint(montecarlo.SETPOINT)
-    draw = montecarlo.draw(config, plant.link_masses, 10, np.random.default_rng(4))[:3]
+    setup = load_scenario('config/paper_two_link.yaml')
+    config = setup.config.with_setpoint(two_link.SETPOINT)
+    draw, _ = two_link.draw(config, setup.plant.link_masses, 10, np.random.default_rng(4))
     engine.warm_up()
-    return config, draw, dt
+    return config, draw, setup.dt
 
 
 def _search(config, draw, dt, executor):
     records = []
-    gains, _ = tune.search(config, [draw], dt, 1.5, 4, 9, records.append, executor=executor,
-                           stages=2)
+    gains, _ = gain_search.search(SearchSpec(config, [draw], dt, 1.5, 4, 9, stages=2),
+                                  records.append, executor=executor)
     return gains, [(r['trial'], r.get('value'), r.get('plants')) for r in records]
 
 
@@ -47,21 +51,21 @@ def test_split_covers_every_plant_once():
 
 
 def test_local_workers_and_a_dask_cluster_equal_the_in_process_run(paper):
-    config, (plants, est, q0), dt = paper
-    reference = engine.run_chunk(config, plants, est, q0, dt, 1501)
-    in_process = _search(config, (plants, est, q0), dt, None)
+    config, draw, dt = paper
+    reference = simulate(config, draw, dt, 1501)
+    in_process = _search(config, draw, dt, None)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
                                   dashboard_address=None) as cluster:
         places = [workers.pool(None, 2), workers.pool(cluster.scheduler_address)]
         for place in places:
             with place as executor:
-                out = engine.run_pieces(executor, config, plants, est, q0, dt, 1501, 3)
-                for got, want in zip(out[:4], reference[:4]):
-                    np.testing.assert_array_equal(got, want)
-                np.testing.assert_array_equal(out[4].phi_hat, reference[4].phi_hat)
-                gains, records = _search(config, (plants, est, q0), dt, executor)
+                out = simulate(config, draw, dt, 1501, executor=executor)
+                for name in ('final', 'last_above', 'peak', 'finite'):
+                    np.testing.assert_array_equal(getattr(out, name), getattr(reference, name))
+                np.testing.assert_array_equal(out.estimates.phi_hat, reference.estimates.phi_hat)
+                gains, records = _search(config, draw, dt, executor)
                 assert records == in_process[1]
-                for name in tune.GAINS:
+                for name in gain_search.GAINS:
                     np.testing.assert_array_equal(gains[name], in_process[0][name])
 
 

@@ -92,8 +92,8 @@ class RegulatorNode(LifecycleNode):
         self._marker_pub = self.create_publisher(MarkerArray, '~/markers', markers.DEPTH)
         # The pose first: when both are ready, executors take them in creation order,
         # and the plant publishes the pose of step k before its joint state.
-        topics.subscribe_decoded(self, PoseStamped, topics.POSE, self._on_pose,
-                                 topics.SENSOR_QOS)
+        self.pose_subscription = topics.subscribe_decoded(
+            self, PoseStamped, topics.POSE, self._on_pose, topics.SENSOR_QOS)
         self.joint_state_subscription = topics.subscribe_decoded(
             self, JointState, topics.JOINT_STATES, self._on_joint_state, topics.SENSOR_QOS)
         self.create_subscription(PointStamped, '~/setpoint', self._on_setpoint, 10)

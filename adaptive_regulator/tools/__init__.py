@@ -12,4 +12,4 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Command-line tools: reference simulation, demo, comparison, Monte-Carlo, bench, bag tools."""
+"""Command-line tools, by who runs them: commands/ (users), dev/ (developers), lib/ (shared)."""
