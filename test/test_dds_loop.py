@@ -25,7 +25,6 @@ from adaptive_regulator.tools.lib.dds_run import RECORDED, run_demo
 from adaptive_regulator.tools.lib.run_figures import summarize
 from adaptive_regulator.tools.lib.scenario import load_scenario
 from conftest import assert_same_loop, reference_run, scenario_loop
-from conftest import assert_same_loop, reference_run, scenario_loop
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np

@@ -31,7 +31,6 @@ from adaptive_regulator.tools.lib.plotting import plot_run
 from adaptive_regulator.tools.lib.run_figures import summarize
 from adaptive_regulator.tools.lib.scenario import load_scenario
 from conftest import wait_for
-from conftest import wait_for
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest

@@ -28,7 +28,8 @@ def test_outputs_into_a_new_run_folder(tmp_path):
     env_root = tmp_path / 'runs'
     proc = subprocess.run(
         [sys.executable, '-m', 'adaptive_regulator.tools.commands.reference',
-         'config/paper_two_link.yaml', '--duration', '0.5'], capture_output=True, text=True, timeout=120,
+         'config/paper_two_link.yaml', '--duration', '0.5'], capture_output=True, text=True,
+        timeout=120,
         env={**__import__('os').environ, 'ADAPTIVE_REGULATOR_RUNS': str(env_root)})
     assert proc.returncode == 0, proc.stderr
     folder = next(env_root.iterdir())

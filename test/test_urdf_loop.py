@@ -28,7 +28,6 @@ from adaptive_regulator.tools.lib.run_figures import headline, summarize
 from adaptive_regulator.tools.lib.scenario import load_scenario
 from adaptive_regulator.tools.lib.true_plant import true_terms
 from conftest import assert_same_loop, scenario_loop
-from conftest import assert_same_loop, scenario_loop
 import numpy as np
 import pytest
 import rclpy

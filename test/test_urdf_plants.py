@@ -25,7 +25,6 @@ from adaptive_regulator.tools.commands import tune
 from adaptive_regulator.tools.lib.gain_search import evaluate
 from adaptive_regulator.tools.lib.scenario import load_scenario
 from conftest import pybullet_loop, scenario_arm
-from conftest import pybullet_loop, scenario_arm
 import numpy as np
 import pybullet
 import pytest

@@ -27,7 +27,6 @@ from adaptive_regulator.tools.lib import gain_search
 from adaptive_regulator.tools.lib.gain_search import SearchSpec
 from adaptive_regulator.tools.lib.scenario import load_scenario
 import numpy as np
-import numpy as np
 import pytest
 import yaml
 
