@@ -171,6 +171,11 @@ def command_flags():
             for name, ep in scripts.items()}
 
 
+def placeholder(module):
+    """Whether MODULE is a pattern (`tools.commands.COMMAND`, `tools.<module>`)."""
+    return module.endswith('.') or any(part.isupper() for part in module.split('.'))
+
+
 def module_exists(module):
     """Whether MODULE is a module or package of this tree."""
     path = ROOT.joinpath(*module.split('.'))
@@ -192,7 +197,8 @@ def test_python_m_modules_exist(page):
     text = '\n'.join(m.group(2) for m in INLINE.finditer(page.read_text()))
     text += '\n' + '\n'.join(split_page(page.read_text())[1])
     missing = [m for m in PYTHON_M.findall(text)
-               if m.split('.')[0] in (DIST, 'sim_bridge') and not module_exists(m)]
+               if m.split('.')[0] in (DIST, 'sim_bridge') and not placeholder(m)
+               and not module_exists(m)]
     assert missing == []
 
 
