@@ -24,7 +24,7 @@ regulator:
     phi_j_lower: [0.1, 0.05]        # boxes must contain the initial guess ...
     phi_j_upper: [2.0, 1.0]         # ... and the truth; reach 3.0 m > |x_d| = 2.601 m
     # The a-priori bound for these boxes and gains is [434.7, 146.2] N m (the
-    # actual peak is about 34 N m): Property 11 is guaranteed but loose.
+    # actual peak is [32.457, 9.546] N m): Property 11 is guaranteed but loose.
     effort_limits: [500.0, 200.0]
     allow_exceeding_limits: false
     sign_smoothing: 0.0             # exact sgn(qdot) in Y, as in eq. (6)

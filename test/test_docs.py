@@ -31,7 +31,6 @@ import importlib.metadata
 import io
 import pathlib
 import re
-import shlex
 
 import pytest
 
@@ -56,7 +55,7 @@ PYTHON_M = re.compile(r'python3?\s+-m\s+([A-Za-z_][\w.]*)')
 
 
 def slug(heading):
-    """GitHub's anchor of a heading: lowercase, spaces to '-', other punctuation dropped."""
+    """Return GitHub's anchor of a heading: lowercase, spaces to '-', punctuation dropped."""
     text = re.sub(r'`|\*\*|__', '', heading)
     text = re.sub(r'\[([^\]]*)\]\([^)]*\)', r'\1', text)
     return re.sub(r'[^\w\- ]', '', text.strip().lower()).replace(' ', '-')
@@ -76,7 +75,7 @@ def split_page(text):
 
 
 def anchors(path):
-    """Anchors of a page's headings, with GitHub's -1, -2 suffixes for repeats."""
+    """Return the anchors of a page's headings, with GitHub's -1, -2 suffixes for repeats."""
     seen, out = {}, set()
     for line in split_page(path.read_text())[0]:
         match = HEADING.match(line)
@@ -89,7 +88,7 @@ def anchors(path):
 
 
 def link_errors(page, root=ROOT):
-    """Relative links of a page that miss their file or their heading."""
+    """Return the relative links of a page that miss their file or their heading."""
     errors = []
     prose = '\n'.join(split_page(page.read_text())[0])
     prose = INLINE.sub('', prose)
@@ -107,7 +106,7 @@ def link_errors(page, root=ROOT):
 
 
 def command_lines(text, names):
-    """(command, words) for each command line of a page: code blocks and inline code."""
+    """Return (command, words) for each command line of a page: code blocks, inline code."""
     prose, code = split_page(text)
     joined, pending = [], ''
     for line in code:
@@ -132,7 +131,8 @@ def command_lines(text, names):
 
 
 def flag_errors(text, flags):
-    """Flags that a page shows for a command and the command's parser lacks.
+    """
+    Return the flags that a page shows for a command and the command's parser lacks.
 
     An inline code span that starts with a flag (`--friction both`) names no command: its
     flags must exist in some command's parser, or be another program's.
@@ -151,7 +151,7 @@ def flag_errors(text, flags):
 
 
 def help_flags(name, main):
-    """The options that a command's --help lists."""
+    """Return the options that a command's --help lists."""
     out = io.StringIO()
     argv = [name, '--help'] if name in ROS_ARGV else ['--help']
     with contextlib.redirect_stdout(out), contextlib.suppress(SystemExit):
@@ -162,7 +162,7 @@ def help_flags(name, main):
 
 @functools.cache
 def command_flags():
-    """Each console script of the distribution, with the options of its parser."""
+    """Return each console script of the distribution, with the options of its parser."""
     scripts = {ep.name: ep for ep in importlib.metadata.entry_points(group='console_scripts')
                if ep.dist is not None and ep.dist.name.replace('-', '_') == DIST}
     assert scripts, 'the package is not installed (make setup)'
@@ -172,12 +172,12 @@ def command_flags():
 
 
 def placeholder(module):
-    """Whether MODULE is a pattern (`tools.commands.COMMAND`, `tools.<module>`)."""
+    """Tell whether MODULE is a pattern (`tools.commands.COMMAND`, `tools.<module>`)."""
     return module.endswith('.') or any(part.isupper() for part in module.split('.'))
 
 
 def module_exists(module):
-    """Whether MODULE is a module or package of this tree."""
+    """Tell whether MODULE is a module or package of this tree."""
     path = ROOT.joinpath(*module.split('.'))
     return path.with_suffix('.py').is_file() or (path / '__init__.py').is_file()
 
