@@ -211,13 +211,14 @@ def test_a_flag_that_does_not_exist_fails(tmp_path):
                     '```bash\n.venv/bin/tune config/paper_two_link.yaml --trials 5 \\\n'
                     '    --no-friction\n'
                     'controller --ros-args --params-file x.yaml -p autostart:=false\n'
+                    '$ sim --gui --ros-args -p gui:=true\n'
                     '```\n\n'
                     'Run `verdict X.yaml --candidates S.json --timeout 60 --bogus` or '
                     '`demo --mode realtime --rate 500`, with `--friction both` but not '
                     '`--no-friction`.\n')
     assert '--trials' in flags['tune'] and '--candidates' in flags['verdict']
     assert flag_errors(page.read_text(), flags) == [
-        'any --no-friction', 'tune --no-friction', 'verdict --bogus']
+        'any --no-friction', 'tune --no-friction', 'sim --gui', 'verdict --bogus']
     assert [e.split(': ', 1)[1] for e in link_errors(page, tmp_path)] == [
         '#section-three: no such heading', 'missing.md: no such file']
 
