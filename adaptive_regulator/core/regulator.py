@@ -106,7 +106,9 @@ class RegulatorConfig:
         """
         Validate every argument and return (config, initial Estimates).
 
-        Raises ConfigError (a ValueError) naming the first bad parameter.
+        One keyword argument per controller parameter of the schema (params/schema.py),
+        so that each error names the parameter a user wrote.  Raises ConfigError (a
+        ValueError) naming the first bad parameter.
         """
         n, m = model.n, model.m
         phi_box, phi_hat = _box('phi', phi_lower, phi_upper, phi_initial, model.p)
