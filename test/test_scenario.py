@@ -19,7 +19,8 @@ import subprocess
 import sys
 
 from adaptive_regulator.core.errors import ConfigError
-from adaptive_regulator.tools.scenario import find_config, load_scenario, load_sections
+from adaptive_regulator.tools.scenario import find_config, load_regulator, load_scenario
+from adaptive_regulator.tools.scenario import load_sections
 import pytest
 import rclpy
 from rclpy.node import Node
@@ -53,18 +54,48 @@ def test_files_merge_as_repeated_params_files_do_for_a_node(tmp_path, ros_env):
     assert seen == {'shared': 2.0, 'both': 'node-a', 'own': [3.0], 'late': True}
 
 
-def test_values_have_the_types_rclpy_gives_them(tmp_path):
+def test_values_have_the_types_rcl_gives_them(tmp_path):
     path = write(tmp_path / 'c.yaml', {'sim': {'gui': True, 'noise_seed': 3, 'time_step': 0.002,
                                                'joints': ['a', 'b']}})
     assert load_sections(path) == {'sim': {'gui': True, 'noise_seed': 3, 'time_step': 0.002,
                                            'joints': ['a', 'b']}}
-    # A node refuses a mixed list outright; rclpy's reader gives the string '[1, 0.5]'.
+    # rcl refuses a mixed list, and so do the tools, with the fix.
     mixed = write(tmp_path / 'd.yaml', {'sim': {'initial_positions': [1, 0.5]}})
-    with pytest.raises(ConfigError, match='^initial_positions: expected a double'):
+    with pytest.raises(ConfigError, match=r"^params_file: .*'initial_positions' mixes integers "
+                       r'and doubles.*\(1.0, not 1\)$'):
         load_scenario('config/paper_two_link.yaml', mixed)
     integer = write(tmp_path / 'e.yaml', {'regulator': {'epsilon': 1}})
-    with pytest.raises(ConfigError, match=r'^epsilon: expected a double \(write 1.0'):
+    with pytest.raises(ConfigError, match=r'^epsilon: expected a double, got 1 \(write 1.0'):
         load_scenario('config/paper_two_link.yaml', integer)
+
+
+def test_small_floats_are_doubles_and_quoted_numbers_strings(tmp_path):
+    """The issue's file: phi_upper [1.0e-9, 1.0e-9] starts a node, so the tools take it too."""
+    small = tmp_path / 'small.yaml'
+    small.write_text('regulator:\n  ros__parameters:\n    phi_upper: [1.0e-9, 1e-9]\n'
+                     '    gamma_dynamic: [1e-9, 1.0e-5]\n    epsilon: 1e-9\n')
+    setup = load_scenario('config/paper_two_link.yaml', str(small))
+    assert setup.config.phi_box.upper.tolist() == [1e-9, 1e-9]
+    assert setup.config.gamma_dynamic.tolist() == [1e-9, 1e-5] and setup.config.epsilon == 1e-9
+    # Alone: over the paper's file, rcl would keep its double[] (test_parameter_reading).
+    quoted = tmp_path / 'quoted.yaml'
+    quoted.write_text('regulator:\n  ros__parameters:\n    phi_upper: ["1e-9", "1e-9"]\n')
+    with pytest.raises(ConfigError, match=r"^phi_upper: expected a double\[\], got \['1e-9', "
+                       r"'1e-9'\] \(ROS reads a number in quotes as a string: remove the quotes\)$"):
+        load_regulator(str(quoted))
+
+
+def test_the_tools_check_a_section_as_the_node_does(tmp_path):
+    """'/**' names the node does not declare are ignored; an empty list is refused."""
+    shared = tmp_path / 'shared.yaml'
+    shared.write_text('/**:\n  ros__parameters:\n    use_sim_time: true\n    gravity: 0.0\n')
+    assert load_scenario('config/paper_two_link.yaml', str(shared)).dt == 0.001
+    empty = tmp_path / 'empty.yaml'
+    empty.write_text('/regulator:\n  ros__parameters:\n    kp: []\n')
+    assert load_sections(str(empty)) == {'regulator': {'kp': None}}
+    with pytest.raises(ConfigError, match=f"^kp: an empty list in {empty}, section '/regulator', "
+                       'which ROS drops'):
+        load_scenario('config/paper_two_link.yaml', str(empty))
 
 
 def test_shipped_configs_are_found_from_any_folder(tmp_path, monkeypatch):

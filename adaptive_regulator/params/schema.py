@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 import difflib
 
 from ..core.errors import ConfigError
+from .files import beyond_doubles, scalar_value
 
 
 @dataclass(frozen=True)
@@ -205,6 +206,26 @@ def _has_type(value, default):
     return type(value) is type(default)
 
 
+def type_advice(value, default):
+    """Return the fix for ``value``, of the wrong type for ``default``: ' (write ...)' or ''."""
+    if isinstance(default, list):
+        if not isinstance(value, list):
+            return f' (write a list: [{value!r}])' if _has_type(value, default[0]) else ''
+        return next((type_advice(v, default[0]) for v in value
+                     if not _has_type(v, default[0])), '')
+    if type(default) is float and type(value) is int:
+        return ' (write 1.0, not 1, for a double)'
+    if type(default) is int and type(value) is float and value.is_integer():
+        return f' (write {int(value)}, not {value!r}, for an integer)'
+    if type(default) in (int, float) and isinstance(value, str):
+        if scalar_value(value)[0] in ('integer', 'double'):
+            return ' (ROS reads a number in quotes as a string: remove the quotes)'
+        if beyond_doubles(value):
+            return (' (ROS reads a number beyond the normal doubles, 2.2e-308 to 1.8e308 in '
+                    'magnitude, as a string: write 0.0 or a number inside)')
+    return ''
+
+
 def resolve(table, given, section):
     """Merge ``given`` over the table's defaults; reject unknown names, wrong types, ranges."""
     known = defaults(table)
@@ -213,8 +234,8 @@ def resolve(table, given, section):
         raise unknown_name(unknown[0], known, section)
     for name, value in given.items():
         if not _has_type(value, known[name]):
-            raise ConfigError(name, f'expected a {type_name(known[name])} (write 1.0, not 1, '
-                              f'for a double), got {value!r}')
+            raise ConfigError(name, f'expected a {type_name(known[name])}, got {value!r}'
+                              f'{type_advice(value, known[name])}')
     values = {**known, **given}
     for p in table:
         v = values[p.name]

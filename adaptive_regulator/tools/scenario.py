@@ -15,12 +15,13 @@
 """
 Parameter files as the tools read them: the nodes' sections, checked and built.
 
-Files are parsed by rclpy's own parameter-file reader, so a value has the type
-a node would give it.  Several files merge as repeated ``--params-file`` do
-for a node (test_scenario checks this against a node): the '/**' sections of
-all files in order, then the node's own sections in order, later values
-replacing earlier ones.  A relative path that does not exist from the current
-folder is looked up among the shipped configs (``find_config``).
+Files are read by params.files, which follows rcl's own parser: a value has
+the type a node gives it, and a file rcl refuses is refused here too.  Several
+files merge as repeated ``--params-file`` do for a node (test_parameter_reading
+checks both against a node).  As the nodes do, a simulation refuses an empty
+list for one of a node's parameters and ignores the names of '/**' sections
+that the node does not declare.  A relative path that does not exist from the
+current folder is looked up among the shipped configs (``find_config``).
 """
 
 import os
@@ -29,13 +30,11 @@ import sys
 from typing import NamedTuple
 
 import numpy as np
-from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
-import yaml
 
 from ..core.errors import ConfigError
 from ..core.regulator import Estimates, RegulatorConfig
-from ..nodes.parameters import plain
 from ..params.build import plant_from_params, regulator_from_params
+from ..params.files import EMPTY, matches, node_values, read_table, sections
 from ..params.schema import CONTROLLER_NODE, CONTROLLER_PARAMS, PLANT_NODE, PLANT_PARAMS, resolve
 
 PACKAGE = 'adaptive_regulator'
@@ -68,41 +67,37 @@ def find_config(path):
                       f'({", ".join(str(d / "config") for d in config_dirs())})')
 
 
-def _node_keys(path):
-    """Return the top-level keys of a parameter file; ConfigError if it is not one."""
-    try:
-        with open(path, encoding='utf-8') as stream:
-            data = yaml.safe_load(stream) or {}
-    except (OSError, yaml.YAMLError) as err:
-        raise ConfigError('params_file', f'cannot read {path}: {err}') from err
-    if not isinstance(data, dict):
-        raise ConfigError('params_file', f'{path} is not a mapping of node sections')
-    for key, body in data.items():
-        if not isinstance(body, dict) or not isinstance(body.get('ros__parameters'), dict):
-            raise ConfigError('params_file', f"{path}: section '{key}' has no "
-                              'ros__parameters mapping')
-    return list(data)
-
-
-def _read_section(path, key):
-    """Return {name: value} of one section, through rclpy's parameter-file reader."""
-    try:
-        messages = parameter_dict_from_yaml_file(path, target_nodes=[key])
-        return plain({name: Parameter.from_parameter_msg(msg).value
-                      for name, msg in messages.items()})
-    except (RuntimeError, TypeError, ValueError) as err:
-        raise ConfigError('params_file', f"{path}: section '{key}': {err}") from err
-
-
 def load_sections(*paths):
-    """Read ROS parameter files; return {node_name: {param: value}}, merged as the nodes merge."""
-    common, sections = {}, {}
-    for path in paths:
-        for key in _node_keys(path):
-            values = _read_section(path, key)
-            target = common if key == '/**' else sections.setdefault(key.lstrip('/'), {})
-            target.update(values)
-    return {node: {**common, **values} for node, values in sections.items()}
+    """
+    Read ROS parameter files; return {node_name: {param: value}}, merged as the nodes merge.
+
+    None is the value of a parameter given as an empty list.  ConfigError('params_file')
+    for a file rcl refuses.
+    """
+    return sections(read_table(*paths))
+
+
+def _node_section(entries, paths, node, table):
+    """
+    Return the values of ``node`` (a node of params.schema) in rcl's ``entries`` of ``paths``.
+
+    As the node does, raise ConfigError for an empty list given to one of its
+    parameters and drop the names of '/**' sections that it does not declare; then
+    check the rest against its ``table`` (params.schema.resolve).
+    """
+    if node not in sections(entries):
+        raise ConfigError('params_file', f"no '{node}:' section in {', '.join(paths)}")
+    declared = {p.name for p in table}
+    shared = {name for key, params in entries if key == '/**' for name, _ in params}
+    for key, params in entries:
+        for name, slots in params:
+            if name in declared and EMPTY in slots and matches(key, '/' + node):
+                raise ConfigError(name, f"an empty list in {slots[EMPTY]}, section '{key}', "
+                                  'which ROS drops (the node would run on the default); give '
+                                  'the values')
+    given = node_values(entries, '/' + node)
+    return resolve(table, {name: value for name, value in given.items()
+                           if name in declared or name not in shared}, node)
 
 
 class Setup(NamedTuple):
@@ -122,12 +117,9 @@ class Setup(NamedTuple):
 def load_scenario(*paths):
     """Return the Setup of parameter files with regulator: and sim: sections."""
     paths = [find_config(p) for p in paths]
-    sections = load_sections(*paths)
-    for node in (CONTROLLER_NODE, PLANT_NODE):
-        if node not in sections:
-            raise ConfigError('params_file', f"no '{node}:' section in {', '.join(paths)}")
-    ctrl = resolve(CONTROLLER_PARAMS, sections[CONTROLLER_NODE], CONTROLLER_NODE)
-    plant_values = resolve(PLANT_PARAMS, sections[PLANT_NODE], PLANT_NODE)
+    entries = read_table(*paths)
+    ctrl = _node_section(entries, paths, CONTROLLER_NODE, CONTROLLER_PARAMS)
+    plant_values = _node_section(entries, paths, PLANT_NODE, PLANT_PARAMS)
     config, estimates = regulator_from_params(ctrl)
     plant, q0, qdot0, dt = plant_from_params(plant_values)
     if plant.n != config.model.n:
@@ -141,9 +133,6 @@ def load_scenario(*paths):
 def load_regulator(*paths):
     """Return (config, estimates, allow_exceeding_limits, joints) from the regulator: section."""
     paths = [find_config(p) for p in paths]
-    sections = load_sections(*paths)
-    if CONTROLLER_NODE not in sections:
-        raise ConfigError('params_file', f"no '{CONTROLLER_NODE}:' section in {', '.join(paths)}")
-    ctrl = resolve(CONTROLLER_PARAMS, sections[CONTROLLER_NODE], CONTROLLER_NODE)
+    ctrl = _node_section(read_table(*paths), paths, CONTROLLER_NODE, CONTROLLER_PARAMS)
     config, estimates = regulator_from_params(ctrl)
     return config, estimates, ctrl['allow_exceeding_limits'], list(ctrl['joints'])
