@@ -28,10 +28,11 @@ from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.params.files import load_files, node_values, read_table
 from adaptive_regulator.tools.scenario import load_scenario, load_sections
 from adaptive_regulator.tools.tune import tuned_yaml
-import numpy as np
+from conftest import wait_for
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -150,7 +151,7 @@ CASES = {
     'refused: node name starts with a digit': ([node_file('x: 1', key='1reg')],
                                                '/regulator', Refused('starts with a number')),
     'refused: node name with a dash': ([node_file('x: 1', key='re-g')], '/regulator',
-                                       Refused("characters other than letters")),
+                                       Refused('characters other than letters')),
     'refused: repeated slash': ([node_file('x: 1', key='//regulator')], '/regulator',
                                 Refused('repeated forward slash')),
     'refused: no ros__parameters': (['regulator:\n  x: 1\n'], '/regulator',
@@ -166,7 +167,7 @@ CASES = {
 
 def typed(value):
     """Return ``value`` with its type spelled out; floats by their bits (-0.0, nan)."""
-    if isinstance(value, (list, tuple)):
+    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):     # array.array too
         return [typed(v) for v in value]
     if isinstance(value, dict):
         return {k: typed(v) for k, v in value.items()}
@@ -227,3 +228,77 @@ def test_the_loader_reads_as_a_node(ros_env, tmp_path, case):
     else:
         assert typed(node) == typed(expected)
         assert typed(loader) == typed(expected)
+
+
+# Gains as tune finds them (6 significant digits), with the smallest Gammas it writes.
+GAINS = {'kp': [120.0, 80.0], 'kv': [1.0, 1.0], 'epsilon': 1e-5,
+         'gamma_dynamic': [1e-9, 2.5e-7], 'gamma_kinematic': [1.0e-5, 3.14159e-9]}
+
+
+def tuned_file(tmp_path):
+    """Write the tuned.yaml that tune writes for the paper's file and GAINS; return its path."""
+    path = tmp_path / 'tuned.yaml'
+    path.write_text(tuned_yaml([PAPER], GAINS, ['tuned for test_parameter_reading']))
+    return str(path)
+
+
+def test_a_tuned_file_is_read_exactly_by_montecarlo_and_demo(tmp_path):
+    """load_scenario, what montecarlo and demo read files with: the gains to the last bit."""
+    path = tuned_file(tmp_path)
+    config = load_scenario(path).config
+    assert config.epsilon == GAINS['epsilon']
+    assert config.kp.tolist() == GAINS['kp'] and config.kv.tolist() == GAINS['kv']
+    assert config.gamma_dynamic.tolist() == GAINS['gamma_dynamic']
+    assert config.gamma_kinematic.tolist() == GAINS['gamma_kinematic']
+    tuned, paper = load_sections(path), load_sections(PAPER)
+    assert typed(tuned) == typed({'regulator': {**paper['regulator'], **GAINS},
+                                  'sim': paper['sim']})
+
+
+@pytest.mark.xfail(strict=True, reason='tools/tune.py tuned_yaml merges its inputs by YAML '
+                   'key and writes plain strings; to be fixed there (issue 26, item 5)')
+@pytest.mark.parametrize('extra, node, name, value', [
+    ('/regulator:\n  ros__parameters:\n    kp: [1.0, 2.0]\n', 'regulator', 'kp', GAINS['kp']),
+    ('sim:\n  ros__parameters:\n    pose_frame_id: "y"\n', 'sim', 'pose_frame_id', 'y'),
+], ids=['a later /regulator section overrides the tuned gains', "the string 'y' turns bool"])
+def test_a_tuned_file_keeps_what_its_inputs_give_the_nodes(tmp_path, extra, node, name, value):
+    """tuned.yaml gives the nodes the tuned gains and the inputs' other values, unchanged."""
+    more = tmp_path / 'more.yaml'
+    more.write_text(extra)
+    path = tmp_path / 'tuned.yaml'
+    path.write_text(tuned_yaml([PAPER, str(more)], GAINS, []))
+    assert typed(load_sections(str(path))[node][name]) == typed(value)
+
+
+def held_by(reader, executor, node, names, procs):
+    """Return {name: value} that ``node`` holds, asked over its parameter services."""
+    client = AsyncParameterClient(reader, node)
+    wait_for(lambda: client.services_are_ready() or any(p.poll() is not None for p in procs),
+             60, what=f"the parameter services of '{node}'")
+    exited = [p for p in procs if p.poll() is not None]
+    assert not exited, exited[0].stdout.read()
+    future = client.get_parameters(names)
+    executor.spin_until_future_complete(future, timeout_sec=30)
+    return {n: parameter_value_to_python(v) for n, v in zip(names, future.result().values)}
+
+
+@pytest.mark.dds
+def test_both_nodes_start_on_a_tuned_file_with_its_values(processes, tmp_path):
+    """The controller and the plant, started on tuned.yaml, hold exactly its values."""
+    path = tuned_file(tmp_path)
+    expected = load_sections(path)
+    procs = [processes.python('-m', NODES[node], '--ros-args', '--params-file', path)
+             for node in expected]
+    context = Context()
+    rclpy.init(context=context)
+    reader = rclpy.create_node('reader', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(reader)
+    try:
+        for node, values in expected.items():
+            held = held_by(reader, executor, node, list(values), procs)
+            assert typed(held) == typed(values), node
+    finally:
+        executor.shutdown()
+        reader.destroy_node()
+        rclpy.try_shutdown(context=context)

@@ -81,7 +81,8 @@ def test_small_floats_are_doubles_and_quoted_numbers_strings(tmp_path):
     quoted = tmp_path / 'quoted.yaml'
     quoted.write_text('regulator:\n  ros__parameters:\n    phi_upper: ["1e-9", "1e-9"]\n')
     with pytest.raises(ConfigError, match=r"^phi_upper: expected a double\[\], got \['1e-9', "
-                       r"'1e-9'\] \(ROS reads a number in quotes as a string: remove the quotes\)$"):
+                       r"'1e-9'\] \(ROS reads a number in quotes as a string: remove the "
+                       r'quotes\)$'):
         load_regulator(str(quoted))
 
 

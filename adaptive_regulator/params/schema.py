@@ -24,8 +24,8 @@ docs/parameters.md is generated from them (tools/param_docs.py).
 from dataclasses import dataclass, replace
 import difflib
 
-from ..core.errors import ConfigError
 from .files import beyond_doubles, scalar_value
+from ..core.errors import ConfigError
 
 
 @dataclass(frozen=True)
