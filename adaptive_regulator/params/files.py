@@ -289,7 +289,8 @@ class _Reader:
 
     def value(self, event):
         """Store one scalar value, or one list entry, in the current parameter (parse_value)."""
-        name = self.params[self.index][0] if self.in_params and self.params else None
+        name = self.params[self.index][0] \
+            if self.in_params and self.index < len(self.params) else None
         if name is None:
             self.refuse(f"a value outside a '{PARAMS_KEY}' mapping",
                         f"write '<node>: {{{PARAMS_KEY}: {{<name>: <value>}}}}'")
