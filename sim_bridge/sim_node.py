@@ -71,7 +71,7 @@ class SimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(PLANT_NODE, **kwargs)
-        values = declare_table(self, PLANT_PARAMS)
+        values = declare_table(self, PLANT_PARAMS, kwargs.get('cli_args'))
         plant, q0, qdot0, self.dt = plant_from_params(values)
         self.mode = values['mode']
         if self.mode not in MODES:

@@ -68,7 +68,7 @@ class RegulatorNode(LifecycleNode):
 
     def __init__(self, **kwargs):
         super().__init__(CONTROLLER_NODE, **kwargs)
-        self._values = declare_table(self, CONTROLLER_PARAMS)
+        self._values = declare_table(self, CONTROLLER_PARAMS, kwargs.get('cli_args'))
         self._reg = self._bound = self._refusal = None
         self._active = False
         self._estimates_file = self._values['estimates_file']

@@ -51,28 +51,39 @@ from ..lib.gain_search import (adaptation_kept, budget_parser, check_budget, eva
                                GAINS, gains_of, HELD_OUT_SEED_OFFSET, Progress, search,
                                SearchSpec, static, TRIALS, with_gains)
 from ..lib.runs import new_run_dir
-from ..lib.scenario import find_config, load_scenario
+from ..lib.scenario import find_config, load_scenario, load_sections
 from ...batch import families, two_link, urdf_plants
 from ...batch.workers import pool
 from ...core.bounds import bound_breakdown
 from ...core.errors import ConfigError
+from ...params.files import scalar_value
 
 
 def tuned_yaml(paths, gains, comments):
-    """Return the text of the input files merged, with the gains replaced (ROS form)."""
-    data = {}
-    for path in paths:
-        with open(path, encoding='utf-8') as stream:
-            for key, body in (yaml.safe_load(stream) or {}).items():
-                data.setdefault(key, {'ros__parameters': {}})['ros__parameters'].update(
-                    body['ros__parameters'])
-    section = next(k for k in data if k.lstrip('/') == 'regulator')
-    params = data[section]['ros__parameters']
+    """
+    Return a parameter file with what the input files give each node, the gains replaced.
+
+    The inputs are merged as the nodes merge them (tools/lib/scenario.py), so a later
+    '/regulator' or '/**' section cannot override the tuned gains, and a string that
+    rcl would read as another type (say 'y' or '1e-3') is written quoted.
+    """
+    data = {node: {name: value for name, value in values.items() if value is not None}
+            for node, values in load_sections(*paths).items()}
     for name, values in gains.items():
         values = [float(f'{v:.6g}') for v in np.ravel(values)]
-        params[name] = values[0] if name == 'epsilon' else values
+        data['regulator'][name] = values[0] if name == 'epsilon' else values
     head = ''.join(f'# {line}\n' for line in comments)
-    return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+    body = {node: {'ros__parameters': values} for node, values in data.items()}
+    return head + yaml.dump(body, Dumper=_RclDumper, sort_keys=False, default_flow_style=None)
+
+
+class _RclDumper(yaml.SafeDumper):
+    """PyYAML's safe dumper, quoting every string that rcl would not read as that string."""
+
+
+_RclDumper.add_representer(str, lambda dumper, text: dumper.represent_scalar(
+    'tag:yaml.org,2002:str', text,
+    style=None if scalar_value(text) == ('string', text) else "'"))
 
 
 def _row(name, fig):
