@@ -358,7 +358,6 @@ BURST = """
 import sys, time
 from adaptive_regulator.nodes import recorder, spin
 if sys.argv[1] == 'limits':
-if sys.argv[1] == 'limits':
     spin.use_profiles()
 import rclpy
 from std_msgs.msg import Float64MultiArray
