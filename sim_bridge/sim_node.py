@@ -35,7 +35,7 @@ from adaptive_regulator.core.urdf_model import rpy_matrix
 from adaptive_regulator.nodes import markers, topics
 from adaptive_regulator.nodes.parameters import declare_table
 from adaptive_regulator.nodes.spin import spin_node
-from adaptive_regulator.params.build import plant_from_params, urdf_file
+from adaptive_regulator.params.build import plant_from_params, schedule_from_params, urdf_file
 from adaptive_regulator.params.schema import PLANT_NODE, PLANT_PARAMS
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -52,13 +52,31 @@ from visualization_msgs.msg import MarkerArray
 
 from .arm_urdf import robot_description
 from .pybullet_arm import PyBulletArm
-from .stepping import MAX_LAG_STEPS, MODES, Stepping
+from .stepping import MAX_LAG_STEPS, Stepping
 
 WAIT_PERIOD = 0.1      # [s] lockstep: re-publish state 0 until a controller answers
 ACK_POLL = 0.01        # [s] lockstep: wait per tick for the readers' acks of state 0
 STATE0_ACK_TIMEOUT = 10.0  # [s] lockstep: then start without them
 DIAGNOSTICS_PERIOD = 1.0   # [s, wall clock] between /diagnostics reports
 PROGRESS_PERIOD = 5.0  # [s simulated] between progress logs
+
+
+def load_arm(values, plant, q0, qdot0, dt):
+    """
+    Return the PyBulletArm of plant parameter values: their URDF, or the built-in arm.
+
+    A URDF arm keeps its joints' <limit effort>; the built-in one gets effort_limits.
+    """
+    try:
+        if values['urdf_path']:
+            return PyBulletArm(urdf_file(values['urdf_path']), values['tip_link'],
+                               values['tool_offset'], [0.0, 0.0, -values['gravity']], plant,
+                               q0, qdot0, dt, values['gui'])
+        arm = PyBulletArm.planar(plant, values['joints'], q0, qdot0, dt, values['gui'])
+    except pybullet.error as err:
+        raise ConfigError('urdf_path', f"cannot load '{values['urdf_path']}': {err}") from err
+    arm.effort_limits = np.asarray(values['effort_limits'], dtype=float)
+    return arm
 
 
 def stamp(nanoseconds):
@@ -71,49 +89,42 @@ class SimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(PLANT_NODE, **kwargs)
-        values = declare_table(self, PLANT_PARAMS)
+        values = declare_table(self, PLANT_PARAMS)     # the schema checks every value
         plant, q0, qdot0, self.dt = plant_from_params(values)
+        schedule = schedule_from_params(values)
         self.mode = values['mode']
-        if self.mode not in MODES:
-            raise ConfigError('mode', f"'{self.mode}' is not one of {MODES}")
-        self.pose_every = round(1.0 / (values['pose_rate'] * self.dt))
-        if self.pose_every < 1:
-            raise ConfigError('pose_rate', f"{values['pose_rate']} Hz exceeds 1 / time_step")
-        self.clock_every = round(1.0 / (values['clock_rate'] * self.dt))
-        if self.clock_every < 1:
-            raise ConfigError('clock_rate', f"{values['clock_rate']} Hz exceeds 1 / time_step")
+        self.pose_every, self.clock_every = schedule.pose_every, schedule.clock_every
         self.wait_for_subscribers = values['wait_for_subscribers']
-        duration = values['duration']
-        last_step = max(1, round(duration / self.dt)) if duration else None
         self.progress_every = max(1, round(PROGRESS_PERIOD / self.dt))
         self.pose_noise_std = values['pose_noise_std']
         self.pose_frame_id = values['pose_frame_id']
         self.rng = np.random.default_rng(values['noise_seed'])
         self.poses = deque(maxlen=values['pose_latency_steps'] + 1)
-        try:
-            if values['urdf_path']:
-                self.arm = PyBulletArm(urdf_file(values['urdf_path']), values['tip_link'],
-                                       values['tool_offset'], [0.0, 0.0, -values['gravity']],
-                                       plant, q0, qdot0, self.dt, values['gui'])
-            else:
-                self.arm = PyBulletArm.planar(plant, values['joints'], q0, qdot0, self.dt,
-                                              values['gui'])
-                self.arm.effort_limits = np.asarray(values['effort_limits'], dtype=float)
-        except pybullet.error as err:
-            raise ConfigError('urdf_path', f"cannot load '{values['urdf_path']}': {err}") from err
+        self.arm = load_arm(values, plant, q0, qdot0, self.dt)
         self.joint_names = self.arm.joint_names
         self.camera_rotation = rpy_matrix(values['camera_rpy'])
         self.finished = Future()
 
         self.stepping = Stepping(self.mode, self.arm.n, self.dt, values['command_timeout'],
-                                 values['lockstep_timeout'], last_step)
+                                 values['lockstep_timeout'], schedule.last_step)
         self.effort = np.zeros(self.arm.n)      # applied during the step that led to state k
         self.saturated = 0                      # commands clipped at the effort limits
         self.state0_delivered = False           # lockstep: every reader acknowledged state 0
         self.ack_deadline = None                # lockstep: start without the acks after it
         self.exit_code = 0
         self.progress_mark = (0, time.monotonic())
+        self._create_interfaces(values)
+        self.get_logger().info(
+            f'mode {self.mode}, dt {self.dt} s, joints {self.joint_names}, friction '
+            f"'{plant.friction_model}', pose every {self.pose_every} steps")
+        if self.mode == 'lockstep':
+            self.get_logger().info(f'waiting for a controller (and {self.wait_for_subscribers} '
+                                   f'subscriber(s) of {topics.JOINT_STATES})')
+        self.measure()
+        self.publish()
 
+    def _create_interfaces(self, values):
+        """Create the publishers, the command subscription and the timers."""
         # One message object per topic, refilled every step.
         self.clock_msg, self.pose_msg, self.state_msg = Clock(), PoseStamped(), JointState()
         self.pose_msg.header.frame_id = self.pose_frame_id
@@ -135,14 +146,6 @@ class SimNode(Node):
             String(data=robot_description(values)))
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', markers.DEPTH)
         self.create_timer(1.0 / markers.RATE, self.publish_markers)
-        self.get_logger().info(
-            f'mode {self.mode}, dt {self.dt} s, joints {self.joint_names}, friction '
-            f"'{plant.friction_model}', pose every {self.pose_every} steps")
-        if self.mode == 'lockstep':
-            self.get_logger().info(f'waiting for a controller (and {self.wait_for_subscribers} '
-                                   f'subscriber(s) of {topics.JOINT_STATES})')
-        self.measure()
-        self.publish()
 
     @property
     def k(self):

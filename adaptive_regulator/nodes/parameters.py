@@ -14,6 +14,7 @@
 
 """Declare ROS parameters from the tables in params/schema.py, with descriptors and ranges."""
 
+import math
 import sys
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -28,8 +29,8 @@ def declare_table(node, table):
     """
     Declare every parameter of ``table`` on ``node``; return {name: value}.
 
-    Scalars with a range get a FloatingPointRange or IntegerRange, so `ros2 param describe`
-    shows it and rclpy rejects out-of-range sets by itself.  Values are then
+    A range becomes a FloatingPointRange or IntegerRange (_descriptor), so `ros2 param
+    describe` shows it and rclpy rejects out-of-range scalar sets by itself.  Values are then
     checked once more by ``params.resolve`` (the same check the reference
     simulation applies).  What rclpy alone would let pass raises ConfigError
     naming the parameter, where it was given and the fix: a name that nothing
@@ -40,13 +41,7 @@ def declare_table(node, table):
     sections = file_sections(sys.argv, node.get_name())
     given = getattr(node, '_parameter_overrides', {})   # rclpy keeps this node's values here
     for p in table:
-        descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only)
-        if p.lower is not None and isinstance(p.default, float):
-            descriptor.floating_point_range = [FloatingPointRange(
-                from_value=float(p.lower), to_value=float(p.upper))]
-        elif p.lower is not None and isinstance(p.default, int):
-            descriptor.integer_range = [IntegerRange(
-                from_value=int(p.lower), to_value=int(p.upper), step=1)]
+        descriptor = _descriptor(p)
         for path, _, values in sections:
             if values.get(p.name) == []:
                 raise ConfigError(p.name, f'an empty list in {path}, which ROS drops (the '
@@ -66,6 +61,37 @@ def declare_table(node, table):
         raise ConfigError(err.parameter, f'{err.reason} ({_where(err.parameter, sections)})')
     return resolve(table, plain({p.name: node.get_parameter(p.name).value for p in table}),
                    node.get_name())
+
+
+def _descriptor(p):
+    """
+    Return the ParameterDescriptor of Param ``p``: its range, unit and choices.
+
+    A double or integer range goes on arrays too, where it bounds each element
+    (rclcpp checks arrays so; rclpy checks scalars only, and resolve checks both).
+    An open lower end (> 0) is the next double above it.  Unit, range and choices
+    are also spelled out in additional_constraints.
+    """
+    descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only,
+                                     additional_constraints=_constraints(p))
+    sample = p.default[0] if isinstance(p.default, list) else p.default
+    if p.lower is not None and isinstance(sample, float):
+        lower = math.nextafter(p.lower, math.inf) if p.open_lower else float(p.lower)
+        descriptor.floating_point_range = [FloatingPointRange(from_value=lower,
+                                                              to_value=float(p.upper))]
+    elif p.lower is not None and isinstance(sample, int):
+        descriptor.integer_range = [IntegerRange(
+            from_value=int(p.lower) + int(p.open_lower), to_value=int(p.upper), step=1)]
+    return descriptor
+
+
+def _constraints(p):
+    """Return 'unit: N m; range: (0, 1e+06] per element'-style text, or '' if none applies."""
+    parts = [f'unit: {p.unit}'] if p.unit else []
+    if p.range_text():
+        each = ' per element' if isinstance(p.default, list) and p.numeric else ''
+        parts.append(f'range: {p.range_text()}{each}')
+    return '; '.join(parts)
 
 
 def file_sections(argv, node_name):

@@ -20,22 +20,33 @@ defaults.  A bad value raises ConfigError naming its parameter.
 """
 
 import os
+from typing import NamedTuple
 
-import pybullet_data
-
+from .schema import CONTROLLER_PARAMS, defaults, URDF_DERIVED
 from ..core.errors import ConfigError, vector
 from ..core.models import build_model
-from ..core.plant import FRICTION_MODELS, PlanarPlant, UrdfPlant
+from ..core.plant import PlanarPlant, UrdfPlant
 from ..core.regulator import check_estimates, RegulatorConfig
 from ..core.urdf_model import rpy_matrix, UrdfArm
 
 
 def urdf_file(path):
-    """Return ``path``, or the file inside the pybullet_data package for 'pybullet_data/...'."""
+    """
+    Return ``path``, or the file inside the pybullet_data package for 'pybullet_data/...'.
+
+    pybullet_data is imported only for such a path: the controller runs where
+    PyBullet is not installed.  Without it, ConfigError names urdf_path and the fix.
+    """
     prefix = 'pybullet_data/'
-    if str(path).startswith(prefix):
-        return os.path.join(pybullet_data.getDataPath(), str(path)[len(prefix):])
-    return str(path)
+    if not str(path).startswith(prefix):
+        return str(path)
+    try:
+        import pybullet_data
+    except ImportError:
+        raise ConfigError('urdf_path', f"'{path}' is read inside the pybullet_data package, "
+                          'which is not installed: pip install pybullet, or give the '
+                          "file's own path") from None
+    return os.path.join(pybullet_data.getDataPath(), str(path)[len(prefix):])
 
 
 def regulator_from_params(values, current=None, changed=''):
@@ -59,6 +70,7 @@ def regulator_from_params(values, current=None, changed=''):
     for key, size in (('gamma_dynamic', model.p), ('gamma_kinematic', model.p2)):
         given[key] = values[key] * size if len(values[key]) == 1 else values[key]
     if values['model'] == 'urdf':
+        _refuse_phi_box(values)
         given.update(_derived_phi_box(model, values, initial=current is None))
     if current is None:
         return RegulatorConfig.create(model, **given)
@@ -85,6 +97,20 @@ def _model(values, n):
                    camera_rotation=rpy_matrix(camera_rpy), gravity=values['gravity'])
 
 
+def _refuse_phi_box(values):
+    """
+    Raise ConfigError for a phi box set on a URDF model, which derives it (_derived_phi_box).
+
+    "Set" is any value but the default: the derived box would replace it silently.
+    """
+    initial = defaults(CONTROLLER_PARAMS)
+    for key in URDF_DERIVED:
+        if list(values[key]) != initial[key]:
+            raise ConfigError(key, "model 'urdf' derives phi_initial, phi_lower and phi_upper "
+                              'from mass_scale_initial/_lower/_upper and the phi_J box: set '
+                              f'those instead of {key}')
+
+
 def _derived_phi_box(model, values, initial=True):
     """Return phi_initial, phi_lower and phi_upper of a URDF model from the mass scales."""
     if initial and not values['mass_scale_lower'] <= values['mass_scale_initial'] <= \
@@ -109,23 +135,21 @@ def plant_from_params(values):
 
     plant is a PlanarPlant for the built-in arm and a UrdfPlant (friction and the
     file, which holds the rest) for a urdf_path arm, whose joint count PyBulletArm
-    checks.  The built-in arm's effort limits are checked here, read by the plant node.
+    checks.  The lengths are checked here; the ranges (lengths, masses and limits
+    > 0, friction >= 0) by the schema's resolve.
     """
     urdf = bool(values['urdf_path'])
     n = len(values['initial_positions'] if urdf else values['joints'])
     arrays = {key: vector(key, values[key], n) for key in ('initial_positions',
                                                            'initial_velocities')}
     arrays.update({key: vector(key, values[key], 3) for key in ('tool_offset', 'camera_rpy')})
-    arrays.update({key: vector(key, values[key], n, minimum=0.0)
+    arrays.update({key: vector(key, values[key], n)
                    for key in ('coulomb_friction', 'viscous_friction')})
     if not urdf:        # a URDF holds its own body and limits
-        arrays.update({key: vector(key, values[key], n, positive=True)
+        arrays.update({key: vector(key, values[key], n)
                        for key in ('link_lengths', 'link_masses', 'effort_limits')})
     if urdf and not values['tip_link']:
         raise ConfigError('tip_link', 'a urdf_path arm needs the link of its end effector')
-    if values['friction_model'] not in FRICTION_MODELS:
-        raise ConfigError('friction_model', f"'{values['friction_model']}' is not one of "
-                          f'{FRICTION_MODELS}')
     friction = (arrays['coulomb_friction'], arrays['viscous_friction'])
     options = (values['friction_model'], float(values['friction_smoothing']))
     if urdf:
@@ -135,3 +159,28 @@ def plant_from_params(values):
         plant = PlanarPlant(arrays['link_lengths'], arrays['link_masses'], *friction,
                             float(values['gravity']), *options)
     return plant, arrays['initial_positions'], arrays['initial_velocities'], values['time_step']
+
+
+class Schedule(NamedTuple):
+    """The plant node's publishing and stopping, in steps of time_step."""
+
+    pose_every: int         # steps between poses on /end_effector/pose
+    clock_every: int        # steps between /clock messages
+    last_step: int          # the step at which duration is reached; None: no end
+
+
+def schedule_from_params(values):
+    """
+    Return the Schedule of plant parameter values; ConfigError for a rate above 1 / time_step.
+
+    A rate is rounded to a whole number of steps per message, as the node publishes.
+    """
+    dt = values['time_step']
+    every = {}
+    for key in ('pose_rate', 'clock_rate'):
+        every[key] = round(1.0 / (values[key] * dt))
+        if every[key] < 1:
+            raise ConfigError(key, f'{values[key]} Hz exceeds 1 / time_step = {1.0 / dt:g} Hz')
+    duration = values['duration']
+    last_step = max(1, round(duration / dt)) if duration else None
+    return Schedule(every['pose_rate'], every['clock_rate'], last_step)

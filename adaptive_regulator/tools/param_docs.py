@@ -34,6 +34,21 @@ SECTIONS = (
      'the reference simulation reads the same section for its analytic plant.'),
 )
 
+UNITS = (
+    '**Units of the estimates and their gains** (docs/design.md has the model; Tanh(e) '
+    'is read as tanh(e / 1 m), a pure number).  phi holds the Coulomb levels Fs [N m] and, '
+    'with gravity, first mass moments theta [kg m]: Y phi = G(q) + Fs sgn(qdot) is a '
+    "torque (eq. 6), with Y's friction columns sgn(qdot) (pure numbers) and its gravity "
+    'columns g cos(.) [m/s^2].  For the horizontal two-link arm phi = [Fs1, Fs2] in N m; '
+    "model 'urdf' has the moments `<link>.moment_<axis>` [kg m].  phi_J holds lengths [m] "
+    "(link lengths; joint-origin and tool components of a URDF, whose 'known' entry is 1).  "
+    'Eq. (15), d(phi_hat)/dt = -Gamma0 Y^T (qdot + eps Jhat^T Tanh(e)), makes eps '
+    '1/(m s) (Jhat^T Tanh(e) is in m, qdot in rad/s) and each Gamma0 entry the unit of '
+    'its phi entry over that of its Y column: N m for an Fs entry, kg s^2 for a moment.  '
+    'd(phi_J_hat)/dt = Gamma1 Y_J(q, Kp Tanh(e))^T qdot, with Y_J(q, Kp Tanh(e)) phi_J = '
+    'Jhat^T Kp Tanh(e) in N m (eq. 13), makes Gamma1 m/N.  With these units every term '
+    'of V (eq. 35) is an energy [J] (kp ln cosh(e) through the same 1 m).')
+
 
 def _cell(text):
     return str(text).replace('|', '\\|')
@@ -50,16 +65,22 @@ def render():
              'node does not declare is an error that names the closest declared one.  '
              'Units are SI, angles in radians.  Read-only parameters can only be set at '
              'start-up; the others can be changed at run time (`ros2 param set`), and the '
-             'controller checks each change as a whole before it applies it.', '']
+             'controller checks each change as a whole before it applies it.', '',
+             'The range of a list applies to each element; a number without a range must be '
+             'finite.  `(0, ...]` excludes 0: kp, kv, epsilon and the Gammas must be > 0.  '
+             'Every check names the parameter (`kp: 0.0 at index 1 of [120.0, 0.0] is outside '
+             "(0, 1e+06]`), in a parameter file and in a run-time set alike; the nodes' "
+             "descriptors carry the ranges (`ros2 param describe`), arrays' too.", '',
+             UNITS, '']
     for node, table, intro in SECTIONS:
         lines += [f'## `{node}:`', '', intro, '',
-                  '| name | type | default | range | read-only | description |',
-                  '|---|---|---|---|---|---|']
+                  '| name | type | default | unit | range | read-only | description |',
+                  '|---|---|---|---|---|---|---|']
         for p in table:
             default = p.default if isinstance(p.default, str) else repr(p.default)
-            limits = '' if p.lower is None else f'[{p.lower:g}, {p.upper:g}]'
             lines.append(f'| `{p.name}` | {type_name(p.default)} | `{_cell(default)}` | '
-                         f'{limits} | {"yes" if p.read_only else ""} | {_cell(p.description)} |')
+                         f'{_cell(p.unit)} | {_cell(p.range_text())} | '
+                         f'{"yes" if p.read_only else ""} | {_cell(p.description)} |')
         lines.append('')
     lines += ['## Renamed parameters', '', '| old name | new name |', '|---|---|']
     lines += [f'| `{old}` | `{new}` |' for old, new in RENAMED.items()]
