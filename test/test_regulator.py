@@ -17,11 +17,16 @@
 from adaptive_regulator.core.bounds import (check_effort_limits, gain_conditions,
                                             torque_bound_eq29, torque_bound_per_joint)
 from adaptive_regulator.core.errors import ConfigError
-from adaptive_regulator.core.models import PlanarArm, TwoLinkArm
+from adaptive_regulator.core.models import PlanarArm, RotatedPlanarArm, TwoLinkArm
 from adaptive_regulator.core.regulator import (adapt, adaptation_rates, control, Estimates,
                                                RegulatorConfig, step)
+from adaptive_regulator.tools.scenario import load_regulator, load_sections
 import numpy as np
 import pytest
+
+PAPER = 'config/paper_two_link.yaml'
+IIWA = 'config/kuka_iiwa.yaml'
+BOX_KEYS = ('phi_lower', 'phi_upper', 'phi_j_lower', 'phi_j_upper')
 
 
 def make_config(model, rng):
@@ -69,15 +74,105 @@ def test_adapt_is_the_projected_euler_step_then_clip():
     assert on_face > 100     # the projection did stop components in many of the cases
 
 
-def test_no_sequence_of_omega_leaves_the_box():
-    rng = np.random.default_rng(6)
-    model = PlanarArm(3, gravity=9.81)
-    config, est = make_config(model, rng)
-    for _ in range(2000):
-        q, qdot = rng.uniform(-np.pi, np.pi, 3), rng.normal(scale=5.0, size=3)
-        est = adapt(config, est, q, qdot, rng.normal(size=2), dt=rng.uniform(0, 0.5))
-        assert config.phi_box.contains(est.phi_hat)
-        assert config.phi_j_box.contains(est.phi_j_hat)
+def _paper():
+    """Return the Sec. V two-link configuration and its boxes, as the YAML gives them."""
+    section = load_sections(PAPER)['regulator']
+    config, est = load_regulator(PAPER)[:2]
+    return config, est, {key: np.array(section[key]) for key in BOX_KEYS}
+
+
+def _rotated():
+    """Return a 3-link arm under gravity, seen by a camera turned by an unknown angle."""
+    model = RotatedPlanarArm(3, gravity=9.81)
+    boxes = {'phi_lower': np.array([-1.0, 0.0, -0.5, 0.0, 0.0, 0.0]),
+             'phi_upper': np.array([2.0, 1.5, 0.5, 0.8, 0.3, 0.3]),
+             'phi_j_lower': np.array([0.5, 0.4, 0.2, -0.3, -0.2, -0.1]),
+             'phi_j_upper': np.array([1.2, 1.0, 0.6, 0.3, 0.2, 0.1])}
+    config, est = RegulatorConfig.create(
+        model, setpoint=[1.0, 0.8], kp=[50.0, 40.0], kv=[2.0, 1.0, 0.5], epsilon=0.01,
+        gamma_dynamic=[5.0, 2.0, 1.0, 0.5, 0.2, 0.2], gamma_kinematic=[0.05] * 6,
+        phi_initial=(boxes['phi_lower'] + boxes['phi_upper']) / 2, phi_j_initial=[
+            0.8, 0.6, 0.4, 0.0, 0.0, 0.0], **boxes)
+    return config, est, boxes
+
+
+def _iiwa():
+    """Return the KUKA iiwa URDF model: 12 gravity parameters and 6 kinematic ones."""
+    config, est = load_regulator(IIWA)[:2]
+    # model 'urdf' derives the phi box from the mass scales (params/build.py): taken as built.
+    return config, est, {'phi_lower': config.phi_box.lower.copy(),
+                         'phi_upper': config.phi_box.upper.copy(),
+                         **{key: np.array(load_sections(IIWA)['regulator'][key])
+                            for key in ('phi_j_lower', 'phi_j_upper')}}
+
+
+def adversarial_measurements(rng, config, steps):
+    """
+    Yield (q, qdot, x, dt), in blocks of 50 steps of one kind, seeded.
+
+    Kinds: random states; extremes (|q| = 1e6 rad, |qdot| and |e| = 1e150, dt 10 s or
+    1e-9 s: the tanh saturate and Omega is as large as floats allow without overflow);
+    one direction held for the whole block (it drives estimates onto a face and keeps
+    pushing them out); sub-normal rates with dt 0 (first sample) or 1 ms.
+    """
+    n, m = config.model.n, config.model.m
+    for k in range(steps):
+        kind = (k // 50) % 4
+        if k % 50 == 0:
+            held = (rng.uniform(-np.pi, np.pi, n), rng.choice([-1.0, 1.0], n),
+                    rng.choice([-1.0, 1.0], m))
+        if kind == 0:
+            yield (rng.uniform(-np.pi, np.pi, n), rng.normal(scale=5.0, size=n),
+                   config.setpoint + rng.normal(scale=3.0, size=m), rng.uniform(0.0, 0.5))
+        elif kind == 1:
+            yield (rng.choice([-1e6, 1e6], n), rng.choice([-1e150, 1e150], n),
+                   rng.choice([-1e150, 1e150], m), rng.choice([1e-9, 10.0]))
+        elif kind == 2:
+            yield held[0], 1e3 * held[1], config.setpoint + 1e3 * held[2], 0.1
+        else:
+            yield (rng.uniform(-np.pi, np.pi, n), rng.choice([-5e-324, 5e-324], n),
+                   rng.normal(size=m), rng.choice([0.0, 1e-3]))
+
+
+@pytest.mark.parametrize('scenario', [_paper, _rotated, _iiwa],
+                         ids=['two_link_paper', 'rotated3g', 'iiwa_urdf'])
+def test_the_adaptation_keeps_the_estimates_in_their_boxes_whatever_the_measurements(scenario):
+    """
+    Drive step() (what the node runs) with adversarial measurements; check every estimate.
+
+    After each step both estimates are finite and inside the bounds the test itself
+    holds (not Box.contains).  Inside the box a component follows the Euler step of
+    eq. (14); one whose step would leave it stops on the face it crosses (eq. 16,
+    corrected: docs/design.md), and leaves that face again when Omega points back
+    in, so a projection that froze estimates would fail too.  The torque then
+    stays within the a-priori bound, the guarantee the boxes exist for.
+    """
+    config, est, boxes = scenario()
+    bound = torque_bound_per_joint(config)
+    rng = np.random.default_rng(11)
+    steps, pushed_out, left_a_face = 2000, 0, 0
+    for q, qdot, x, dt in adversarial_measurements(rng, config, steps):
+        omega = adaptation_rates(config, est, q, qdot, x)
+        new, tau, _ = step(config, est, q, qdot, x, dt)
+        for prefix, old, rate, value in (('phi', est.phi_hat, omega[0], new.phi_hat),
+                                         ('phi_j', est.phi_j_hat, omega[1], new.phi_j_hat)):
+            lower, upper = boxes[f'{prefix}_lower'], boxes[f'{prefix}_upper']
+            assert np.all(np.isfinite(value)), (prefix, value)
+            assert np.all((lower <= value) & (value <= upper)), (prefix, value)
+            free = old + dt * rate                          # eq. (14) without (16)
+            inside = (lower <= free) & (free <= upper)
+            np.testing.assert_array_equal(value[inside], free[inside])
+            np.testing.assert_array_equal(value[free > upper], upper[free > upper])
+            np.testing.assert_array_equal(value[free < lower], lower[free < lower])
+            pushed_out += int(np.any(~inside))
+            on_face = (old == lower) | (old == upper)
+            left_a_face += int(np.any(on_face & (value != old) & (lower < value)
+                                      & (value < upper)))
+        assert np.all(np.abs(tau) <= bound * (1 + 1e-12)), (tau, bound)
+        est = new
+    # The measurements were adversarial: unprojected, the estimates would often have left
+    # their boxes, and estimates on a face came off it again.
+    assert pushed_out > steps // 5 and left_a_face > 10, (pushed_out, left_a_face)
 
 
 def test_equal_bounds_keep_a_known_parameter_fixed():
