@@ -22,11 +22,13 @@ from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.models import PlanarArm, TwoLinkArm
 from adaptive_regulator.core.regulator import RegulatorConfig
 from adaptive_regulator.tools import bound
+from adaptive_regulator.tools.scenario import load_regulator, load_sections
 import numpy as np
 import pytest
 import yaml
 
 PAPER = 'config/paper_two_link.yaml'
+IIWA = 'config/kuka_iiwa.yaml'
 
 
 def paper(limits=(150.0, 50.0), kp=(120.0, 80.0), kv=(1.0, 1.0)):
@@ -91,13 +93,35 @@ def test_gravity_alone_over_the_limit_says_no_kp_fits():
     assert f'{(50 - 1) / (9.81 * 6 + 0.5):.3f} x its size' in line
     with pytest.raises(ConfigError, match='no Kp fits'):
         check_effort_limits(config)
-    assert check_effort_limits(replace(config, effort_limits=None)) is not None
+    # No limits: nothing to refuse, and the bound by hand, joint 1 seeing both links:
+    # g (4 + 2) + 0.5 + ||Kp|| (1.5 + 1.5) + kv_1 and g 2 + 0.5 + ||Kp|| 1.5 + kv_2.
+    norm = np.hypot(10.0, 10.0)
+    np.testing.assert_allclose(check_effort_limits(replace(config, effort_limits=None)),
+                               [9.81 * 6 + 0.5 + 3 * norm + 1, 9.81 * 2 + 0.5 + 1.5 * norm + 1],
+                               rtol=1e-12)
 
 
-def test_command_on_the_paper_file_and_an_override(tmp_path, capsys):
+def table_rows(out):
+    """Return {joint: [gravity, friction, per unit, kinematic, kv, bound, limit, margin]}."""
+    rows = [line.strip('|').split('|') for line in out.splitlines()
+            if line.startswith('| ') and not line.startswith('| joint |')]
+    return {cells[0].strip(): [float(c) for c in cells[1:]] for cells in rows}
+
+
+def test_command_on_the_paper_file_gives_the_bound_by_hand(tmp_path, capsys):
     assert bound.main([PAPER]) == 0
     out = capsys.readouterr().out
-    assert 'the bound fits every effort limit' in out and '434.67' in out
+    # Friction box [0, 1], lengths up to [2, 1] m, limits [500, 200] N m: joint 1 sees
+    # L1 + L2 = 3 m, joint 2 L2 = 1 m (the table rounds to 2 decimals, the margin to 1).
+    norm = np.hypot(120.0, 80.0)
+    expected = {'joint1': [0.0, 1.0, 3.0, 3 * norm, 1.0, 2 + 3 * norm, 500.0, 498 - 3 * norm],
+                'joint2': [0.0, 1.0, 1.0, norm, 1.0, 2 + norm, 200.0, 198 - norm]}
+    rows = table_rows(out)
+    assert rows.keys() == expected.keys()
+    for joint, values in expected.items():
+        np.testing.assert_allclose(rows[joint], values, atol=0.051, err_msg=joint)
+    assert f'largest Kp that fits with this kv: {498 / (3 * norm):.4f} x kp' in out
+    assert 'limited by joint 1' in out and 'the bound fits every effort limit' in out
     override = tmp_path / 'limits.yaml'
     override.write_text(yaml.safe_dump(
         {'regulator': {'ros__parameters': {'effort_limits': [150.0, 50.0]}}}))
@@ -108,9 +132,24 @@ def test_command_on_the_paper_file_and_an_override(tmp_path, capsys):
 
 
 def test_command_on_a_urdf_arm_offline(capsys):
-    assert bound.main(['config/kuka_iiwa.yaml']) == 0
-    out = capsys.readouterr().out
-    assert out.count('| lbr_iiwa_joint_') == 7
+    assert bound.main([IIWA]) == 0
+    rows = table_rows(capsys.readouterr().out)
+    section = load_sections(IIWA)['regulator']
+    assert list(rows) == section['joints']
+    norm = np.linalg.norm(section['kp'])
+    for joint, kv in zip(section['joints'], section['kv']):
+        gravity, friction, per_unit, kinematic, damping, total, limit, _ = rows[joint]
+        assert friction == 0.0 and damping == kv and limit == 300.0
+        assert kinematic == pytest.approx(norm * per_unit, abs=0.01 * norm)
+        assert total == pytest.approx(gravity + friction + kinematic + damping, abs=0.02)
+    # Joint 1 moves every component of phi_J, with unit regressor bounds: its part per
+    # unit of ||Kp|| is the sum of phi_j_upper.  Its axis is vertical: no gravity torque.
+    # The tool offset lies on joint 7's axis: no kinematic part there.
+    assert rows['lbr_iiwa_joint_1'][2] == pytest.approx(sum(section['phi_j_upper']))
+    assert rows['lbr_iiwa_joint_1'][0] == 0.0 and rows['lbr_iiwa_joint_7'][3] == 0.0
+    config = load_regulator(IIWA)[0]
+    np.testing.assert_allclose([rows[j][5] for j in section['joints']],
+                               torque_bound_per_joint(config), atol=0.005)
 
 
 def test_command_names_a_bad_file(capsys):

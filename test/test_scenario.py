@@ -14,16 +14,21 @@
 
 """Parameter files as the tools read them: merged as a node merges them, found from anywhere."""
 
+import json
 import os
+import pathlib
 import subprocess
 import sys
 
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.tools.scenario import find_config, load_scenario, load_sections
+from conftest import PAPER, reference_run
 import pytest
 import rclpy
 from rclpy.node import Node
 import yaml
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
 def write(path, sections):
@@ -70,7 +75,7 @@ def test_values_have_the_types_rclpy_gives_them(tmp_path):
 def test_shipped_configs_are_found_from_any_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     path = find_config('config/paper_two_link.yaml')
-    assert os.path.isfile(path) and os.path.isabs(path)
+    assert os.path.isabs(path) and os.path.samefile(path, ROOT / PAPER)
     assert find_config('paper_two_link.yaml') == path
     assert load_scenario('config/kuka_iiwa.yaml').config.model.n == 7
     with pytest.raises(ConfigError, match="^params_file: no file 'config/nope.yaml'"):
@@ -83,4 +88,8 @@ def test_reference_runs_from_another_folder(tmp_path):
                            '--summary', 'summary.json'], cwd=tmp_path, capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / 'summary.json').is_file()
+    # The shipped file was found and run: the summary is the library's run of it.
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    library = reference_run(PAPER, duration=0.1)[3]
+    assert {key: summary[key] for key in library} == json.loads(json.dumps(library))
+    assert summary['samples'] == 101
