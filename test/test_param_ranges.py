@@ -68,7 +68,7 @@ def test_choices_and_element_ranges_are_checked_by_resolve(table, section, name,
         resolve(table, {**PAPER[section], name: value}, section)
 
 
-@pytest.mark.parametrize('name, rate', [('pose_rate', 2000.0), ('clock_rate', 1500.1)])
+@pytest.mark.parametrize('name, rate', [('pose_rate', 2000.0), ('clock_rate', 5000.0)])
 def test_a_rate_above_one_per_step_is_refused_by_the_factory(name, rate):
     values = resolve(PLANT_PARAMS, {**PAPER['sim'], name: rate}, 'sim')
     with pytest.raises(ConfigError, match=f'^{name}: {rate} Hz exceeds 1 / time_step'):
@@ -79,6 +79,10 @@ def test_the_schedule_counts_steps():
     values = resolve(PLANT_PARAMS, {**PAPER['sim'], 'pose_rate': 500.0, 'clock_rate': 250.0,
                                     'duration': 2.0}, 'sim')
     assert tuple(schedule_from_params(values)) == (2, 4, 2000)
+    # Rounded as the node publishes: 1500 Hz at 1 kHz is every step, 300 Hz every 3.
+    values = resolve(PLANT_PARAMS, {**PAPER['sim'], 'pose_rate': 1500.0, 'clock_rate': 300.0},
+                     'sim')
+    assert tuple(schedule_from_params(values))[:2] == (1, 3)
     assert schedule_from_params(resolve(PLANT_PARAMS, PAPER['sim'], 'sim')).last_step is None
 
 

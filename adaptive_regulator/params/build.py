@@ -173,15 +173,16 @@ def schedule_from_params(values):
     """
     Return the Schedule of plant parameter values; ConfigError for a rate above 1 / time_step.
 
-    A rate is rounded to a whole number of steps per message, as the node publishes.
-    Rates are checked here, not in the schema, because the bound depends on time_step.
+    A rate is rounded to a whole number of steps per message, as the node publishes
+    (so one up to twice 1 / time_step rounds to every step; one that rounds to no step
+    is refused).  Rates are checked here, not in the schema: the bound is time_step's.
     """
     dt = values['time_step']
     every = {}
     for key in ('pose_rate', 'clock_rate'):
-        if values[key] * dt > 1.0 + 1e-9:       # 1e-9: rate = 1 / time_step in floats
-            raise ConfigError(key, f'{values[key]} Hz exceeds 1 / time_step = {1.0 / dt:g} Hz')
         every[key] = round(1.0 / (values[key] * dt))
+        if every[key] < 1:
+            raise ConfigError(key, f'{values[key]} Hz exceeds 1 / time_step = {1.0 / dt:g} Hz')
     duration = values['duration']
     last_step = max(1, round(duration / dt)) if duration else None
     return Schedule(every['pose_rate'], every['clock_rate'], last_step)

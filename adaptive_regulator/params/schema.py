@@ -255,8 +255,8 @@ PLANT_PARAMS = tuple(replace(p, read_only=True) for p in (
     Param('lockstep_timeout', 1.0, 'Lockstep: longest wait for the command answering a '
           'step before the step proceeds under the watchdog rule.', 1e-3, 60.0,
           unit='s (wall clock)'),
-    Param('pose_rate', 1000.0, 'Rate of /end_effector/pose, at most 1 / time_step.',
-          0.1, 1e6, unit='Hz'),
+    Param('pose_rate', 1000.0, 'Rate of /end_effector/pose, at most 1 / time_step; rounded '
+          'to a whole number of steps per pose.', 0.1, 1e6, unit='Hz'),
     Param('clock_rate', 100.0, 'Rate of /clock, at most 1 / time_step: a use_sim_time node '
           'sees its time advance in steps of 1 / clock_rate (docs/nodes.md#sim).', 0.1, 1e6,
           unit='Hz (simulated time)'),
