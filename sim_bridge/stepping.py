@@ -41,7 +41,6 @@ to step with, in order, and whether to re-publish state 0.
 
 import numpy as np
 
-MODES = ('realtime', 'lockstep')
 MAX_LAG_STEPS = 10     # realtime: catch up at most this many steps, then re-anchor
 
 

@@ -17,7 +17,7 @@
 import math
 
 from adaptive_regulator.core.errors import ConfigError
-from adaptive_regulator.nodes.parameters import _descriptor
+from adaptive_regulator.nodes.parameters import describe
 from adaptive_regulator.params.build import regulator_from_params, schedule_from_params
 from adaptive_regulator.params.schema import CONTROLLER_PARAMS, PLANT_PARAMS, resolve
 from adaptive_regulator.tools.scenario import load_sections
@@ -95,11 +95,11 @@ def test_a_urdf_model_refuses_the_phi_box_it_derives(name, value):
 
 
 def test_descriptors_carry_element_ranges_with_the_open_end_above_zero():
-    kp = _descriptor(next(p for p in CONTROLLER_PARAMS if p.name == 'kp'))
+    kp = describe(next(p for p in CONTROLLER_PARAMS if p.name == 'kp'))
     (fp_range,) = kp.floating_point_range
     assert fp_range.from_value == math.nextafter(0.0, 1.0) and fp_range.to_value == 1e6
     assert kp.additional_constraints == 'unit: N; range: (0, 1e+06] per element'
-    seed = _descriptor(next(p for p in PLANT_PARAMS if p.name == 'noise_seed'))
+    seed = describe(next(p for p in PLANT_PARAMS if p.name == 'noise_seed'))
     assert (seed.integer_range[0].from_value, seed.integer_range[0].to_value) == (0, 2 ** 31 - 1)
-    mode = _descriptor(next(p for p in PLANT_PARAMS if p.name == 'mode'))
+    mode = describe(next(p for p in PLANT_PARAMS if p.name == 'mode'))
     assert mode.additional_constraints == "range: one of 'realtime', 'lockstep'"

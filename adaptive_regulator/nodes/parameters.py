@@ -29,7 +29,7 @@ def declare_table(node, table):
     """
     Declare every parameter of ``table`` on ``node``; return {name: value}.
 
-    A range becomes a FloatingPointRange or IntegerRange (_descriptor), so `ros2 param
+    A range becomes a FloatingPointRange or IntegerRange (``describe``), so `ros2 param
     describe` shows it and rclpy rejects out-of-range scalar sets by itself.  Values are then
     checked once more by ``params.resolve`` (the same check the reference
     simulation applies).  What rclpy alone would let pass raises ConfigError
@@ -41,7 +41,7 @@ def declare_table(node, table):
     sections = file_sections(sys.argv, node.get_name())
     given = getattr(node, '_parameter_overrides', {})   # rclpy keeps this node's values here
     for p in table:
-        descriptor = _descriptor(p)
+        descriptor = describe(p)
         for path, _, values in sections:
             if values.get(p.name) == []:
                 raise ConfigError(p.name, f'an empty list in {path}, which ROS drops (the '
@@ -63,7 +63,7 @@ def declare_table(node, table):
                    node.get_name())
 
 
-def _descriptor(p):
+def describe(p):
     """
     Return the ParameterDescriptor of Param ``p``: its range, unit and choices.
 
@@ -73,7 +73,7 @@ def _descriptor(p):
     are also spelled out in additional_constraints.
     """
     descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only,
-                                     additional_constraints=_constraints(p))
+                                     additional_constraints=constraints(p))
     sample = p.default[0] if isinstance(p.default, list) else p.default
     if p.lower is not None and isinstance(sample, float):
         lower = math.nextafter(p.lower, math.inf) if p.open_lower else float(p.lower)
@@ -85,7 +85,7 @@ def _descriptor(p):
     return descriptor
 
 
-def _constraints(p):
+def constraints(p):
     """Return 'unit: N m; range: (0, 1e+06] per element'-style text, or '' if none applies."""
     parts = [f'unit: {p.unit}'] if p.unit else []
     if p.range_text():
