@@ -89,7 +89,7 @@ class SimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(PLANT_NODE, **kwargs)
-        values = declare_table(self, PLANT_PARAMS)     # the schema checks every value
+        values = declare_table(self, PLANT_PARAMS, kwargs.get('cli_args'))   # schema-checked
         plant, q0, qdot0, self.dt = plant_from_params(values)
         schedule = schedule_from_params(values)
         self.mode = values['mode']

@@ -20,8 +20,8 @@ from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.regulator import control, Estimates
 from adaptive_regulator.nodes import topics
 from adaptive_regulator.params.build import urdf_file
-from adaptive_regulator.tools import lifecycle
-from adaptive_regulator.tools.scenario import load_scenario
+from adaptive_regulator.tools.commands import lifecycle
+from adaptive_regulator.tools.lib.scenario import load_scenario
 from conftest import wait_for
 from geometry_msgs.msg import PoseStamped
 import numpy as np

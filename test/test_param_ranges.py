@@ -20,7 +20,7 @@ from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.nodes.parameters import describe
 from adaptive_regulator.params.build import regulator_from_params, schedule_from_params
 from adaptive_regulator.params.schema import CONTROLLER_PARAMS, PLANT_PARAMS, resolve
-from adaptive_regulator.tools.scenario import load_sections
+from adaptive_regulator.tools.lib.scenario import load_sections
 import pytest
 
 PAPER = load_sections('config/paper_two_link.yaml')

@@ -47,7 +47,7 @@ def by_hand_at_t0():
 def test_outputs_into_a_new_run_folder_with_the_figures_by_hand(tmp_path):
     env_root = tmp_path / 'runs'
     proc = subprocess.run(
-        [sys.executable, '-m', 'adaptive_regulator.tools.reference', PAPER,
+        [sys.executable, '-m', 'adaptive_regulator.tools.commands.reference', PAPER,
          '--duration', str(DURATION)], capture_output=True, text=True, timeout=120,
         env={**os.environ, 'ADAPTIVE_REGULATOR_RUNS': str(env_root)})
     assert proc.returncode == 0, proc.stderr

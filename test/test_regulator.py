@@ -20,7 +20,7 @@ from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.models import PlanarArm, RotatedPlanarArm, TwoLinkArm
 from adaptive_regulator.core.regulator import (adapt, adaptation_rates, control, Estimates,
                                                RegulatorConfig, step)
-from adaptive_regulator.tools.scenario import load_regulator, load_sections
+from adaptive_regulator.tools.lib.scenario import load_regulator, load_sections
 import numpy as np
 import pytest
 

@@ -22,10 +22,10 @@ from rclpy.exceptions import InvalidParameterTypeException
 import yaml
 
 from ..core.errors import ConfigError
-from ..params.schema import resolve, type_name, unknown_name
+from ..params.schema import resolve, type_advice, type_name, unknown_name
 
 
-def declare_table(node, table):
+def declare_table(node, table, cli_args=None):
     """
     Declare every parameter of ``table`` on ``node``; return {name: value}.
 
@@ -36,10 +36,14 @@ def declare_table(node, table):
     naming the parameter, where it was given and the fix: a name that nothing
     declares (the node would run on the default), a value of the wrong type, and
     an empty list (which rcl drops).  Names of '/**' sections are exempt from the
-    first check: they are meant for every node, each taking its own.
+    first check: they are meant for every node, each taking its own.  What the node
+    was given is read from its arguments (the process's and ``cli_args``, as rcl
+    reads them), not from rclpy's internals.
     """
-    sections = file_sections(sys.argv, node.get_name())
-    given = getattr(node, '_parameter_overrides', {})   # rclpy keeps this node's values here
+    argv = sys.argv + list(cli_args or [])
+    sections = file_sections(argv, node.get_name())
+    given = {name: value for _, _, values in sections for name, value in values.items()}
+    given.update(_overrides(argv))
     for p in table:
         descriptor = describe(p)
         for path, _, values in sections:
@@ -50,9 +54,10 @@ def declare_table(node, table):
         try:
             node.declare_parameter(p.name, p.default, descriptor)
         except InvalidParameterTypeException:
-            raise ConfigError(p.name, f'expected a {type_name(p.default)}, got '
-                              f'{given[p.name].value!r} {_where(p.name, sections)} (write 1.0, '
-                              'not 1, for a double)') from None
+            value = given.get(p.name)
+            raise ConfigError(p.name, f'expected a {type_name(p.default)}, got {value!r} '
+                              f'{_where(p.name, sections)}{type_advice(value, p.default)}'
+                              ) from None
     shared = {name for _, key, values in sections if key == '/**' for name in values}
     undeclared = sorted(name for name in given if not node.has_parameter(name)
                         and name not in shared and not name.startswith('qos_overrides.'))
@@ -92,6 +97,17 @@ def constraints(p):
         each = ' per element' if isinstance(p.default, list) and p.numeric else ''
         parts.append(f'range: {p.range_text()}{each}')
     return '; '.join(parts)
+
+
+def _overrides(argv):
+    """Return {name: value} of the -p NAME:=VALUE arguments of ``argv`` after --ros-args."""
+    out, ros = {}, False
+    for flag, text in zip(argv, argv[1:] + ['']):
+        ros = (ros or flag == '--ros-args') and flag != '--'
+        if ros and flag in ('-p', '--param') and ':=' in text:
+            name, _, value = text.rpartition(':=')
+            out[name.rsplit(':', 1)[-1]] = yaml.safe_load(value)
+    return out
 
 
 def file_sections(argv, node_name):

@@ -19,7 +19,7 @@ Each entry gives the name, the default (which fixes the type), the description,
 the unit and the range: numeric bounds, applied to every element of a list, or
 the allowed strings.  The nodes declare their ROS parameters from these tables,
 the tools check parameter files against them, and docs/parameters.md is
-generated from them (tools/param_docs.py).
+generated from them (tools/dev/param_docs.py).
 
 Units follow the model (docs/design.md), with Tanh(e) read as tanh(e / 1 m), a
 pure number.  phi holds friction levels Fs [N m] and, with gravity, first mass
@@ -38,6 +38,7 @@ from dataclasses import dataclass, replace
 import difflib
 import math
 
+from .files import beyond_doubles, scalar_value
 from ..core.errors import ConfigError
 from ..core.plant import FRICTION_MODELS
 
@@ -310,6 +311,26 @@ def _has_type(value, default):
     return type(value) is type(default)
 
 
+def type_advice(value, default):
+    """Return the fix for ``value``, of the wrong type for ``default``: ' (write ...)' or ''."""
+    if isinstance(default, list):
+        if not isinstance(value, list):
+            return f' (write a list: [{value!r}])' if _has_type(value, default[0]) else ''
+        return next((type_advice(v, default[0]) for v in value
+                     if not _has_type(v, default[0])), '')
+    if type(default) is float and type(value) is int:
+        return ' (write 1.0, not 1, for a double)'
+    if type(default) is int and type(value) is float and value.is_integer():
+        return f' (write {int(value)}, not {value!r}, for an integer)'
+    if type(default) in (int, float) and isinstance(value, str):
+        if scalar_value(value)[0] in ('integer', 'double'):
+            return ' (ROS reads a number in quotes as a string: remove the quotes)'
+        if beyond_doubles(value):
+            return (' (ROS reads a number beyond the normal doubles, 2.2e-308 to 1.8e308 in '
+                    'magnitude, as a string: write 0.0 or a number inside)')
+    return ''
+
+
 def resolve(table, given, section):
     """Merge ``given`` over the table's defaults; reject unknown names, wrong types, ranges."""
     known = defaults(table)
@@ -318,8 +339,8 @@ def resolve(table, given, section):
         raise unknown_name(unknown[0], known, section)
     for name, value in given.items():
         if not _has_type(value, known[name]):
-            raise ConfigError(name, f'expected a {type_name(known[name])} (write 1.0, not 1, '
-                              f'for a double), got {value!r}')
+            raise ConfigError(name, f'expected a {type_name(known[name])}, got {value!r}'
+                              f'{type_advice(value, known[name])}')
     values = {**known, **given}
     for p in table:
         p.check(values[p.name])
