@@ -14,6 +14,7 @@
 
 """Declare ROS parameters from the tables in params/schema.py, with descriptors and ranges."""
 
+import math
 import sys
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -28,8 +29,8 @@ def declare_table(node, table, cli_args=None):
     """
     Declare every parameter of ``table`` on ``node``; return {name: value}.
 
-    Scalars with a range get a FloatingPointRange or IntegerRange, so `ros2 param describe`
-    shows it and rclpy rejects out-of-range sets by itself.  Values are then
+    A range becomes a FloatingPointRange or IntegerRange (``describe``), so `ros2 param
+    describe` shows it and rclpy rejects out-of-range scalar sets by itself.  Values are then
     checked once more by ``params.resolve`` (the same check the reference
     simulation applies).  What rclpy alone would let pass raises ConfigError
     naming the parameter, where it was given and the fix: a name that nothing
@@ -44,13 +45,7 @@ def declare_table(node, table, cli_args=None):
     given = {name: value for _, _, values in sections for name, value in values.items()}
     given.update(_overrides(argv))
     for p in table:
-        descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only)
-        if p.lower is not None and isinstance(p.default, float):
-            descriptor.floating_point_range = [FloatingPointRange(
-                from_value=float(p.lower), to_value=float(p.upper))]
-        elif p.lower is not None and isinstance(p.default, int):
-            descriptor.integer_range = [IntegerRange(
-                from_value=int(p.lower), to_value=int(p.upper), step=1)]
+        descriptor = describe(p)
         for path, _, values in sections:
             if values.get(p.name) == []:
                 raise ConfigError(p.name, f'an empty list in {path}, which ROS drops (the '
@@ -71,6 +66,37 @@ def declare_table(node, table, cli_args=None):
         raise ConfigError(err.parameter, f'{err.reason} ({_where(err.parameter, sections)})')
     return resolve(table, plain({p.name: node.get_parameter(p.name).value for p in table}),
                    node.get_name())
+
+
+def describe(p):
+    """
+    Return the ParameterDescriptor of Param ``p``: its range, unit and choices.
+
+    A double or integer range goes on arrays too, where it bounds each element
+    (rclcpp checks arrays so; rclpy checks scalars only, and resolve checks both).
+    An open lower end (> 0) is the next double above it.  Unit, range and choices
+    are also spelled out in additional_constraints.
+    """
+    descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only,
+                                     additional_constraints=constraints(p))
+    sample = p.default[0] if isinstance(p.default, list) else p.default
+    if p.lower is not None and isinstance(sample, float):
+        lower = math.nextafter(p.lower, math.inf) if p.open_lower else float(p.lower)
+        descriptor.floating_point_range = [FloatingPointRange(from_value=lower,
+                                                              to_value=float(p.upper))]
+    elif p.lower is not None and isinstance(sample, int):
+        descriptor.integer_range = [IntegerRange(
+            from_value=int(p.lower) + int(p.open_lower), to_value=int(p.upper), step=1)]
+    return descriptor
+
+
+def constraints(p):
+    """Return 'unit: N m; range: (0, 1e+06] per element'-style text, or '' if none applies."""
+    parts = [f'unit: {p.unit}'] if p.unit else []
+    if p.range_text():
+        each = ' per element' if isinstance(p.default, list) and p.numeric else ''
+        parts.append(f'range: {p.range_text()}{each}')
+    return '; '.join(parts)
 
 
 def _overrides(argv):
