@@ -23,6 +23,7 @@ import time
 from adaptive_regulator.batch.loop import closed_loop, reference_trace
 from adaptive_regulator.batch.urdf_plants import PyBulletStepper
 from adaptive_regulator.core.regulator import DixonRegulator, Estimates
+from adaptive_regulator.nodes.spin import use_profiles
 from adaptive_regulator.tools.lib.processes import claim_domain
 from adaptive_regulator.tools.lib.run_figures import summarize
 from adaptive_regulator.tools.lib.scenario import load_scenario
@@ -32,6 +33,11 @@ from sim_bridge.pybullet_arm import PyBulletArm
 
 PAPER = 'config/paper_two_link.yaml'
 LOOP_KEYS = ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat')    # pybullet_loop's arrays
+
+# The test process's own nodes get the Fast DDS profiles of the project's nodes (before
+# any participant exists here): with the default 3 s heartbeat, a sender's samples
+# were acknowledged up to 19 s after a stalled reader resumed (docs/testing.md).
+use_profiles()
 
 
 def reference_run(*paths, duration):

@@ -171,6 +171,8 @@ class Recorder(Node):
 
     def on_lost(self, topic, info):
         """Count and log samples that the middleware reports lost for ``topic``."""
+        if not info.total_count_change:     # Fast DDS also reports events that lost none
+            return
         self.lost[topic] = self.lost.get(topic, 0) + info.total_count_change
         self.get_logger().warning(f'{topic}: lost {info.total_count_change} sample(s), '
                                   f'{self.lost[topic]} in all (the recorder fell behind)')
