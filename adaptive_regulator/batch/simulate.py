@@ -15,11 +15,12 @@
 """
 The one entry point of the library: simulate a Draw in the engine its plants support.
 
-| engine   | plants       | law                           | where                      |
-|----------|--------------|-------------------------------|----------------------------|
-| compiled | TwoLinkBatch | DixonRegulator (numba kernel) | compiled.py                |
-| numpy    | TwoLinkBatch | any controller (regulator.step)| loop.py                   |
-| pybullet | UrdfPlants   | any controller (regulator.step)| loop.py, urdf_plants.py   |
+| engine   | plants       | law                            | where                    |
+|----------|--------------|--------------------------------|--------------------------|
+| compiled | TwoLinkBatch | DixonRegulator (numba kernel)  | compiled.py              |
+| numpy    | TwoLinkBatch | any controller (regulator.step)| loop.py                  |
+| serial   | UrdfPlants   | DixonRegulator (numba kernel)  | serial_compiled.py       |
+| pybullet | UrdfPlants   | any controller (regulator.step)| loop.py, urdf_plants.py  |
 
 In this process, or in pieces mapped over a concurrent.futures Executor
 (workers.pool): each plant is independent of the others, so the result does not
@@ -28,7 +29,7 @@ depend on the split.
 
 from typing import NamedTuple
 
-from . import compiled
+from . import compiled, serial_compiled
 from .draws import BatchResult
 from .loop import closed_loop
 from .two_link import at_setpoints, TwoLinkBatch
@@ -38,10 +39,12 @@ from ..core.errors import ConfigError
 from ..core.regulator import DixonRegulator
 
 # The engines each plant batch supports, the default first.
-ENGINES = {TwoLinkBatch: ('compiled', 'numpy'), UrdfPlants: ('pybullet',)}
+ENGINES = {TwoLinkBatch: ('compiled', 'numpy'), UrdfPlants: ('serial', 'pybullet')}
+COMPILED = {'compiled': compiled, 'serial': serial_compiled}    # the law built in
 # Plants per piece handed to a worker, at most: a compiled piece is cheap to send, a
 # PyBullet piece of 16 shares the Python overhead of the 7-joint regressors.
-PIECE = {'compiled': compiled.PIECE, 'numpy': 256, 'pybullet': 16}
+PIECE = {'compiled': compiled.PIECE, 'serial': serial_compiled.PIECE, 'numpy': 256,
+         'pybullet': 16}
 
 
 def engines(plants):
@@ -53,7 +56,7 @@ def check_engine(engine, plants, controller=DixonRegulator):
     """
     Return the engine to use (None: the default); ConfigError('--engine') if it cannot run.
 
-    The compiled kernel has the DixonRegulator law built in; any other controller
+    The compiled kernels have the DixonRegulator law built in; any other controller
     (a baseline) runs in a Python engine.
     """
     supported = engines(plants)
@@ -61,9 +64,9 @@ def check_engine(engine, plants, controller=DixonRegulator):
     if engine not in supported:
         raise ConfigError('--engine', f'{type(plants).__name__} plants run in '
                           f'{" or ".join(supported)}, not {engine}')
-    if engine == 'compiled' and controller is not DixonRegulator:
-        raise ConfigError('--engine', 'the compiled engine runs DixonRegulator only; use '
-                          '--engine numpy for another controller')
+    if engine in COMPILED and controller is not DixonRegulator:
+        raise ConfigError('--engine', f'the {engine} engine runs DixonRegulator only; use '
+                          f'--engine {supported[-1]} for another controller')
     return engine
 
 
@@ -103,10 +106,10 @@ def run_piece(piece):
     A picklable top-level function, so any Executor (a Dask client's) can map it.
     On a worker, the compiled kernel runs on one thread: the workers share out the cores.
     """
-    if piece.engine == 'compiled':
+    if piece.engine in COMPILED:
         if piece.on_worker:
             compiled.set_threads(1)
-        return compiled.run_chunk(piece.config, piece.draw, piece.dt, piece.steps)
+        return COMPILED[piece.engine].run_chunk(piece.config, piece.draw, piece.dt, piece.steps)
     config = piece.config
     if piece.engine == 'numpy':
         config = at_setpoints(config, piece.draw.plants)

@@ -363,6 +363,28 @@ class UrdfArm(RobotModel):
         reach = np.sqrt((moving.reshape(-1, 3) ** 2).sum(-1)).sum()
         return float(np.linalg.norm(self._constant) + reach)
 
+    def layout(self):
+        """
+        Return the arrays behind R_f(q), Y_J and Y as a dict, for compiled copies of them.
+
+        Per chain joint c (frame c to c + 1): origin_rot, origin_k1, origin_k2 (N, 3, 3)
+        and joint (N,), the index i of a revolute joint or -1 for a fixed one (then
+        R = origin_rot); per joint i: axes (n, 3) and child_frame (n,); translations
+        (N + 1, 3), the URDF's t_f (the last the tool); uncertain, the flat indices
+        3 f + j of phi_J's components; j_used, j_weights, j_mask and g_used, g_mask,
+        the columns fj = 3 f + j of Y_J and of Y's gravity part and their patterns.
+        """
+        steps = self._steps
+        return {'origin_rot': np.array([s[0] for s in steps]),
+                'origin_k1': np.array([s[0] * 0.0 if s[3] is None else s[1] for s in steps]),
+                'origin_k2': np.array([s[0] * 0.0 if s[3] is None else s[2] for s in steps]),
+                'joint': np.array([-1 if s[3] is None else s[3] for s in steps]),
+                'axes': self._axes.copy(), 'child_frame': self._child_frame.copy(),
+                'translations': self._values.reshape(-1, 3).copy(),
+                'uncertain': self._uncertain.copy(), 'j_used': self._j_used.copy(),
+                'j_weights': self._j_weights.copy(), 'j_mask': self._j_mask.copy(),
+                'g_used': self._g_used.copy(), 'g_mask': self._g_mask.copy()}
+
     # -- parameter values -------------------------------------------------------------
 
     def phi_j_values(self, scale=1.0):

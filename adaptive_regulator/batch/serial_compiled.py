@@ -1,0 +1,715 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The 'serial' engine: a compiled (numba) batch engine for any serial revolute URDF arm.
+
+The plants are urdf_plants.UrdfPlants; ``run_chunk`` returns the BatchResult that
+the 'pybullet' engine (PyBullet stepped with regulator.step) returns, in one fused,
+allocation-free loop per plant (numba prange over plants, each plant's steps on
+fixed-size arrays allocated once).  tools/dev/bench_urdf.py times it beside a bare
+PyBullet loop (docs/performance.md, "URDF arms").  Per sample k, as the 'pybullet'
+engine does:
+
+- the rotations R_f(q) of the chain frames and the points p_f from the
+  plant's true translations t_f (its phi_J), x = R_c p_tool (eq. 3), e = x - x_d;
+- the law with UrdfArm's regressors written out: Y_J(q, xi)[i, k] =
+  sum_fj w_fj,k (R_c^T xi x z_i) . R_f e_j (Property 6) for xi = Tanh(e) and
+  Kp Tanh(e), the gravity columns Y[i, fj] = g (e_z x z_i) . R_f e_j and,
+  with ``friction``, diag sgn(qdot) (eq. 6); Omega_o = -Gamma0 Y^T (qdot +
+  eps Jhat^T Tanh(e)), Omega_1 = Gamma1 Y_J(q, Kp Tanh(e))^T qdot (eq. 15,
+  signs of docs/design.md), one Euler step clipped into the boxes (eq. 14,
+  corrected 16; dt = 0 at k = 0), then tau = Y phi_hat - Y_J(q, Kp Tanh(e))
+  phi_J_hat - Kv Tanh(qdot) (eq. 11, 13);
+- the plant of the sim node's PyBullet arm, eq. (2): tau saturated at the
+  URDF's effort limits (as the node does), minus the sim section's friction
+  F_s sgn(qdot) + F_v qdot (or F_s tanh(qdot / v_s)) and the URDF's joint
+  damping d qdot (PyBullet keeps it although PyBulletArm sets jointDamping=0:
+  0.5 N m s/rad on each iiwa joint); M(q) by
+  composite rigid bodies and C(q, qdot) qdot + G(q) by Newton-Euler, both in
+  spatial vectors of the base frame, qddot by a Cholesky solve, then PyBullet's
+  semi-implicit Euler step: qdot += dt qddot, q += dt qdot.
+
+Links off the base-tip path that hang from a moving link (a flange, a hand)
+ride with it, their joints held at 0 as PyBullet's default motors hold them.
+The engine does not model the URDF's joint limits, which PyBullet enforces as
+constraints, nor the 'stiction' friction model (refused).  test_serial_compiled
+checks the plant against PyBulletArm and the law against regulator.step.
+"""
+
+import time
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from .compiled import _clip, _peak, _tanh, _turn, RESYNC
+from .convergence import TOLERANCE
+from .draws import BatchResult
+from ..core.errors import ConfigError
+from ..core.regulator import Estimates
+
+FAST = {'contract', 'nsz', 'arcp'}      # compiled.py's fastmath: no 'nnan'/'ninf', no 'reassoc'
+PIECE = 64              # plants per piece handed to a worker, at most (simulate.py)
+
+
+class Chain(NamedTuple):
+    """
+    The arrays of the kernel: the chain's structure, the plants' bodies and the law's layout.
+
+    Frames f = 0..N as in UrdfArm (N chain joints, n of them revolute).  Per
+    plant: trans (P, N + 1, 3) the true t_f, mass (P, N + 1), com (P, N + 1, 3)
+    and inertia (P, N + 1, 3, 3) of the body that rides on frame f (its link and
+    the links hanging from it; about the centre of mass, in frame f's axes).
+    """
+
+    joint: np.ndarray           # (N,) revolute joint index of chain joint c, -1 if fixed
+    origin_rot: np.ndarray      # (N, 3, 3) R = origin_rot + sin q k1 + (1 - cos q) k2
+    origin_k1: np.ndarray
+    origin_k2: np.ndarray
+    axes: np.ndarray            # (n, 3) joint axes in their child frames
+    child: np.ndarray           # (n,) child frame of joint i
+    trans: np.ndarray
+    mass: np.ndarray
+    com: np.ndarray
+    inertia: np.ndarray
+    gravity: np.ndarray         # (3,) the plant's gravity in the base frame
+    coulomb: np.ndarray         # (n,) F_s
+    viscous: np.ndarray         # (n,) F_v
+    damping: np.ndarray         # (n,) the URDF's <dynamics damping>, which PyBullet applies
+    smoothing: float            # v_s of the 'tanh' model, 0 for 'sign'
+    limits: np.ndarray          # (n,) effort limits, inf where the URDF gives none
+    measure: np.ndarray         # (3, 3) x = measure @ p_tool + offset (R_c and the root)
+    offset: np.ndarray
+
+
+def _transform(origin):
+    return np.eye(4) if origin is None else np.asarray(origin, dtype=float)
+
+
+def _inertial(link):
+    """Return (mass, com, inertia about the com in the link's axes) of a yourdfpy link."""
+    inertial = link.inertial
+    if inertial is None:
+        return 0.0, np.zeros(3), np.zeros((3, 3))
+    origin = _transform(inertial.origin)
+    tensor = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia)
+    return float(inertial.mass), origin[:3, 3], origin[:3, :3] @ tensor @ origin[:3, :3].T
+
+
+def _merge(bodies):
+    """Return the (mass, com, inertia about the com) of rigidly joined bodies in one frame."""
+    mass = sum(m for m, _, _ in bodies)
+    if mass <= 0:
+        return 0.0, np.zeros(3), sum(i for _, _, i in bodies)
+    com = sum(m * c for m, c, _ in bodies) / mass
+    inertia = np.zeros((3, 3))
+    for m, c, i in bodies:
+        d = c - com
+        inertia += i + m * (d @ d * np.eye(3) - np.outer(d, d))
+    return mass, com, inertia
+
+
+def _riders(robot, link, chain_links):
+    """
+    Return the bodies of the links hanging from ``link`` off the chain, in ``link``'s frame.
+
+    Their joints at 0: fixed ones are rigid, and PyBullet's default velocity motors
+    (PyBulletArm releases only the chain's) hold the others at their start, 0.
+    """
+    links = {item.name: item for item in robot.links}
+    out, stack = [], [(link, np.eye(4))]
+    while stack:
+        parent, pose = stack.pop()
+        for joint in robot.joints:
+            if joint.parent != parent or joint.child in chain_links:
+                continue
+            child_pose = pose @ _transform(joint.origin)
+            m, c, i = _inertial(links[joint.child])
+            rot = child_pose[:3, :3]
+            out.append((m, child_pose[:3, :3] @ c + child_pose[:3, 3], rot @ i @ rot.T))
+            stack.append((joint.child, child_pose))
+    return out
+
+
+def _root_pose(robot, base_link):
+    """Return the pose of base_link in the URDF root's frame (PyBullet's world)."""
+    parent_joint = {joint.child: joint for joint in robot.joints}
+    pose, link = np.eye(4), base_link
+    while link in parent_joint:
+        joint = parent_joint[link]
+        if joint.type != 'fixed':
+            raise ConfigError('base_link', f"joint '{joint.name}' between the URDF's root and "
+                              f"base_link '{base_link}' moves; the engine needs a fixed base")
+        pose = _transform(joint.origin) @ pose
+        link = joint.parent
+    return pose
+
+
+def chain_arrays(model, plants):
+    """
+    Return the Chain of ``plants`` (urdf_plants.UrdfPlants) under the UrdfArm ``model``.
+
+    Each plant's chain links carry their URDF mass and inertia times its mass_scale;
+    its t_f are the URDF's joint origins and the plants' tool offset with the
+    uncertain components replaced by its phi_J, as UrdfPlants.plant builds its URDF.
+    """
+    import yourdfpy
+    from ..params.build import urdf_file
+    friction = plants.friction
+    if friction.friction_model == 'stiction':
+        raise ConfigError('friction_model', "the serial engine has no 'stiction' model; "
+                          "use 'sign' or 'tanh' (or --engine pybullet)")
+    robot = yourdfpy.URDF.load(urdf_file(plants.urdf_path), load_meshes=False,
+                               build_scene_graph=False, load_collision_meshes=False).robot
+    layout = model.layout()
+    count, frames = len(plants), len(model.link_names) + 1
+    # The true translations: the URDF's joint origins, the plants' tool, then phi_J.
+    trans = np.tile(layout['translations'], (count, 1, 1))
+    trans[:, -1] = plants.tool_offset
+    flat = trans.reshape(count, -1)
+    flat[:, layout['uncertain']] = plants.phi_j[:, :layout['uncertain'].size]
+    links = {link.name: link for link in robot.links}
+    mass, com = np.zeros((count, frames)), np.zeros((count, frames, 3))
+    inertia = np.zeros((count, frames, 3, 3))
+    chain_links = set(model.link_names) | {model.base_link}
+    scale = dict(zip(plants.links, plants.mass_scale.T))
+    for f, name in enumerate(model.link_names, start=1):
+        m, c, i = _inertial(links[name])
+        riders = _riders(robot, name, chain_links)
+        factor = scale.get(name, np.ones(count))
+        for p in range(count):
+            mass[p, f], com[p, f], inertia[p, f] = _merge([(m * factor[p], c, i * factor[p]),
+                                                           *riders])
+    root = _root_pose(robot, model.base_link)
+    rc = model.camera_rotation
+    gravity = root[:3, :3].T @ np.array([0.0, 0.0, -plants.gravity])
+    # PyBullet reads a <limit effort> of 0 as no limit (PyBulletArm.effort_limits).
+    limits = np.where(model.effort_limits > 0, model.effort_limits, np.inf)
+    smoothing = friction.friction_smoothing if friction.friction_model == 'tanh' else 0.0
+    # PyBullet applies each joint's URDF damping as -d qdot, changeDynamics(jointDamping=0)
+    # notwithstanding (measured: test_serial_compiled).
+    joints = {joint.name: joint for joint in robot.joints}
+    damping = [getattr(joints[name].dynamics, 'damping', None) or 0.0
+               for name in model.joint_names]
+    f = np.ascontiguousarray
+    return Chain(f(layout['joint'], dtype=np.int64), f(layout['origin_rot']),
+                 f(layout['origin_k1']), f(layout['origin_k2']), f(layout['axes']),
+                 f(layout['child_frame'], dtype=np.int64), f(trans), mass, com, inertia,
+                 gravity, f(friction.coulomb_friction, dtype=float),
+                 f(friction.viscous_friction, dtype=float), np.array(damping, dtype=float),
+                 float(smoothing), f(limits),
+                 f(rc @ root[:3, :3]), f(rc @ root[:3, 3]))
+
+
+class Law(NamedTuple):
+    """
+    The arrays of the law: RegulatorConfig's and UrdfArm's regressors as lists of terms.
+
+    A term (i, f, j, k) of Y_J with weight w adds w (R_c^T xi x z_i) . R_f e_j to
+    Y_J[i, k]; a term (i, f, j, b) of Y adds g (e_z x z_i) . R_f e_j to Y[i, b]
+    (the entries UrdfArm does not hold structurally zero).
+    """
+
+    y_j_terms: np.ndarray       # (T, 4) int: i, f, j, k
+    y_j_weights: np.ndarray     # (T,)
+    y_terms: np.ndarray         # (G, 4) int: i, f, j, b
+    g: float                    # the model's gravity
+    friction: bool              # phi ends with Fs: Y ends with diag sgn(qdot)
+    camera: np.ndarray          # R_c
+    kp: np.ndarray
+    kv: np.ndarray
+    epsilon: float
+    gamma0: np.ndarray
+    gamma1: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    lower_j: np.ndarray
+    upper_j: np.ndarray
+    v_s: float
+
+
+def law_arrays(config):
+    """Return the Law of ``config`` (its model a UrdfArm)."""
+    model, layout = config.model, config.model.layout()
+    j_used, weights, g_used = layout['j_used'], layout['j_weights'], layout['g_used']
+    y_j = [(i, j_used[u] // 3, j_used[u] % 3, k, weights[u, k])
+           for i, u in zip(*np.nonzero(layout['j_mask'])) for k in np.flatnonzero(weights[u])]
+    y = [(i, g_used[b] // 3, g_used[b] % 3, b) for i, b in zip(*np.nonzero(layout['g_mask']))]
+    f = np.ascontiguousarray
+    return Law(np.array([t[:4] for t in y_j], dtype=np.int64).reshape(-1, 4),
+               np.array([t[4] for t in y_j], dtype=float), np.array(y, dtype=np.int64)
+               .reshape(-1, 4), float(model.gravity), bool(model.friction),
+               f(model.camera_rotation), f(config.kp), f(config.kv), float(config.epsilon),
+               f(config.gamma_dynamic), f(config.gamma_kinematic), f(config.phi_box.lower),
+               f(config.phi_box.upper), f(config.phi_j_box.lower), f(config.phi_j_box.upper),
+               float(config.sign_smoothing))
+
+
+# -- the compiled pieces (each on arrays its caller allocated) --------------------------
+
+@numba.njit(cache=True, fastmath=FAST)
+def _kinematics(ch, p, sin, cos, rot, pos):   # pragma: no cover (compiled)
+    """R_f (rot[f]) and p_f (pos[f]) of frames 0..N, and the tool point pos[N + 1] (eq. 3)."""
+    joint, trans, o, k1, k2 = ch.joint, ch.trans, ch.origin_rot, ch.origin_k1, ch.origin_k2
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    p0 = p1 = p2 = 0.0
+    n_c = joint.shape[0]
+    for c in range(n_c + 1):
+        t0, t1, t2 = trans[p, c, 0], trans[p, c, 1], trans[p, c, 2]
+        p0 += r00 * t0 + r01 * t1 + r02 * t2
+        p1 += r10 * t0 + r11 * t1 + r12 * t2
+        p2 += r20 * t0 + r21 * t1 + r22 * t2
+        pos[c + 1, 0], pos[c + 1, 1], pos[c + 1, 2] = p0, p1, p2
+        if c == n_c:
+            break
+        i = joint[c]
+        s, v = (sin[i], 1.0 - cos[i]) if i >= 0 else (0.0, 0.0)
+        l00 = o[c, 0, 0] + s * k1[c, 0, 0] + v * k2[c, 0, 0]
+        l01 = o[c, 0, 1] + s * k1[c, 0, 1] + v * k2[c, 0, 1]
+        l02 = o[c, 0, 2] + s * k1[c, 0, 2] + v * k2[c, 0, 2]
+        l10 = o[c, 1, 0] + s * k1[c, 1, 0] + v * k2[c, 1, 0]
+        l11 = o[c, 1, 1] + s * k1[c, 1, 1] + v * k2[c, 1, 1]
+        l12 = o[c, 1, 2] + s * k1[c, 1, 2] + v * k2[c, 1, 2]
+        l20 = o[c, 2, 0] + s * k1[c, 2, 0] + v * k2[c, 2, 0]
+        l21 = o[c, 2, 1] + s * k1[c, 2, 1] + v * k2[c, 2, 1]
+        l22 = o[c, 2, 2] + s * k1[c, 2, 2] + v * k2[c, 2, 2]
+        r00, r01, r02 = (r00 * l00 + r01 * l10 + r02 * l20, r00 * l01 + r01 * l11 + r02 * l21,
+                         r00 * l02 + r01 * l12 + r02 * l22)
+        r10, r11, r12 = (r10 * l00 + r11 * l10 + r12 * l20, r10 * l01 + r11 * l11 + r12 * l21,
+                         r10 * l02 + r11 * l12 + r12 * l22)
+        r20, r21, r22 = (r20 * l00 + r21 * l10 + r22 * l20, r20 * l01 + r21 * l11 + r22 * l21,
+                         r20 * l02 + r21 * l12 + r22 * l22)
+        rc = rot[c + 1]
+        rc[0, 0], rc[0, 1], rc[0, 2] = r00, r01, r02
+        rc[1, 0], rc[1, 1], rc[1, 2] = r10, r11, r12
+        rc[2, 0], rc[2, 1], rc[2, 2] = r20, r21, r22
+
+
+@numba.njit(cache=True, fastmath=FAST)
+def _axes(ch, rot, pos, z, w):   # pragma: no cover (compiled)
+    """z_i = R_child a_i and w_i = p_child x z_i: the motion of joint i, S_i = (z_i, w_i)."""
+    for i in range(ch.axes.shape[0]):
+        f = ch.child[i]
+        for a in range(3):
+            z[i, a] = rot[f, a, 0] * ch.axes[i, 0] + rot[f, a, 1] * ch.axes[i, 1] \
+                + rot[f, a, 2] * ch.axes[i, 2]
+        o = pos[f]
+        w[i, 0] = o[1] * z[i, 2] - o[2] * z[i, 1]
+        w[i, 1] = o[2] * z[i, 0] - o[0] * z[i, 2]
+        w[i, 2] = o[0] * z[i, 1] - o[1] * z[i, 0]
+
+
+@numba.njit(inline='always')
+def _cross(a0, a1, a2, b0, b1, b2):   # pragma: no cover (compiled)
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@numba.njit(cache=True, fastmath=FAST)
+def _law(lw, rot, z, x, xd, qdot, phi, phij, h, tau, y, yjk, jt, omega, sgn):
+    # pragma: no cover (compiled)
+    """
+    Adapt over h (eq. 14-16) and return |e|^2; tau gets eq. (11) at the new estimates.
+
+    Scratch: y (G,) the values of Y's terms, yjk (n, p2) Y_J(q, Kp Tanh(e)), jt (n)
+    Jhat^T Tanh(e) = Y_J(q, Tanh(e)) phi_J_hat, omega (p) and sgn (n).
+    """
+    n, p, p2 = z.shape[0], phi.shape[0], phij.shape[0]
+    e0, e1, e2 = x[0] - xd[0], x[1] - xd[1], x[2] - xd[2]
+    t0, t1, t2 = _tanh(e0), _tanh(e1), _tanh(e2)
+    k0, k1, k2 = lw.kp[0] * t0, lw.kp[1] * t1, lw.kp[2] * t2
+    rc = lw.camera                  # xi @ R_c = R_c^T xi
+    tb0 = t0 * rc[0, 0] + t1 * rc[1, 0] + t2 * rc[2, 0]
+    tb1 = t0 * rc[0, 1] + t1 * rc[1, 1] + t2 * rc[2, 1]
+    tb2 = t0 * rc[0, 2] + t1 * rc[1, 2] + t2 * rc[2, 2]
+    kb0 = k0 * rc[0, 0] + k1 * rc[1, 0] + k2 * rc[2, 0]
+    kb1 = k0 * rc[0, 1] + k1 * rc[1, 1] + k2 * rc[2, 1]
+    kb2 = k0 * rc[0, 2] + k1 * rc[1, 2] + k2 * rc[2, 2]
+    jt[:] = 0.0
+    yjk[:, :] = 0.0
+    terms, weights = lw.y_j_terms, lw.y_j_weights
+    for t in range(terms.shape[0]):     # Y_J: (xi' x z_i) . R_f e_j = xi' . (z_i x R_f e_j)
+        i, f, j, k = terms[t, 0], terms[t, 1], terms[t, 2], terms[t, 3]
+        c0, c1, c2 = _cross(z[i, 0], z[i, 1], z[i, 2], rot[f, 0, j], rot[f, 1, j], rot[f, 2, j])
+        wt = weights[t]
+        jt[i] += (wt * phij[k]) * (tb0 * c0 + tb1 * c1 + tb2 * c2)
+        yjk[i, k] += wt * (kb0 * c0 + kb1 * c1 + kb2 * c2)
+    terms = lw.y_terms
+    for t in range(terms.shape[0]):     # Y: g (e_z x z_i) . R_f e_j
+        i, f, j = terms[t, 0], terms[t, 1], terms[t, 2]
+        y[t] = lw.g * (z[i, 0] * rot[f, 1, j] - z[i, 1] * rot[f, 0, j])
+    # Eq. (15) at the current estimates, with s = qdot + eps Jhat^T Tanh(e).
+    omega[:] = 0.0
+    for t in range(terms.shape[0]):
+        i = terms[t, 0]
+        omega[terms[t, 3]] += y[t] * (qdot[i] + lw.epsilon * jt[i])
+    n_g = p - n if lw.friction else p
+    if lw.friction:
+        for i in range(n):
+            sgn[i] = _tanh(qdot[i] / lw.v_s) if lw.v_s > 0.0 else np.sign(qdot[i])
+            omega[n_g + i] = sgn[i] * (qdot[i] + lw.epsilon * jt[i])
+    for b in range(p):
+        phi[b] = _clip(phi[b] + h * (-lw.gamma0[b] * omega[b]), lw.lower[b], lw.upper[b])
+    for k in range(p2):
+        acc = 0.0
+        for i in range(n):
+            acc += yjk[i, k] * qdot[i]
+        phij[k] = _clip(phij[k] + h * (lw.gamma1[k] * acc), lw.lower_j[k], lw.upper_j[k])
+    for i in range(n):              # eq. (11)
+        acc = 0.0
+        for k in range(p2):
+            acc += yjk[i, k] * phij[k]
+        tau[i] = -acc - lw.kv[i] * _tanh(qdot[i])
+        if lw.friction:
+            tau[i] += sgn[i] * phi[n_g + i]
+    for t in range(terms.shape[0]):
+        tau[terms[t, 0]] += y[t] * phi[terms[t, 3]]
+    return e0 * e0 + e1 * e1 + e2 * e2
+
+
+@numba.njit(cache=True, fastmath=FAST)
+def _dynamics(ch, p, rot, pos, z, w, qdot, u, qddot, body, force, comp, mm):
+    # pragma: no cover (compiled)
+    """
+    Solve M(q) qddot = u - C(q, qdot) qdot - G(q) (eq. 2) into qddot.
+
+    Spatial vectors at the base origin: motion (omega, v_O), joint i's S_i =
+    (z_i, w_i); a body's inertia (m, h = m c, I_O about the origin).  Forward,
+    Newton-Euler with qddot = 0 and the base accelerating against gravity gives
+    each body's force; backward, their sums give C qdot + G per joint, and the
+    composite inertias the columns M[:, i] = S^T I_c,i S_i.  body (F, 10), force
+    (F, 6), comp (n, 6) and mm (n, n) are scratch.
+    """
+    n_c, n = ch.joint.shape[0], z.shape[0]
+    om0 = om1 = om2 = v0 = v1 = v2 = 0.0        # velocity
+    al0 = al1 = al2 = 0.0                       # acceleration, -gravity on the base
+    a0, a1, a2 = -ch.gravity[0], -ch.gravity[1], -ch.gravity[2]
+    for f in range(1, n_c + 1):
+        m = ch.mass[p, f]
+        # The body's centre of mass and inertia in base axes, then about the origin.
+        cl, r = ch.com[p, f], rot[f]
+        c0 = pos[f, 0] + (r[0, 0] * cl[0] + r[0, 1] * cl[1] + r[0, 2] * cl[2])
+        c1 = pos[f, 1] + (r[1, 0] * cl[0] + r[1, 1] * cl[1] + r[1, 2] * cl[2])
+        c2 = pos[f, 2] + (r[2, 0] * cl[0] + r[2, 1] * cl[1] + r[2, 2] * cl[2])
+        ine = ch.inertia[p, f]
+        t00 = r[0, 0] * ine[0, 0] + r[0, 1] * ine[1, 0] + r[0, 2] * ine[2, 0]
+        t01 = r[0, 0] * ine[0, 1] + r[0, 1] * ine[1, 1] + r[0, 2] * ine[2, 1]
+        t02 = r[0, 0] * ine[0, 2] + r[0, 1] * ine[1, 2] + r[0, 2] * ine[2, 2]
+        t10 = r[1, 0] * ine[0, 0] + r[1, 1] * ine[1, 0] + r[1, 2] * ine[2, 0]
+        t11 = r[1, 0] * ine[0, 1] + r[1, 1] * ine[1, 1] + r[1, 2] * ine[2, 1]
+        t12 = r[1, 0] * ine[0, 2] + r[1, 1] * ine[1, 2] + r[1, 2] * ine[2, 2]
+        t20 = r[2, 0] * ine[0, 0] + r[2, 1] * ine[1, 0] + r[2, 2] * ine[2, 0]
+        t21 = r[2, 0] * ine[0, 1] + r[2, 1] * ine[1, 1] + r[2, 2] * ine[2, 1]
+        t22 = r[2, 0] * ine[0, 2] + r[2, 1] * ine[1, 2] + r[2, 2] * ine[2, 2]
+        cc = c0 * c0 + c1 * c1 + c2 * c2
+        ixx = t00 * r[0, 0] + t01 * r[0, 1] + t02 * r[0, 2] + m * (cc - c0 * c0)
+        iyy = t10 * r[1, 0] + t11 * r[1, 1] + t12 * r[1, 2] + m * (cc - c1 * c1)
+        izz = t20 * r[2, 0] + t21 * r[2, 1] + t22 * r[2, 2] + m * (cc - c2 * c2)
+        ixy = t00 * r[1, 0] + t01 * r[1, 1] + t02 * r[1, 2] - m * c0 * c1
+        ixz = t00 * r[2, 0] + t01 * r[2, 1] + t02 * r[2, 2] - m * c0 * c2
+        iyz = t10 * r[2, 0] + t11 * r[2, 1] + t12 * r[2, 2] - m * c1 * c2
+        h0, h1, h2 = m * c0, m * c1, m * c2
+        bd = body[f]
+        bd[0], bd[1], bd[2], bd[3] = m, h0, h1, h2
+        bd[4], bd[5], bd[6], bd[7], bd[8], bd[9] = ixx, iyy, izz, ixy, ixz, iyz
+        i = ch.joint[f - 1]
+        if i >= 0:                  # v += S_i qdot_i, then a += (v x S_i) qdot_i
+            qd = qdot[i]
+            om0 += z[i, 0] * qd
+            om1 += z[i, 1] * qd
+            om2 += z[i, 2] * qd
+            v0 += w[i, 0] * qd
+            v1 += w[i, 1] * qd
+            v2 += w[i, 2] * qd
+            x0, x1, x2 = _cross(om0, om1, om2, z[i, 0], z[i, 1], z[i, 2])
+            y0, y1, y2 = _cross(om0, om1, om2, w[i, 0], w[i, 1], w[i, 2])
+            s0, s1, s2 = _cross(v0, v1, v2, z[i, 0], z[i, 1], z[i, 2])
+            al0 += x0 * qd
+            al1 += x1 * qd
+            al2 += x2 * qd
+            a0 += (y0 + s0) * qd
+            a1 += (y1 + s1) * qd
+            a2 += (y2 + s2) * qd
+        # f = I a + v x* (I v), with I (om, v) = (I_O om + h x v, m v - h x om).
+        g0, g1, g2 = _cross(h0, h1, h2, v0, v1, v2)
+        n0 = ixx * om0 + ixy * om1 + ixz * om2 + g0
+        n1 = ixy * om0 + iyy * om1 + iyz * om2 + g1
+        n2 = ixz * om0 + iyz * om1 + izz * om2 + g2
+        g0, g1, g2 = _cross(h0, h1, h2, om0, om1, om2)
+        l0, l1, l2 = m * v0 - g0, m * v1 - g1, m * v2 - g2
+        g0, g1, g2 = _cross(h0, h1, h2, a0, a1, a2)
+        fn0 = ixx * al0 + ixy * al1 + ixz * al2 + g0
+        fn1 = ixy * al0 + iyy * al1 + iyz * al2 + g1
+        fn2 = ixz * al0 + iyz * al1 + izz * al2 + g2
+        g0, g1, g2 = _cross(h0, h1, h2, al0, al1, al2)
+        ff0, ff1, ff2 = m * a0 - g0, m * a1 - g1, m * a2 - g2
+        g0, g1, g2 = _cross(om0, om1, om2, n0, n1, n2)
+        fn0 += g0
+        fn1 += g1
+        fn2 += g2
+        g0, g1, g2 = _cross(v0, v1, v2, l0, l1, l2)
+        fn0 += g0
+        fn1 += g1
+        fn2 += g2
+        g0, g1, g2 = _cross(om0, om1, om2, l0, l1, l2)
+        fo = force[f]
+        fo[0], fo[1], fo[2], fo[3], fo[4], fo[5] = fn0, fn1, fn2, ff0 + g0, ff1 + g1, ff2 + g2
+    # Backward: the subtree's force and composite inertia at each joint.
+    fn0 = fn1 = fn2 = ff0 = ff1 = ff2 = 0.0
+    m = h0 = h1 = h2 = ixx = iyy = izz = ixy = ixz = iyz = 0.0
+    for f in range(n_c, 0, -1):
+        fo, bd = force[f], body[f]
+        fn0 += fo[0]
+        fn1 += fo[1]
+        fn2 += fo[2]
+        ff0 += fo[3]
+        ff1 += fo[4]
+        ff2 += fo[5]
+        m += bd[0]
+        h0 += bd[1]
+        h1 += bd[2]
+        h2 += bd[3]
+        ixx += bd[4]
+        iyy += bd[5]
+        izz += bd[6]
+        ixy += bd[7]
+        ixz += bd[8]
+        iyz += bd[9]
+        i = ch.joint[f - 1]
+        if i >= 0:
+            zz0, zz1, zz2, ww0, ww1, ww2 = z[i, 0], z[i, 1], z[i, 2], w[i, 0], w[i, 1], w[i, 2]
+            qddot[i] = u[i] - (zz0 * fn0 + zz1 * fn1 + zz2 * fn2 + ww0 * ff0 + ww1 * ff1
+                               + ww2 * ff2)
+            g0, g1, g2 = _cross(h0, h1, h2, ww0, ww1, ww2)
+            cp = comp[i]
+            cp[0] = ixx * zz0 + ixy * zz1 + ixz * zz2 + g0
+            cp[1] = ixy * zz0 + iyy * zz1 + iyz * zz2 + g1
+            cp[2] = ixz * zz0 + iyz * zz1 + izz * zz2 + g2
+            g0, g1, g2 = _cross(h0, h1, h2, zz0, zz1, zz2)
+            cp[3], cp[4], cp[5] = m * ww0 - g0, m * ww1 - g1, m * ww2 - g2
+    for i in range(n):              # the lower triangle, M[r, i] = S_i . I_c,r S_r for r >= i
+        for r in range(i, n):
+            cp = comp[r]
+            mm[r, i] = z[i, 0] * cp[0] + z[i, 1] * cp[1] + z[i, 2] * cp[2] \
+                + w[i, 0] * cp[3] + w[i, 1] * cp[4] + w[i, 2] * cp[5]
+    # Cholesky M = L L^T in place (lower), then the two triangular solves.
+    for j in range(n):
+        d = mm[j, j]
+        for k in range(j):
+            d -= mm[j, k] * mm[j, k]
+        d = np.sqrt(d)
+        mm[j, j] = d
+        for r in range(j + 1, n):
+            s = mm[r, j]
+            for k in range(j):
+                s -= mm[r, k] * mm[j, k]
+            mm[r, j] = s / d
+    for r in range(n):
+        s = qddot[r]
+        for k in range(r):
+            s -= mm[r, k] * qddot[k]
+        qddot[r] = s / mm[r, r]
+    for r in range(n - 1, -1, -1):
+        s = qddot[r]
+        for k in range(r + 1, n):
+            s -= mm[k, r] * qddot[k]
+        qddot[r] = s / mm[r, r]
+
+
+@numba.njit(cache=True, fastmath=FAST)
+def _applied(ch, tau, qdot, u):   # pragma: no cover (compiled)
+    """Set u to tau saturated at the effort limits, minus F_s sgn(qdot) + F_v qdot + d qdot."""
+    for i in range(tau.shape[0]):
+        lim = ch.limits[i]
+        sgn = _tanh(qdot[i] / ch.smoothing) if ch.smoothing > 0.0 else np.sign(qdot[i])
+        u[i] = (_clip(tau[i], -lim, lim) - (ch.coulomb[i] * sgn + ch.viscous[i] * qdot[i])) \
+            - ch.damping[i] * qdot[i]
+
+
+@numba.njit(cache=True, fastmath=FAST)
+def _advance(q, qdot, qddot, sin, cos, dt, k):   # pragma: no cover (compiled)
+    """Take PyBullet's semi-implicit Euler step; sin q and cos q turned along (engine._turn)."""
+    for i in range(q.shape[0]):
+        qdot[i] += dt * qddot[i]
+        d = dt * qdot[i]
+        q[i] += d
+        if k % RESYNC == RESYNC - 1 or not abs(d) < 0.1:
+            sin[i], cos[i] = np.sin(q[i]), np.cos(q[i])
+        else:
+            sin[i], cos[i] = _turn(sin[i], cos[i], d)
+
+
+@numba.njit(cache=True, fastmath=FAST)
+def _finite(values):   # pragma: no cover (compiled)
+    for v in values:
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+class _Scratch(NamedTuple):
+    rot: np.ndarray
+    pos: np.ndarray
+    z: np.ndarray
+    w: np.ndarray
+    body: np.ndarray
+    force: np.ndarray
+    comp: np.ndarray
+    mm: np.ndarray
+    u: np.ndarray
+    qddot: np.ndarray
+
+
+@numba.njit(cache=True)
+def _scratch(n_c, n):   # pragma: no cover (compiled)
+    rot = np.zeros((n_c + 1, 3, 3))
+    rot[0, 0, 0] = rot[0, 1, 1] = rot[0, 2, 2] = 1.0
+    return _Scratch(rot, np.zeros((n_c + 2, 3)), np.zeros((n, 3)),
+                    np.zeros((n, 3)), np.zeros((n_c + 1, 10)), np.zeros((n_c + 1, 6)),
+                    np.zeros((n, 6)), np.zeros((n, n)), np.zeros(n), np.zeros(n))
+
+
+@numba.njit(parallel=True, cache=True, error_model='numpy', fastmath=FAST)
+def _kernel(ch, lw, xd, q0, phi0, phij0, dt, steps, tol):   # pragma: no cover (compiled)
+    count, n = q0.shape
+    p, p2, n_c = phi0.shape[1], phij0.shape[1], ch.joint.shape[0]
+    final = np.empty(count)
+    last_above = np.full(count, -1, dtype=np.int64)
+    peak = np.zeros((count, n))
+    finite = np.ones(count, dtype=np.bool_)
+    phi_out, phij_out = phi0.copy(), phij0.copy()
+    tol2 = tol * tol
+    for pl in numba.prange(count):
+        sc = _scratch(n_c, n)
+        q, qdot, tau = q0[pl].copy(), np.zeros(n), np.zeros(n)
+        sin, cos = np.sin(q), np.cos(q)
+        phi, phij = phi_out[pl], phij_out[pl]
+        y, yjk, jt = np.zeros(lw.y_terms.shape[0]), np.zeros((n, p2)), np.zeros(n)
+        omega, sgn = np.zeros(p), np.zeros(n)
+        x = np.zeros(3)
+        err2, last, ok = np.inf, -1, True
+        for k in range(steps):
+            _kinematics(ch, pl, sin, cos, sc.rot, sc.pos)
+            _axes(ch, sc.rot, sc.pos, sc.z, sc.w)
+            tip = sc.pos[n_c + 1]
+            for a in range(3):
+                x[a] = ch.measure[a, 0] * tip[0] + ch.measure[a, 1] * tip[1] \
+                    + ch.measure[a, 2] * tip[2] + ch.offset[a]
+            err2 = _law(lw, sc.rot, sc.z, x, xd[pl], qdot, phi, phij, 0.0 if k == 0 else dt,
+                        tau, y, yjk, jt, omega, sgn)
+            if err2 >= tol2:
+                last = k
+            for i in range(n):
+                peak[pl, i] = _peak(peak[pl, i], abs(tau[i]))
+            if not (np.isfinite(err2) and _finite(tau)):
+                ok = False
+                break
+            _applied(ch, tau, qdot, sc.u)
+            _dynamics(ch, pl, sc.rot, sc.pos, sc.z, sc.w, qdot, sc.u, sc.qddot, sc.body,
+                      sc.force, sc.comp, sc.mm)
+            _advance(q, qdot, sc.qddot, sin, cos, dt, k)
+            if not (_finite(q) and _finite(qdot)):
+                ok = False
+                break
+        final[pl] = np.sqrt(err2)
+        last_above[pl] = last
+        finite[pl] = ok
+    return final, last_above, peak, finite, phi_out, phij_out
+
+
+@numba.njit(parallel=True, cache=True, error_model='numpy', fastmath=FAST)
+def _plant_kernel(ch, q0, qdot0, torques, dt):   # pragma: no cover (compiled)
+    count, steps, n = torques.shape
+    n_c = ch.joint.shape[0]
+    q_out, qdot_out = np.empty((count, steps + 1, n)), np.empty((count, steps + 1, n))
+    for pl in numba.prange(count):
+        sc = _scratch(n_c, n)
+        q, qdot = q0[pl].copy(), qdot0[pl].copy()
+        sin, cos = np.sin(q), np.cos(q)
+        q_out[pl, 0], qdot_out[pl, 0] = q, qdot
+        for k in range(steps):
+            _kinematics(ch, pl, sin, cos, sc.rot, sc.pos)
+            _axes(ch, sc.rot, sc.pos, sc.z, sc.w)
+            _applied(ch, torques[pl, k], qdot, sc.u)
+            _dynamics(ch, pl, sc.rot, sc.pos, sc.z, sc.w, qdot, sc.u, sc.qddot, sc.body,
+                      sc.force, sc.comp, sc.mm)
+            _advance(q, qdot, sc.qddot, sin, cos, dt, k)
+            q_out[pl, k + 1], qdot_out[pl, k + 1] = q, qdot
+    return q_out, qdot_out
+
+
+# -- entry points -------------------------------------------------------------------------
+
+def run_chunk(config, draw, dt, steps):
+    """
+    Run the Draw ``draw`` (UrdfPlants) under ``config`` for ``steps`` samples.
+
+    Returns its BatchResult.
+
+    A plant whose error, torque or state turns non-finite is marked so and
+    stopped there, its figures frozen at that sample (it never counts as settled).
+    Each plant is independent of the others: the result does not depend on the split.
+    """
+    ch, lw = chain_arrays(config.model, draw.plants), law_arrays(config)
+    f = np.ascontiguousarray
+    xd = f(np.broadcast_to(config.setpoint, (len(draw), 3)), dtype=float)
+    final, last, peak, finite, phi, phij = _kernel(
+        ch, lw, xd, f(draw.q0, dtype=float), f(draw.estimates.phi_hat, dtype=float),
+        f(draw.estimates.phi_j_hat, dtype=float), float(dt), int(steps), TOLERANCE)
+    return BatchResult(final, last, peak, finite, Estimates(phi, phij))
+
+
+def simulate(chain, q0, qdot0, torques, dt):
+    """
+    Return (q, qdot), each (N, K + 1, n): the plants of ``chain`` driven by ``torques`` (N, K, n).
+
+    ``chain`` is chain_arrays(model, plants): the engine's plant alone (saturation,
+    friction, damping, eq. 2, the semi-implicit step), as the sim node's PyBullet arm
+    is driven by the efforts it receives.
+    """
+    f = np.ascontiguousarray
+    return _plant_kernel(chain, f(q0, dtype=float), f(qdot0, dtype=float),
+                         f(torques, dtype=float), float(dt))
+
+
+def _tiny():
+    """Return (Chain, Law) of a one-joint arm: the kernels' argument types, for warm_up."""
+    one, eye = np.ones(1), np.eye(3)[None]
+    k = np.array([[[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])
+    trans = np.zeros((1, 2, 3))
+    trans[0, 1, 0] = 1.0
+    idx = np.zeros(1, dtype=np.int64)
+    ch = Chain(idx, eye.copy(), k, k @ k, np.array([[0.0, 0.0, 1.0]]), idx + 1, trans,
+               np.array([[0.0, 1.0]]), np.zeros((1, 2, 3)), np.tile(0.1 * np.eye(3), (1, 2, 1, 1)),
+               np.array([0.0, -9.81, 0.0]), one, one, one, 0.0, one * np.inf, np.eye(3),
+               np.zeros(3))
+    terms = np.array([[0, 1, 0, 0]])
+    lw = Law(terms, one.copy(), terms.copy(), 9.81, True, np.eye(3), np.ones(3), one.copy(), 1.0,
+             np.ones(2), one.copy(), -np.ones(2), np.ones(2), one * 0.5, one * 2.0, 0.0)
+    return ch, lw
+
+
+_WARM = {}
+
+
+def warm_up():
+    """Compile (or load from the cache) both kernels once per process; return the seconds."""
+    if 'seconds' not in _WARM:
+        start = time.perf_counter()
+        ch, lw = _tiny()
+        _kernel(ch, lw, np.zeros((1, 3)), np.zeros((1, 1)), np.zeros((1, 2)), np.ones((1, 1)),
+                1e-3, 2, TOLERANCE)
+        _plant_kernel(ch, np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 2, 1)), 1e-3)
+        _WARM['seconds'] = time.perf_counter() - start
+    return _WARM['seconds']
