@@ -322,8 +322,9 @@ def _law(lw, rot, z, x, xd, qdot, phi, phij, h, tau, y, yjk, jt, omega, sgn):
     """
     Adapt over h (eq. 14-16) and return |e|^2; tau gets eq. (11) at the new estimates.
 
-    Scratch: y (G,) the values of Y's terms, yjk (n, p2) Y_J(q, Kp Tanh(e)), jt (n)
-    Jhat^T Tanh(e) = Y_J(q, Tanh(e)) phi_J_hat, omega (p) and sgn (n).
+    Scratch (the most of its 15 arguments, allocated once per plant so that a step
+    allocates nothing): y (G,) the values of Y's terms, yjk (n, p2) Y_J(q, Kp Tanh(e)),
+    jt (n) Jhat^T Tanh(e) = Y_J(q, Tanh(e)) phi_J_hat, omega (p) and sgn (n).
     """
     n, p, p2 = z.shape[0], phi.shape[0], phij.shape[0]
     e0, e1, e2 = x[0] - xd[0], x[1] - xd[1], x[2] - xd[2]
@@ -389,7 +390,9 @@ def _dynamics(ch, p, rot, pos, z, w, qdot, u, qddot, body, force, comp, mm):
     Newton-Euler with qddot = 0 and the base accelerating against gravity gives
     each body's force; backward, their sums give C qdot + G per joint, and the
     composite inertias the columns M[:, i] = S^T I_c,i S_i.  body (F, 10), force
-    (F, 6), comp (n, 6) and mm (n, n) are scratch.
+    (F, 6), comp (n, 6) and mm (n, n) are scratch.  Its length and 13 arguments are
+    the price of a step that allocates nothing: the spatial vectors are carried as
+    scalars, and every array is scratch the kernel allocated once per plant.
     """
     n_c, n = ch.joint.shape[0], z.shape[0]
     om0 = om1 = om2 = v0 = v1 = v2 = 0.0        # velocity
@@ -582,6 +585,11 @@ def _scratch(n_c, n):   # pragma: no cover (compiled)
 
 @numba.njit(parallel=True, cache=True, error_model='numpy', fastmath=FAST)
 def _kernel(ch, lw, xd, q0, phi0, phij0, dt, steps, tol):   # pragma: no cover (compiled)
+    """
+    Run each plant's closed loop (the module); return the arrays of a BatchResult.
+
+    Nine arguments: numba takes arrays and NamedTuples of arrays, not the Draw.
+    """
     count, n = q0.shape
     p, p2, n_c = phi0.shape[1], phij0.shape[1], ch.joint.shape[0]
     final = np.empty(count)
