@@ -16,7 +16,7 @@
 
 import json
 
-from adaptive_regulator.batch import two_link
+from adaptive_regulator.batch import two_link, urdf_plants
 from adaptive_regulator.batch.convergence import HOLD, settle_times
 from adaptive_regulator.batch.draws import BatchResult, Draw
 from adaptive_regulator.batch.figures import BoundExceeded, check_bound, report
@@ -190,3 +190,38 @@ def test_command_exits_1_and_names_the_nonfinite_plants(tmp_path, monkeypatch, c
     assert '1 plants had a NaN or Inf' in err and '[3]' in err
     summary = json.loads(next(tmp_path.iterdir()).joinpath('summary.json').read_text())
     assert summary['nonfinite_plants'] == 1
+
+
+IIWA = 'config/kuka_iiwa.yaml'
+
+
+def test_a_urdf_arm_runs_in_the_serial_engine_and_reports_each_plants_truth(tmp_path,
+                                                                           monkeypatch):
+    """montecarlo on the iiwa: the draw of urdf_plants with the seed, simulated as simulate does."""
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    assert montecarlo.main([IIWA, '--plants', '5', '--duration', '0.3', '--seed', '4',
+                            '--chunk', '3', '--workers', '1']) == 0
+    folder = next(tmp_path.iterdir())
+    summary = json.loads((folder / 'summary.json').read_text())
+    rows = np.genfromtxt(folder / 'plants.csv', delimiter=',', names=True)
+    setup = load_scenario(IIWA)
+    assert summary['engine'] == 'serial' and summary['setpoint'] == setup.config.setpoint.tolist()
+    draw = urdf_plants.draw(setup.config, setup, 5, np.random.default_rng(4))
+    result = simulate(setup.config, draw, setup.dt, round(0.3 / setup.dt) + 1, 'serial')
+    np.testing.assert_array_equal(rows['final_error_m'], result.final)
+    header = (folder / 'plants.csv').read_text().split('\n', 1)[0].split(',')
+    assert header[7:7 + draw.plants.phi_j.shape[1]] == [f'true_{name}' for name
+                                                         in draw.plants.phi_j_names]
+    truth = np.genfromtxt(folder / 'plants.csv', delimiter=',', skip_header=1)
+    np.testing.assert_array_equal(truth[:, :7], draw.plants.mass_scale)
+    np.testing.assert_array_equal(truth[:, 7:7 + draw.plants.phi_j.shape[1]], draw.plants.phi_j)
+    peaks = np.column_stack([rows[f'peak_tau{i}'] for i in range(1, 8)])
+    np.testing.assert_array_equal(peaks, result.peak)
+
+
+@pytest.mark.parametrize('flag', [['--setpoint', '0.5', '0.2'], ['--family', 'camera60']])
+def test_a_two_link_option_on_a_urdf_arm_is_a_bad_input(tmp_path, monkeypatch, capsys, flag):
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    assert montecarlo.main([IIWA, '--plants', '2', *flag]) == 2
+    assert f'error: {flag[0]}: applies to the two-link arm only' in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())

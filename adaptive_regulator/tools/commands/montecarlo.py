@@ -13,18 +13,21 @@
 # limitations under the License.
 
 """
-Monte-Carlo robustness check: N two-link plants drawn from the parameter boxes.
+Monte-Carlo robustness check: N plants drawn from the parameter boxes.
 
     montecarlo [PARAMS.yaml ...] [--plants N] [--family NAME]
         [--duration S] [--seed S] [--chunk C] [--setpoint X Y] [--friction on|off]
-        [--engine compiled|numpy] [--workers N | --scheduler tcp://HOST:PORT]
+        [--engine compiled|numpy|serial|pybullet] [--workers N | --scheduler tcp://HOST:PORT]
 
-All N plants run at once in the batch library (adaptive_regulator/batch): by
-default in its compiled engine, with ``--engine numpy`` through the core's
-regulator.step on batched arrays; the plant is the closed-form two-link arm.
-``--family`` picks what the plants vary (batch/families.py: a turned camera,
-a bent tool, a wide length box, x_d across the workspace; default 'paper',
-the YAML's boxes).
+All N plants run in the batch library (adaptive_regulator/batch), in chunks of
+--chunk.  For the two-link arm (model 'two_link') by default in its compiled
+engine, with ``--engine numpy`` through the core's regulator.step on batched
+arrays; ``--family`` picks what the plants vary (batch/families.py: a turned
+camera, a bent tool, a wide length box, x_d across the workspace; default
+'paper', the YAML's boxes).  For a URDF arm (model 'urdf') by default in the
+'serial' engine, ``--engine pybullet`` in PyBullet with regulator.step; the
+plants vary the link masses by the mass scale and the phi_J lengths in their
+box (batch/urdf_plants.py), x_d is the YAML's, the friction the sim section's.
 Every torque sample is checked against the controller's a-priori bound; the
 command exits with status 1 if one exceeds it.  A NaN or Inf anywhere in a
 plant's trace makes that plant a counted failure: it never counts as settled,
@@ -36,6 +39,7 @@ Exit status 2: a bad input (the message names the parameter).
 import argparse
 import contextlib
 import csv
+from dataclasses import replace
 import json
 import sys
 import time
@@ -44,14 +48,15 @@ import numpy as np
 
 from ..lib.runs import new_run_dir
 from ..lib.scenario import load_scenario
-from ...batch import families, two_link
+from ...batch import families, two_link, urdf_plants
 from ...batch.convergence import settle_times, steps_of
-from ...batch.draws import BatchResult
+from ...batch.draws import BatchResult, Draw
 from ...batch.figures import BoundExceeded, check_bound, report
-from ...batch.simulate import simulate
+from ...batch.simulate import COMPILED, ENGINES, simulate
 from ...batch.workers import pool
 from ...core.bounds import torque_bound_per_joint
 from ...core.errors import ConfigError
+from ...core.plant import JointFriction
 
 
 def parser():
@@ -63,29 +68,34 @@ def parser():
     out.add_argument('--duration', type=float, default=20.0, help='simulated time [s]')
     out.add_argument('--seed', type=int, default=0)
     out.add_argument('--chunk', type=int, default=5000, help='plants simulated at once')
-    out.add_argument('--setpoint', type=float, nargs=2, default=two_link.SETPOINT,
-                     help='x_d [m] (default: %(default)s)')
+    out.add_argument('--setpoint', type=float, nargs=2, default=None,
+                     help=f'x_d [m] of the two-link plants (default: {two_link.SETPOINT}; '
+                     "a urdf arm keeps the YAML's)")
     out.add_argument('--friction', choices=('on', 'off'), default='on',
                      help='plants drawn with friction, or friction-free (default: %(default)s)')
     out.add_argument('--family', choices=tuple(families.FAMILIES), default='paper',
                      help='what the plants vary (docs/verdict.md; default: %(default)s)')
-    out.add_argument('--engine', choices=('compiled', 'numpy'), default='compiled',
-                     help='compiled: the numba kernel (batch/compiled.py); numpy: '
-                     'regulator.step on batched arrays (default: %(default)s)')
+    out.add_argument('--engine', choices=('compiled', 'numpy', 'serial', 'pybullet'),
+                     default=None,
+                     help='two-link: compiled (the numba kernel, the default) or numpy '
+                     '(regulator.step on batched arrays); urdf: serial (the numba kernel, the '
+                     'default) or pybullet (PyBullet with regulator.step)')
     out.add_argument('--workers', type=int, default=None,
-                     help='local worker processes of the compiled engine (default: one '
-                     'per core)')
+                     help='local worker processes (default: one per core)')
     out.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
-                     help='run the compiled engine on this Dask cluster instead')
+                     help='run the plants on this Dask cluster instead')
     return out
 
 
 def build(args):
     """Return (config, draw, dt, acceptance) of the command line; ConfigError on bad input."""
     setup = load_scenario(*args.params)
+    if setup.mass_scale is not None:
+        return urdf_build(setup, args)
     plant = setup.plant
     two_link.check_plant(setup.config, plant)
-    base, fam = setup.config.with_setpoint(args.setpoint), families.FAMILIES[args.family]
+    setpoint = two_link.SETPOINT if args.setpoint is None else args.setpoint
+    base, fam = setup.config.with_setpoint(setpoint), families.FAMILIES[args.family]
     config = families.controller_config(base, fam, plant.link_lengths)
     draw, acceptance = two_link.draw(base, plant.link_masses, args.plants,
                                      np.random.default_rng(args.seed), args.friction == 'on',
@@ -93,6 +103,18 @@ def build(args):
     return config, draw, setup.dt, acceptance
 
 
+def urdf_build(setup, args):
+    """Return build's values for a URDF arm: its own x_d, no reach test (acceptance 1)."""
+    if args.setpoint is not None or args.family != 'paper':
+        raise ConfigError('--setpoint' if args.setpoint is not None else '--family',
+                          "applies to the two-link arm only; a urdf arm keeps the YAML's "
+                          'setpoint and boxes')
+    draw = urdf_plants.draw(setup.config, setup, args.plants, np.random.default_rng(args.seed))
+    if args.friction == 'off':
+        none = np.zeros(setup.config.model.n)
+        draw = Draw(replace(draw.plants, friction=JointFriction(none, none)), draw.estimates,
+                    draw.q0)
+    return setup.config, draw, setup.dt, 1.0
 def run(config, draw, dt, args, executor):
     """Simulate the draw in chunks of --chunk plants; return (result, settle, worst)."""
     steps, bound = steps_of(args.duration, dt), torque_bound_per_joint(config)
@@ -110,22 +132,28 @@ def run(config, draw, dt, args, executor):
 
 def write_plants(path, config, draw, result, settle):
     """Write plants.csv: each plant's truth and figures, one row per plant."""
-    plants = draw.plants
-    extra, columns = [], []
-    if plants.kinematics is not None:       # the true [a1, a2, b1, b2] of the family
-        extra.append(plants.kinematics)
-        columns += [f'true_{name}' for name in config.model.phi_j_names]
-    if plants.setpoints is not None:
-        extra.append(plants.setpoints)
-        columns += ['x_d1', 'x_d2']
+    plants, n = draw.plants, config.model.n
+    extra, tail = [], []            # the columns after 'finite'
+    if isinstance(plants, urdf_plants.UrdfPlants):
+        truth = [plants.mass_scale, plants.phi_j]
+        columns = [f'mass_scale_{link}' for link in plants.links] + \
+            [f'true_{name}' for name in plants.phi_j_names]
+    else:
+        truth = [plants.lengths, plants.masses, plants.coulomb_friction]
+        columns = ['L1', 'L2', 'm1', 'm2', 'Fs1', 'Fs2']
+        if plants.kinematics is not None:       # the true [a1, a2, b1, b2] of the family
+            extra.append(plants.kinematics)
+            tail += [f'true_{name}' for name in config.model.phi_j_names]
+        if plants.setpoints is not None:
+            extra.append(plants.setpoints)
+            tail += ['x_d1', 'x_d2']
     final = np.where(result.finite, result.final, np.inf)
     with open(path, 'w', newline='', encoding='utf-8') as stream:
         writer = csv.writer(stream)
-        writer.writerow(['L1', 'L2', 'm1', 'm2', 'Fs1', 'Fs2', 'final_error_m',
-                         'settle_time_s', 'peak_tau1', 'peak_tau2', 'finite'] + columns)
-        writer.writerows(np.column_stack([plants.lengths, plants.masses,
-                                          plants.coulomb_friction, final, settle,
-                                          result.peak, result.finite] + extra).tolist())
+        writer.writerow(columns + ['final_error_m', 'settle_time_s'] +
+                        [f'peak_tau{i + 1}' for i in range(n)] + ['finite'] + tail)
+        writer.writerows(np.column_stack(truth + [final, settle, result.peak,
+                                                  result.finite] + extra).tolist())
 
 
 def main(argv=None):
@@ -136,8 +164,9 @@ def main(argv=None):
     try:
         config, draw, dt, acceptance = build(args)
         with contextlib.ExitStack() as stack:
+            engine = args.engine or ENGINES[type(draw.plants)][0]
             executor = None
-            if args.engine == 'compiled':
+            if engine in COMPILED or type(draw.plants) is urdf_plants.UrdfPlants:
                 executor = stack.enter_context(pool(args.scheduler, args.workers))
             folder = new_run_dir('montecarlo')
             print(f'{args.plants} plants x {steps_of(args.duration, dt)} steps of {dt} s on '
@@ -154,10 +183,10 @@ def main(argv=None):
     wall = time.perf_counter() - start
     summary = {**report(result, settle, worst, args.duration),
                'duration_s': args.duration, 'dt_s': dt, 'seed': args.seed,
-               'setpoint': list(args.setpoint), 'friction': args.friction == 'on',
+               'setpoint': config.setpoint.tolist(), 'friction': args.friction == 'on',
                'family': args.family, 'length_acceptance': acceptance, 'wall_time_s': wall,
                'plant_steps_per_s': args.plants * steps_of(args.duration, dt) / wall,
-               'engine': args.engine, 'workers': args.scheduler or 'local'}
+               'engine': engine, 'workers': args.scheduler or 'local'}
     (folder / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     write_plants(folder / 'plants.csv', config, draw, result, settle)
     print(json.dumps(summary, indent=2))
