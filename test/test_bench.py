@@ -27,7 +27,8 @@ import pytest
 REQUIRED = ('echo.rtt_p50_us', 'echo.rtt_p99_us', 'loop.rtt_p50_us', 'loop.rtt_p99_us',
             'loop.ratio_p50', 'loop.ratio_p99', 'core_compute_p50_us', 'callback_p50_us',
             'lockstep_rtf', 'reference_steps_per_s', 'plant_steps_per_s',
-            'plant_steps_per_s_workers', 'plant_steps_per_s_numpy', 'engine_warm_up_s')
+            'plant_steps_per_s_workers', 'plant_steps_per_s_numpy', 'engine_warm_up_s',
+            'urdf_plant_steps_per_s', 'urdf_bare_pybullet_plant_steps_per_s')
 
 
 def _run_bench(processes, tmp_path, *args, timeout=300):

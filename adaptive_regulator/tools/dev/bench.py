@@ -33,7 +33,8 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
    floor) and against the controller; the CPU time per step of each process.
 5. Reference-simulation steps per second (law and plant each step, V after):
    the median of 5 runs; and the Monte-Carlo throughput (plant_steps_per_s) of the
-   compiled two-link engine, beside the numpy regulator.step path in the same run.
+   compiled two-link engine, beside the numpy regulator.step path in the same run;
+   the iiwa's in the serial URDF engine, beside a bare PyBullet loop (bench_urdf.py).
 """
 
 import argparse
@@ -56,6 +57,7 @@ from rclpy.task import Future
 from sim_bridge.sim_node import SimNode
 
 from . import bench_profile
+from .bench_urdf import urdf_rates
 from ..lib.processes import claim_domain, private_env
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario
@@ -333,7 +335,8 @@ def core_figures(core, scale=1.0):
             'core_compute_p50_us': float(np.percentile(core, 50)),
             'core_compute_p99_us': float(np.percentile(core, 99)),
             'reference_steps_per_s': reference_rate(5.0 * scale),
-            **montecarlo_rates(_count(20000, scale), numpy_plants=_count(5000, scale))}
+            **montecarlo_rates(_count(20000, scale), numpy_plants=_count(5000, scale)),
+            **urdf_rates(plants=max(8, int(64 * scale)))}
 
 
 def montecarlo_rates(plants=20000, seconds=1.0, numpy_plants=5000, numpy_seconds=0.2):
@@ -415,6 +418,9 @@ def table(result):
                 f'{result["plant_steps_per_s_workers"]:.3g} |')
     rows.append(f'| Monte-Carlo, numpy regulator.step [plant-steps/s] | '
                 f'{result["plant_steps_per_s_numpy"]:.3g} |')
+    rows.append(f'| iiwa, serial engine / bare PyBullet loop [plant-steps/s] | '
+                f'{result["urdf_plant_steps_per_s"]:.3g} / '
+                f'{result["urdf_bare_pybullet_plant_steps_per_s"]:.3g} |')
     return '\n'.join(rows)
 
 
@@ -436,7 +442,8 @@ def main(argv=None):
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument('--core', action='store_true',
                       help='only the figures without DDS, in seconds: core_compute_p50_us, '
-                      'core_compute_p99_us (3a), reference_steps_per_s and plant_steps_per_s (5)')
+                      'core_compute_p99_us (3a), reference_steps_per_s and plant_steps_per_s (5), '
+                      'the iiwa in the serial engine and a bare PyBullet loop')
     mode.add_argument('--profile', action='store_true',
                       help='instead of the figures, py-spy profiles of the plant and the '
                       'controller in lockstep for --seconds (whole seconds): profile.json, '

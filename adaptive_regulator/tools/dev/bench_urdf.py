@@ -35,12 +35,14 @@ import numba
 import numpy as np
 import pybullet
 
-from ..lib.scenario import load_scenario
+from ..lib.scenario import find_config, load_scenario
 from ...batch import serial_compiled, urdf_plants
 from ...batch.convergence import steps_of
 from ...batch.simulate import simulate
 from ...batch.workers import pool
 from ...params.build import urdf_file
+
+IIWA = find_config('config/kuka_iiwa.yaml')
 
 
 def bare_pybullet(urdf_path, q0, copies, steps, dt, kp=100.0, kd=10.0):
@@ -79,6 +81,28 @@ def bare_pybullet(urdf_path, q0, copies, steps, dt, kp=100.0, kd=10.0):
         return time.perf_counter() - start
     finally:
         pybullet.disconnect(client)
+
+
+def urdf_rates(params=IIWA, plants=64, seconds=0.5, copies=16, short=0.1):
+    """
+    Return the iiwa's plant-steps/s in the 'serial' engine and in the bare PyBullet loop.
+
+    One round of each in this process (for `bench --core`); the engine's warm-up is
+    timed apart and left out.
+    """
+    setup = load_scenario(params)
+    draw = urdf_plants.draw(setup.config, setup, plants, np.random.default_rng(0))
+    warm = serial_compiled.warm_up()
+    steps = steps_of(seconds, setup.dt)
+    start = time.perf_counter()
+    simulate(setup.config, draw, setup.dt, steps, 'serial')
+    serial = plants * steps / (time.perf_counter() - start)
+    bare_steps = steps_of(short, setup.dt)
+    bare = bare_pybullet(urdf_file(setup.plant.urdf_path), setup.q0, copies, bare_steps,
+                         setup.dt)
+    return {'urdf_plant_steps_per_s': serial,
+            'urdf_bare_pybullet_plant_steps_per_s': copies * bare_steps / bare,
+            'urdf_engine_warm_up_s': warm}
 
 
 def parser():
