@@ -20,7 +20,9 @@ arms"): each chain link's mass by a factor uniform in [mass_scale_lower,
 mass_scale_upper] (its inertia with it), and the uncertain lengths (the phi_J
 components) uniform in the phi_J box, as joint origins of a varied URDF
 (sim_bridge/arm_urdf.varied_urdf).  The initial estimates are uniform in their
-boxes and the friction is the sim section's; q0 is the sim section's
+boxes.  With the controller's static-friction box (model.friction), each joint's
+coulomb_friction is uniform in that Fs box; without it, the sim section's.  The rest
+of the friction (viscous, the friction model) is the sim section's; q0 is its
 initial_positions, at rest.
 
 Each plant is a body of its own in a PyBullet DIRECT client (one per worker thread),
@@ -48,7 +50,8 @@ class UrdfPlants:
     N URDF plants: the controller's file with per-link mass factors and drawn lengths.
 
     mass_scale (N, links) multiplies the masses of ``links`` (the model's chain
-    links); phi_j (N, p2) holds the true phi_J (names ``phi_j_names``, 'known' = 1).
+    links); phi_j (N, p2) holds the true phi_J (names ``phi_j_names``, 'known' = 1);
+    coulomb (N, n) holds each plant's coulomb_friction, or is None: the sim section's.
     """
 
     urdf_path: str
@@ -61,6 +64,7 @@ class UrdfPlants:
     phi_j_names: tuple
     mass_scale: np.ndarray
     phi_j: np.ndarray
+    coulomb: np.ndarray = None
 
     def __len__(self):
         """Return the number of plants."""
@@ -68,7 +72,15 @@ class UrdfPlants:
 
     def __getitem__(self, index):
         """Return the plants selected by ``index`` (a slice or index array)."""
-        return replace(self, mass_scale=self.mass_scale[index], phi_j=self.phi_j[index])
+        coulomb = None if self.coulomb is None else self.coulomb[index]
+        return replace(self, mass_scale=self.mass_scale[index], phi_j=self.phi_j[index],
+                       coulomb=coulomb)
+
+    def joint_friction(self, i):
+        """Return the JointFriction of plant ``i``: the sim section's, its coulomb drawn."""
+        if self.coulomb is None:
+            return self.friction
+        return replace(self.friction, coulomb_friction=self.coulomb[i])
 
     def plant(self, i):
         """Return (URDF text, tool offset) of plant ``i``."""
@@ -96,25 +108,32 @@ class UrdfPlants:
                 with open(path, 'w', encoding='utf-8') as stream:
                     stream.write(text)
                 arms.append(PyBulletArm(path, self.tip_link, tool, [0.0, 0.0, -self.gravity],
-                                        self.friction, q0[i], np.zeros(len(q0[i])), dt,
-                                        client=client))
+                                        self.joint_friction(i), q0[i], np.zeros(len(q0[i])),
+                                        dt, client=client))
         return PyBulletStepper(arms, self.camera_rotation, model.m)
 
 
-def _plants(config, setup, mass_scale, phi_j):
+def _plants(config, setup, mass_scale, phi_j, coulomb=None):
     model = config.model
     return UrdfPlants(setup.plant.urdf_path, setup.plant.tip_link, tuple(setup.plant.tool_offset),
                       model.gravity, model.camera_rotation, setup.plant, model.link_names,
-                      model.phi_j_names, mass_scale, phi_j)
+                      model.phi_j_names, mass_scale, phi_j, coulomb)
 
 
-def draw(config, setup, count, rng):
+def friction_box(config):
+    """Return the (lower, upper) Fs box (n,) of a model with friction: phi's last n entries."""
+    n, box = config.model.n, config.phi_box
+    return box.lower[-n:], box.upper[-n:]
+
+
+def draw(config, setup, count, rng, friction=True):
     """
     Return a Draw of ``count`` random URDF plants (see the module).
 
     ``setup`` is the tools/lib/scenario.Setup of the YAML: its mass_scale box, its
     sim section's friction and q0.  Unlike two_link.draw, no reach test: a
     redundant arm has no closed-form workspace (docs/tuning.md, "URDF arms").
+    ``friction`` False: coulomb_friction 0 on every plant, whatever the Fs box.
     """
     (lower, upper), model, box = setup.mass_scale, config.model, config.phi_j_box
     mass_scale = rng.uniform(lower, upper, (count, len(model.link_names)))
@@ -122,7 +141,12 @@ def draw(config, setup, count, rng):
     estimates = Estimates(rng.uniform(config.phi_box.lower, config.phi_box.upper,
                                       (count, model.p)),
                           rng.uniform(box.lower, box.upper, (count, model.p2)))
-    return Draw(_plants(config, setup, mass_scale, phi_j), estimates,
+    coulomb = None
+    if not friction:
+        coulomb = np.zeros((count, model.n))
+    elif model.friction:        # drawn last, so the draws above keep their seeded values
+        coulomb = rng.uniform(*friction_box(config), (count, model.n))
+    return Draw(_plants(config, setup, mass_scale, phi_j, coulomb), estimates,
                 np.tile(setup.q0, (count, 1)))
 
 

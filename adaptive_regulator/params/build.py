@@ -22,7 +22,9 @@ defaults.  A bad value raises ConfigError naming its parameter.
 import os
 from typing import NamedTuple
 
-from .schema import CONTROLLER_PARAMS, defaults, URDF_DERIVED
+import numpy as np
+
+from .schema import CONTROLLER_PARAMS, defaults, FRICTION_BOX, URDF_DERIVED
 from ..core.errors import ConfigError, vector
 from ..core.models import build_model
 from ..core.plant import PlanarPlant, UrdfPlant
@@ -72,8 +74,14 @@ def regulator_from_params(values, current=None, changed=''):
     if values['model'] == 'urdf':
         _refuse_phi_box(values)
         given.update(_derived_phi_box(model, values, initial=current is None))
+    else:
+        _refuse_friction_box(values)
     if current is None:
         return RegulatorConfig.create(model, **given)
+    if current.phi_hat.size != model.p:
+        raise ConfigError(changed, f'phi would change from {current.phi_hat.size} to '
+                          f'{model.p} entries (static friction switched on or off: a '
+                          'friction box [0, 0] has no Fs entries); restart the controller')
     # The lower bounds stand in for the initial values (they lie in their boxes once the
     # boxes are valid); the current estimates are what must fit.
     given['phi_initial'], given['phi_j_initial'] = given['phi_lower'], given['phi_j_lower']
@@ -94,7 +102,38 @@ def _model(values, n):
     return UrdfArm(urdf_path=path, base_link=values['base_link'], tip_link=values['tip_link'],
                    tool_offset=values['tool_offset'],
                    kinematic_parameters=None if names == ['default'] else names,
-                   camera_rotation=rpy_matrix(camera_rpy), gravity=values['gravity'])
+                   camera_rotation=rpy_matrix(camera_rpy), gravity=values['gravity'],
+                   friction=friction_on(values))
+
+
+def friction_on(values):
+    """
+    Whether a URDF model adapts static friction: its Fs box is not [0, 0].
+
+    friction_initial = friction_lower = friction_upper = 0 (the defaults) is friction
+    off: phi then has no Fs entries, which is the same law as Fs columns held at 0
+    (docs/urdf_arms.md, "Static friction").
+    """
+    return any(any(values[key]) for key in FRICTION_BOX)
+
+
+def friction_box(values, n, initial=True):
+    """
+    Return the Fs levels (initial, lower, upper) [N m], (n,) each, of a URDF model.
+
+    One value stands for all joints.  ConfigError names the parameter whose length
+    is wrong, or the box that is empty or (``initial``) misses its initial value.
+    """
+    fs_initial, lower, upper = (vector(key, values[key] * n if len(values[key]) == 1
+                                       else values[key], n) for key in FRICTION_BOX)
+    if np.any(lower > upper):
+        raise ConfigError('friction_lower', 'exceeds friction_upper at joint '
+                          f'{int(np.argmax(lower > upper)) + 1}')
+    outside = (fs_initial < lower) | (fs_initial > upper)
+    if initial and np.any(outside):
+        raise ConfigError('friction_initial', 'must lie in [friction_lower, friction_upper]; '
+                          f'joint {int(np.argmax(outside)) + 1} does not')
+    return fs_initial, lower, upper
 
 
 def _refuse_phi_box(values):
@@ -111,8 +150,17 @@ def _refuse_phi_box(values):
                               f'those instead of {key}')
 
 
+def _refuse_friction_box(values):
+    """Raise ConfigError for a friction box set on a built-in model, whose phi holds Fs."""
+    for key in FRICTION_BOX:
+        if any(values[key]):
+            raise ConfigError(key, f"model '{values['model']}' holds its Fs levels in "
+                              'phi_initial, phi_lower and phi_upper; the friction box is '
+                              "model 'urdf''s")
+
+
 def _derived_phi_box(model, values, initial=True):
-    """Return phi_initial, phi_lower and phi_upper of a URDF model from the mass scales."""
+    """Return phi_initial, phi_lower and phi_upper of a URDF model: mass scales, Fs box."""
     if initial and not values['mass_scale_lower'] <= values['mass_scale_initial'] <= \
             values['mass_scale_upper']:
         raise ConfigError('mass_scale_initial', 'must lie in [mass_scale_lower, '
@@ -121,11 +169,14 @@ def _derived_phi_box(model, values, initial=True):
         if len(values[key]) != model.p2:
             raise ConfigError(key, f'expected {model.p2} values, one per phi_J entry '
                               f'{list(model.phi_j_names)}')
+    # A running controller: its estimates, not the initial values, must fit (the caller).
+    fs_initial, fs_lower, fs_upper = friction_box(values, model.n, initial)
     lower, upper = model.phi_bounds(model.masses * values['mass_scale_lower'],
                                     model.masses * values['mass_scale_upper'],
-                                    values['phi_j_lower'], values['phi_j_upper'])
+                                    values['phi_j_lower'], values['phi_j_upper'],
+                                    coulomb_lower=fs_lower, coulomb_upper=fs_upper)
     initial = model.phi_values(masses=model.masses * values['mass_scale_initial'],
-                               phi_j=values['phi_j_initial'])
+                               phi_j=values['phi_j_initial'], coulomb=fs_initial)
     return {'phi_initial': initial, 'phi_lower': lower, 'phi_upper': upper}
 
 

@@ -117,6 +117,11 @@ HOLD = ('> 0 per entry, so an adaptation cannot be switched off with 0.  To hold
         'searches the Gammas over decades (docs/tuning.md).')
 # model 'urdf' derives the phi box; these three are refused there (params/build.py).
 URDF_DERIVED = ('phi_initial', 'phi_lower', 'phi_upper')
+# model 'urdf': the static-friction box, N m per joint (params/build.py friction_box).
+FRICTION_BOX = ('friction_initial', 'friction_lower', 'friction_upper')
+FRICTION_NOTE = ('  One value stands for every joint.  friction_initial = friction_lower = '
+                 'friction_upper = 0 (the default) is friction off: phi then has no Fs '
+                 'entries (docs/urdf_arms.md, "Static friction").')
 URDF_NOTE = ("  Model 'urdf': derived from mass_scale_{scale} and the phi_J box, and an error "
              'if set (remove it from the file).')
 
@@ -149,6 +154,16 @@ CONTROLLER_PARAMS = (
           '(eq. 7, interval arithmetic).', 0.0, 100.0, unit='1'),
     Param('mass_scale_upper', 1.5, "model 'urdf': upper end of the link-mass box, times the "
           "URDF's masses.", 0.0, 100.0, unit='1'),
+    Param('friction_initial', [0.0], "model 'urdf': initial static-friction estimates "
+          'Fs_hat_i, the last n entries of phi_initial (their column in Y is sgn(qdot_i), '
+          'eq. 6, or its tanh with sign_smoothing); within [friction_lower, friction_upper].'
+          + FRICTION_NOTE, 0.0, 1e4, read_only=True, unit='N m'),
+    Param('friction_lower', [0.0], "model 'urdf': lower end of the Fs box (eq. 7), the last "
+          'n entries of phi_lower.' + FRICTION_NOTE, 0.0, 1e4, unit='N m'),
+    Param('friction_upper', [0.0], "model 'urdf': upper end of the Fs box, the last n "
+          'entries of phi_upper: the friction part of the a-priori torque bound, and the '
+          "range `tune` draws each plant's coulomb_friction from." + FRICTION_NOTE,
+          0.0, 1e4, unit='N m'),
     Param('gravity', 0.0, 'g in the model regressor: along -y in the plane of a planar arm, '
           "along -z of base_link for model 'urdf'; 0: no gravity columns in Y.", 0.0, 100.0,
           read_only=True, unit='m/s^2'),
@@ -171,7 +186,8 @@ CONTROLLER_PARAMS = (
           'one for all), eq. (15); ' + HOLD.format(
               box='phi_j_lower = phi_j_upper = phi_j_initial'),
           0.0, RATE_MAX, unit='m/N', open_lower=True),
-    Param('phi_initial', [0.0, 0.0], 'Initial phi_hat: [theta_1..n (if gravity), Fs_1..n].'
+    Param('phi_initial', [0.0, 0.0], 'Initial phi_hat: [theta_1..n (if gravity), Fs_1..n] '
+          "(model 'urdf': the base gravity parameters, then Fs_1..n if friction is on)."
           + URDF_NOTE.format(scale='initial'), read_only=True,
           unit='N m per Fs entry, kg m per moment (theta) entry'),
     Param('phi_lower', [0.0, 0.0], 'Lower bounds of the phi box, eq. (7).'

@@ -181,25 +181,32 @@ class Task(NamedTuple):
 
 
 def urdf_task(args, setup, paths):
-    """Return the Task of a 'urdf' arm: plants in PyBullet, the YAML's x_d and friction."""
+    """
+    Return the Task of a 'urdf' arm: plants in PyBullet, the YAML's x_d and friction.
+
+    With an Fs box in the controller (friction_upper > 0), the friction plants draw
+    their coulomb_friction in it (urdf_plants.draw); without, they have the sim's.
+    """
     config, plant = setup.config, setup.plant
     if args.family != 'paper':
         raise ConfigError('--family', 'families vary the two-link plants; a urdf arm runs '
                           "the 'paper' family only")
     args.setpoint = config.setpoint.tolist()
-    has = bool(np.any(plant.coulomb_friction) or np.any(plant.viscous_friction))
+    has = bool(np.any(plant.coulomb_friction) or np.any(plant.viscous_friction)
+               or config.model.friction and np.any(urdf_plants.friction_box(config)[1]))
     cases = tuple(dict.fromkeys(has and f for f in CASES[args.friction]))
     bare = setup._replace(plant=replace(plant, coulomb_friction=np.zeros(plant.n),
                                         viscous_friction=np.zeros(plant.n)))
 
     def draw(count, seed, friction):
         return urdf_plants.draw(config, setup if friction else bare, count,
-                                np.random.default_rng(seed))
+                                np.random.default_rng(seed), friction)
     # A URDF plant costs about 2000 two-link plants: held out on the searched cases only.
     return Task(paths, config, config, setup.dt, cases,
                 [draw(per_case(args.plants, cases), args.seed, f) for f in cases],
                 {f: draw(args.holdout, args.seed + HELD_OUT_SEED_OFFSET, f) for f in cases},
-                urdf_plants.nominal_draw(config, setup), 'gravity')
+                urdf_plants.nominal_draw(config, setup),
+                'gravity and friction' if config.model.friction else 'gravity')
 
 
 def two_link_task(args, setup, paths):
