@@ -20,19 +20,23 @@ one Fs column per joint (eq. 6), the bound its friction part, and `tune`'s plant
 their coulomb_friction; config/kuka_iiwa_friction.yaml puts it on the iiwa.
 """
 
+import os
 
 from adaptive_regulator.batch import urdf_plants
 from adaptive_regulator.core.bounds import check_effort_limits, torque_bound_per_joint
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.regulator import control, Estimates
+from adaptive_regulator.nodes import topics
 from adaptive_regulator.params.build import regulator_from_params
 from adaptive_regulator.params.files import read_table
 from adaptive_regulator.params.schema import CONTROLLER_PARAMS, resolve
-from adaptive_regulator.tools.commands import bound
+from adaptive_regulator.tools.commands import bound, tune
+from adaptive_regulator.tools.lib.bag_trace import load_trace, read_topics
+from adaptive_regulator.tools.lib.dds_run import run_demo
 from adaptive_regulator.tools.lib.run_figures import summarize
 from adaptive_regulator.tools.lib.scenario import _node_section, load_regulator, load_scenario
 from adaptive_regulator.tools.lib.true_plant import true_terms
-from conftest import pybullet_loop, scenario_arm
+from conftest import assert_same_loop, LOOP_KEYS, pybullet_loop, scenario_arm, scenario_loop
 import numpy as np
 import pybullet
 import pytest
@@ -259,3 +263,50 @@ def test_without_the_fs_box_the_iiwa_stops_in_the_dead_band():
     assert rest.mean() > 0.5 and np.all(beyond[rest] <= np.broadcast_to(FS, rest.shape)[rest]
                                         + 1e-6)
     assert np.all(np.abs(beyond[~rest] - np.broadcast_to(FS, rest.shape)[~rest]) < 0.02)
+
+
+DDS_SPAN = 5.0      # [s]: the loop above is below 1 mm from 3.6 s
+
+
+@pytest.mark.dds
+def test_the_iiwa_with_static_friction_settles_over_dds(ros_env, tmp_path):
+    """
+    Over DDS, both nodes on the two files: the loop above for 0.3 s, then below 1 mm.
+
+    Sample by sample only at first: a joint the plant's stiction holds reads a velocity
+    of about 1e-16 rad/s of either sign, and sgn(qdot) turns that rounding into a jump of
+    Fs_hat_i in the torque (measured 2026-12-19: the first difference above 1e-9 at
+    0.458 s, 0.08 N m on joint 5; 1.5e-3 rad at most over 5 s), where the friction-free
+    run of test_urdf_loop stays within 3e-13.  The Fs estimates move inside their box
+    and every command is within the bound with its friction part.
+    """
+    bag = run_demo([IIWA, FRICTION], DDS_SPAN, tmp_path, int(os.environ['ROS_DOMAIN_ID']),
+                   timeout=300)
+    setup = load_scenario(IIWA, FRICTION)
+    config = setup.config
+    trace = load_trace(bag, config, setup.plant)
+    assert trace['samples_dropped'] == 0
+    alone = scenario_loop(IIWA, FRICTION, duration=DDS_SPAN)
+    first = {key: value[:300] for key, value in trace.items() if key in LOOP_KEYS + ('t',)}
+    assert_same_loop(first, {key: value[:300] for key, value in alone.items()})
+    summary = summarize(trace, config)
+    assert summary['final_error_norm'] < 1e-3 and summary['estimates_in_bounds']
+    fs_hat = trace['phi_hat'][:, -7:]
+    assert np.all((0.0 <= fs_hat) & (fs_hat <= 3.0)) and fs_hat[-1, :4].min() > 0.3
+    commands = np.array([m.data for _, m in read_topics(bag)[topics.COMMANDS]])
+    assert np.all(np.abs(commands) <= torque_bound_per_joint(config))
+
+
+def test_tune_runs_the_iiwa_with_friction(tmp_path, monkeypatch):
+    """`tune` on both files: the friction case searched, tuned.yaml keeps the Fs box."""
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    assert tune.main([IIWA, FRICTION, '--plants', '1', '--holdout', '1', '--duration', '1.05',
+                      '--trials', '2', '--friction', 'both']) == 0
+    folder = next(p for p in tmp_path.iterdir() if p.is_dir())
+    tuned = load_scenario(str(folder / 'tuned.yaml')).config
+    assert tuned.model.p == 19 and len(tuned.gamma_dynamic) == 19
+    np.testing.assert_array_equal(tuned.phi_box.upper[-7:], np.full(7, 3.0))
+    assert np.all(torque_bound_per_joint(tuned) <= tuned.effort_limits)
+    text = (folder / 'tune.md').read_text()
+    assert '| tuned, friction |' in text and '| tuned, friction-free |' in text
+    assert 'gravity and friction estimate at its initial guess' in text
