@@ -4,8 +4,8 @@
 # 'pybullet_data/...' paths are read inside the installed pybullet_data package.
 # Units are SI (docs/parameters.md).  To tune, change first kp and kv (the torque bound
 # must stay under effort_limits: `bound config/kuka_iiwa.yaml`), then epsilon and the
-# Gammas (docs/urdf_arms.md).  The phi box of a urdf model comes from the mass scales
-# and the phi_J box: phi_initial, phi_lower and phi_upper are refused here.
+# Gammas (docs/urdf_arms.md).  The phi box of a urdf model comes from the mass scales,
+# the phi_J box and the friction box: phi_initial, phi_lower and phi_upper are refused here.
 regulator:
   ros__parameters:
     joints: [lbr_iiwa_joint_1, lbr_iiwa_joint_2, lbr_iiwa_joint_3, lbr_iiwa_joint_4,
@@ -26,6 +26,11 @@ regulator:
     mass_scale_initial: 0.8         # link masses start 20% light (times the URDF's)
     mass_scale_lower: 0.7
     mass_scale_upper: 1.3
+    # Static friction Fs [N m] per joint, one value for all: [0.0] everywhere is friction
+    # off (phi has no Fs entries).  kuka_iiwa_friction.yaml turns it on (docs/urdf_arms.md).
+    friction_initial: [0.0]         # [N m]
+    friction_lower: [0.0]           # [N m]
+    friction_upper: [0.0]           # [N m]
     # The point [m] the true arm reaches at q = [0.3, 0.7, 0, -1.2, 0, 0.7, 0].
     setpoint: [0.709, 0.219, 0.397]
     # Gains [N], chosen by simulation (docs/urdf_arms.md): kp sets the
@@ -47,6 +52,8 @@ sim:
     gravity: 9.81                   # [m/s^2]
     initial_positions: [0.0, 0.3, 0.0, -0.6, 0.0, 0.4, 0.0]    # [rad]
     initial_velocities: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]    # [rad/s]
-    coulomb_friction: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]      # [N m]
+    # [N m] per joint; the controller adapts it only with a friction box above (tune
+    # draws it in that box)
+    coulomb_friction: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     viscous_friction: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]      # [N m s/rad]
     time_step: 0.001                # [s]

@@ -222,11 +222,13 @@ def test_tune_draws_the_coulomb_friction_in_the_fs_box(setup):
 
 def test_the_iiwa_with_static_friction_adapts_fs_and_settles(setup):
     """
-    PyBullet stiction [2, 2, 1.5, 1.5, 0.5, 0.5, 0.2] N m: below 1 mm, Fs_hat inside [0, 3].
+    Stiction [2, 2, 1.5, 1.5, 0.5, 0.5, 0.2] N m in PyBullet: below 1 mm, Fs_hat in [0, 3].
 
-    Measured with this loop over 15 s (2026-12-19): below 1 mm from 3.6 s,
-    5 um at 8 s; Fs_hat ends near [1.6, 2.1, 1.14, 0.63, 0.085, 0.037, 0] N m.  The same
-    plant with the friction box off stops 34.5 mm short (the next test).
+    Measured with this loop over 15 s (2026-12-23): below 1 mm from 3.6 s, 5 um at 8 s;
+    Fs_hat ends near [1.6, 2.1, 1.14, 0.63, 0.085, 0.037, 0] N m.  A joint the stiction
+    holds reads about 1e-16 rad/s of either sign, and sgn of it dithers the Fs term
+    (docs/urdf_arms.md); the same plant with the friction box off stops 34 mm short (the
+    next test).
     """
     config = setup.config
     trace = pybullet_loop(scenario_arm(setup), config, setup.estimates, setup.dt, 5001)
@@ -245,7 +247,7 @@ def test_without_the_fs_box_the_iiwa_stops_in_the_dead_band():
     Friction off in the controller, on in the plant: the arm stops short (docs/design.md).
 
     A joint stays at rest only while the friction holds the torque beyond gravity,
-    |tau_i - G_i(q)| <= Fs_i, and slides only at that level.  Measured (2026-12-19): 34.2
+    |tau_i - G_i(q)| <= Fs_i, and slides only at that level.  Measured (2026-12-23): 34.2
     to 34.4 mm from 2 s to 6 s; joints 2 and 4 creep at a few mrad/s with |tau_i - G_i|
     at their Fs (2.0 and 1.5 N m), the others at rest.
     """
@@ -275,7 +277,7 @@ def test_the_iiwa_with_static_friction_settles_over_dds(ros_env, tmp_path):
 
     Sample by sample only at first: a joint the plant's stiction holds reads a velocity
     of about 1e-16 rad/s of either sign, and sgn(qdot) turns that rounding into a jump of
-    Fs_hat_i in the torque (measured 2026-12-19: the first difference above 1e-9 at
+    Fs_hat_i in the torque (measured 2026-12-23: the first difference above 1e-9 at
     0.458 s, 0.08 N m on joint 5; 1.5e-3 rad at most over 5 s), where the friction-free
     run of test_urdf_loop stays within 3e-13.  The Fs estimates move inside their box
     and every command is within the bound with its friction part.
