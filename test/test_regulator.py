@@ -26,6 +26,7 @@ import pytest
 
 PAPER = 'config/paper_two_link.yaml'
 IIWA = 'config/kuka_iiwa.yaml'
+IIWA_FRICTION = 'config/kuka_iiwa_friction.yaml'
 BOX_KEYS = ('phi_lower', 'phi_upper', 'phi_j_lower', 'phi_j_upper')
 
 
@@ -96,14 +97,22 @@ def _rotated():
     return config, est, boxes
 
 
-def _iiwa():
+def _iiwa(*more):
     """Return the KUKA iiwa URDF model: 12 gravity parameters and 6 kinematic ones."""
-    config, est = load_regulator(IIWA)[:2]
+    config, est = load_regulator(IIWA, *more)[:2]
     # model 'urdf' derives the phi box from the mass scales (params/build.py): taken as built.
     return config, est, {'phi_lower': config.phi_box.lower.copy(),
                          'phi_upper': config.phi_box.upper.copy(),
                          **{key: np.array(load_sections(IIWA)['regulator'][key])
                             for key in ('phi_j_lower', 'phi_j_upper')}}
+
+
+def _iiwa_friction():
+    """Return the iiwa with the Fs box [0, 3] N m of kuka_iiwa_friction.yaml: 12 + 7 in phi."""
+    config, est, boxes = _iiwa(IIWA_FRICTION)
+    assert config.model.p == 19
+    np.testing.assert_array_equal(boxes['phi_upper'][-7:], np.full(7, 3.0))
+    return config, est, boxes
 
 
 def adversarial_measurements(rng, config, steps):
@@ -134,8 +143,8 @@ def adversarial_measurements(rng, config, steps):
                    rng.normal(size=m), rng.choice([0.0, 1e-3]))
 
 
-@pytest.mark.parametrize('scenario', [_paper, _rotated, _iiwa],
-                         ids=['two_link_paper', 'rotated3g', 'iiwa_urdf'])
+@pytest.mark.parametrize('scenario', [_paper, _rotated, _iiwa, _iiwa_friction],
+                         ids=['two_link_paper', 'rotated3g', 'iiwa_urdf', 'iiwa_urdf_friction'])
 def test_the_adaptation_keeps_the_estimates_in_their_boxes_whatever_the_measurements(scenario):
     """
     Drive step() (what the node runs) with adversarial measurements; check every estimate.

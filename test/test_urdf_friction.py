@@ -27,6 +27,7 @@ from adaptive_regulator.core.bounds import check_effort_limits, torque_bound_per
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.regulator import control, Estimates
 from adaptive_regulator.nodes import topics
+from adaptive_regulator.nodes.regulator_node import RegulatorNode
 from adaptive_regulator.params.build import regulator_from_params
 from adaptive_regulator.params.files import read_table
 from adaptive_regulator.params.schema import CONTROLLER_PARAMS, resolve
@@ -40,6 +41,8 @@ from conftest import assert_same_loop, LOOP_KEYS, pybullet_loop, scenario_arm, s
 import numpy as np
 import pybullet
 import pytest
+import rclpy
+from rclpy.parameter import Parameter
 
 IIWA = 'config/kuka_iiwa.yaml'
 FRICTION = 'config/kuka_iiwa_friction.yaml'
@@ -312,3 +315,26 @@ def test_tune_runs_the_iiwa_with_friction(tmp_path, monkeypatch):
     text = (folder / 'tune.md').read_text()
     assert '| tuned, friction |' in text and '| tuned, friction-free |' in text
     assert 'gravity and friction estimate at its initial guess' in text
+
+
+def test_the_node_refuses_an_fs_box_update_that_drops_its_estimates(ros_env):
+    """In the node: the Fs box may move while it holds Fs_hat; the bound follows it."""
+    rclpy.init()
+    try:
+        node = RegulatorNode(cli_args=['--ros-args', '--params-file', IIWA,
+                                       '--params-file', FRICTION])
+        est = node._reg.estimates
+        moved = est.phi_hat.copy()
+        moved[-7:] = 2.5
+        node._reg.estimates = Estimates(moved, est.phi_j_hat)
+        bound_before = node._bound.copy()
+        for value, reason in (([2.0], "friction_upper: the controller's current phi_hat"),
+                              ([0.0], 'friction_upper: phi would change from 19 to 12')):
+            result = node.set_parameters([Parameter('friction_upper', value=value)])[0]
+            assert not result.successful and result.reason.startswith(reason)
+        np.testing.assert_array_equal(node._bound, bound_before)
+        assert node.set_parameters([Parameter('friction_upper', value=[2.8])])[0].successful
+        np.testing.assert_allclose(node._bound, bound_before - 0.2)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
