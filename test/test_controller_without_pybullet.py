@@ -24,6 +24,7 @@ from adaptive_regulator.tools.commands import lifecycle
 from adaptive_regulator.tools.lib.scenario import load_scenario
 from conftest import wait_for
 from geometry_msgs.msg import PoseStamped
+from lifecycle_msgs.srv import GetState
 import numpy as np
 import pytest
 import rclpy
@@ -60,6 +61,11 @@ def probe(ros_env):
 def test_controller_comes_up_active_and_commands_the_law_without_pybullet(processes, probe):
     node, executor = probe
     controller = processes.python('-c', CONTROLLER)
+    # Discovery first, with the start-up's own deadline: lifecycle's 10 s for a service to
+    # appear is a user's wait, shorter than a start-up on a loaded machine.
+    client = node.create_client(GetState, '/regulator/get_state')
+    assert client.wait_for_service(timeout_sec=60.0) or controller.poll() is not None, \
+        'the controller did not come up within 60 s'
     code, state = lifecycle.run(node, executor, '/regulator', 'get')
     assert (code, state) == (0, 'active [3]'), \
         f'{state}\n{controller.stdout.read() if controller.poll() is not None else ""}'

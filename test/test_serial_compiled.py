@@ -166,6 +166,30 @@ def test_the_closed_loop_is_the_pybullet_engines(iiwa):
         np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-9)
 
 
+def test_each_plants_drawn_static_friction_is_the_one_pybullet_gets():
+    """
+    With the Fs box of kuka_iiwa_friction.yaml, serial and pybullet agree plant by plant.
+
+    The file's sim section uses 'stiction', which the serial engine lacks: the default
+    engine is then pybullet, and the comparison runs with the 'sign' model.
+    """
+    setup = load_scenario(IIWA, 'config/kuka_iiwa_friction.yaml')
+    d = draw(setup.config, setup, 2, np.random.default_rng(8))
+    assert check_engine(None, d.plants) == 'pybullet'
+    with pytest.raises(ConfigError, match="^friction_model: the serial engine has no 'stiction'"):
+        simulate(setup.config, d, setup.dt, 3, 'serial')
+    d = Draw(replace(d.plants, friction=replace(d.plants.friction, friction_model='sign')),
+             d.estimates, d.q0)
+    assert check_engine(None, d.plants) == 'serial'
+    assert d.plants.coulomb.shape == (2, 7) and np.ptp(d.plants.coulomb, axis=0).min() > 0
+    ours = astuple(simulate(setup.config, d, setup.dt, 1001, 'serial'))
+    theirs = astuple(simulate(setup.config, d, setup.dt, 1001, 'pybullet'))
+    np.testing.assert_array_equal(ours[1], theirs[1])
+    for a, b in ((ours[0], theirs[0]), (ours[2], theirs[2]), (ours[4].phi_hat, theirs[4].phi_hat)):
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-9)
+    assert np.abs(ours[4].phi_hat[:, -7:] - d.estimates.phi_hat[:, -7:]).max() > 1e-3
+
+
 def test_a_non_finite_plant_is_marked_and_the_split_does_not_matter(iiwa):
     """A NaN start and a massless arm are non-finite; the others run as they would alone."""
     config = with_friction(iiwa)

@@ -85,7 +85,7 @@ class Chain(NamedTuple):
     com: np.ndarray
     inertia: np.ndarray
     gravity: np.ndarray         # (3,) the plant's gravity in the base frame
-    coulomb: np.ndarray         # (n,) F_s
+    coulomb: np.ndarray         # (N, n) F_s of each plant
     viscous: np.ndarray         # (n,) F_v
     damping: np.ndarray         # (n,) the URDF's <dynamics damping>, which PyBullet applies
     smoothing: float            # v_s of the 'tanh' model, 0 for 'sign'
@@ -157,6 +157,11 @@ def _root_pose(robot, base_link):
     return pose
 
 
+def supports(plants):
+    """Return whether the engine can run ``plants``: all but the 'stiction' friction model."""
+    return plants.friction.friction_model != 'stiction'
+
+
 def chain_arrays(model, plants):
     """
     Return the Chain of ``plants`` (urdf_plants.UrdfPlants) under the UrdfArm ``model``.
@@ -168,9 +173,12 @@ def chain_arrays(model, plants):
     import yourdfpy
     from ..params.build import urdf_file
     friction = plants.friction
-    if friction.friction_model == 'stiction':
+    if not supports(plants):
         raise ConfigError('friction_model', "the serial engine has no 'stiction' model; "
                           "use 'sign' or 'tanh' (or --engine pybullet)")
+    # Each plant's F_s: drawn in the controller's Fs box, or the sim section's for all.
+    coulomb = np.broadcast_to(friction.coulomb_friction, (len(plants), model.n)) \
+        if plants.coulomb is None else plants.coulomb
     robot = yourdfpy.URDF.load(urdf_file(plants.urdf_path), load_meshes=False,
                                build_scene_graph=False, load_collision_meshes=False).robot
     layout = model.layout()
@@ -207,7 +215,7 @@ def chain_arrays(model, plants):
     return Chain(f(layout['joint'], dtype=np.int64), f(layout['origin_rot']),
                  f(layout['origin_k1']), f(layout['origin_k2']), f(layout['axes']),
                  f(layout['child_frame'], dtype=np.int64), f(trans), mass, com, inertia,
-                 gravity, f(friction.coulomb_friction, dtype=float),
+                 gravity, f(coulomb, dtype=float),
                  f(friction.viscous_friction, dtype=float), np.array(damping, dtype=float),
                  float(smoothing), f(limits),
                  f(rc @ root[:3, :3]), f(rc @ root[:3, 3]))
@@ -531,12 +539,12 @@ def _dynamics(ch, p, rot, pos, z, w, qdot, u, qddot, body, force, comp, mm):
 
 
 @numba.njit(cache=True, fastmath=FAST)
-def _applied(ch, tau, qdot, u):   # pragma: no cover (compiled)
+def _applied(ch, p, tau, qdot, u):   # pragma: no cover (compiled)
     """Set u to tau saturated at the effort limits, minus F_s sgn(qdot) + F_v qdot + d qdot."""
     for i in range(tau.shape[0]):
         lim = ch.limits[i]
         sgn = _tanh(qdot[i] / ch.smoothing) if ch.smoothing > 0.0 else np.sign(qdot[i])
-        u[i] = (_clip(tau[i], -lim, lim) - (ch.coulomb[i] * sgn + ch.viscous[i] * qdot[i])) \
+        u[i] = (_clip(tau[i], -lim, lim) - (ch.coulomb[p, i] * sgn + ch.viscous[i] * qdot[i])) \
             - ch.damping[i] * qdot[i]
 
 
@@ -623,7 +631,7 @@ def _kernel(ch, lw, xd, q0, phi0, phij0, dt, steps, tol):   # pragma: no cover (
             if not (np.isfinite(err2) and _finite(tau)):
                 ok = False
                 break
-            _applied(ch, tau, qdot, sc.u)
+            _applied(ch, pl, tau, qdot, sc.u)
             _dynamics(ch, pl, sc.rot, sc.pos, sc.z, sc.w, qdot, sc.u, sc.qddot, sc.body,
                       sc.force, sc.comp, sc.mm)
             _advance(q, qdot, sc.qddot, sin, cos, dt, k)
@@ -649,7 +657,7 @@ def _plant_kernel(ch, q0, qdot0, torques, dt):   # pragma: no cover (compiled)
         for k in range(steps):
             _kinematics(ch, pl, sin, cos, sc.rot, sc.pos)
             _axes(ch, sc.rot, sc.pos, sc.z, sc.w)
-            _applied(ch, torques[pl, k], qdot, sc.u)
+            _applied(ch, pl, torques[pl, k], qdot, sc.u)
             _dynamics(ch, pl, sc.rot, sc.pos, sc.z, sc.w, qdot, sc.u, sc.qddot, sc.body,
                       sc.force, sc.comp, sc.mm)
             _advance(q, qdot, sc.qddot, sin, cos, dt, k)
@@ -700,7 +708,7 @@ def _tiny():
     idx = np.zeros(1, dtype=np.int64)
     ch = Chain(idx, eye.copy(), k, k @ k, np.array([[0.0, 0.0, 1.0]]), idx + 1, trans,
                np.array([[0.0, 1.0]]), np.zeros((1, 2, 3)), np.tile(0.1 * np.eye(3), (1, 2, 1, 1)),
-               np.array([0.0, -9.81, 0.0]), one, one, one, 0.0, one * np.inf, np.eye(3),
+               np.array([0.0, -9.81, 0.0]), one[None], one, one, 0.0, one * np.inf, np.eye(3),
                np.zeros(3))
     terms = np.array([[0, 1, 0, 0]])
     lw = Law(terms, one.copy(), terms.copy(), 9.81, True, np.eye(3), np.ones(3), one.copy(), 1.0,

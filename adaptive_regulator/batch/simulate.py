@@ -57,10 +57,14 @@ def check_engine(engine, plants, controller=DixonRegulator):
     Return the engine to use (None: the default); ConfigError('--engine') if it cannot run.
 
     The compiled kernels have the DixonRegulator law built in; any other controller
-    (a baseline) runs in a Python engine.
+    (a baseline), and URDF plants with the 'stiction' friction model, run by default
+    in a Python engine.
     """
     supported = engines(plants)
-    engine = engine or (supported[0] if controller is DixonRegulator else supported[-1])
+    if engine is None:
+        fits = controller is DixonRegulator and (not isinstance(plants, UrdfPlants) or
+                                                 serial_compiled.supports(plants))
+        engine = supported[0] if fits else supported[-1]
     if engine not in supported:
         raise ConfigError('--engine', f'{type(plants).__name__} plants run in '
                           f'{" or ".join(supported)}, not {engine}')

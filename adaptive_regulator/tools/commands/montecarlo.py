@@ -27,7 +27,8 @@ camera, a bent tool, a wide length box, x_d across the workspace; default
 'paper', the YAML's boxes).  For a URDF arm (model 'urdf') by default in the
 'serial' engine, ``--engine pybullet`` in PyBullet with regulator.step; the
 plants vary the link masses by the mass scale and the phi_J lengths in their
-box (batch/urdf_plants.py), x_d is the YAML's, the friction the sim section's.
+box, and with the controller's Fs box each joint's static friction in it
+(batch/urdf_plants.py); x_d is the YAML's.
 Every torque sample is checked against the controller's a-priori bound; the
 command exits with status 1 if one exceeds it.  A NaN or Inf anywhere in a
 plant's trace makes that plant a counted failure: it never counts as settled,
@@ -39,7 +40,6 @@ Exit status 2: a bad input (the message names the parameter).
 import argparse
 import contextlib
 import csv
-from dataclasses import replace
 import json
 import sys
 import time
@@ -50,13 +50,12 @@ from ..lib.runs import new_run_dir
 from ..lib.scenario import load_scenario
 from ...batch import families, two_link, urdf_plants
 from ...batch.convergence import settle_times, steps_of
-from ...batch.draws import BatchResult, Draw
+from ...batch.draws import BatchResult
 from ...batch.figures import BoundExceeded, check_bound, report
 from ...batch.simulate import COMPILED, ENGINES, simulate
 from ...batch.workers import pool
 from ...core.bounds import torque_bound_per_joint
 from ...core.errors import ConfigError
-from ...core.plant import JointFriction
 
 
 def parser():
@@ -109,11 +108,8 @@ def urdf_build(setup, args):
         raise ConfigError('--setpoint' if args.setpoint is not None else '--family',
                           "applies to the two-link arm only; a urdf arm keeps the YAML's "
                           'setpoint and boxes')
-    draw = urdf_plants.draw(setup.config, setup, args.plants, np.random.default_rng(args.seed))
-    if args.friction == 'off':
-        none = np.zeros(setup.config.model.n)
-        draw = Draw(replace(draw.plants, friction=JointFriction(none, none)), draw.estimates,
-                    draw.q0)
+    draw = urdf_plants.draw(setup.config, setup, args.plants, np.random.default_rng(args.seed),
+                            args.friction == 'on')
     return setup.config, draw, setup.dt, 1.0
 def run(config, draw, dt, args, executor):
     """Simulate the draw in chunks of --chunk plants; return (result, settle, worst)."""
@@ -138,6 +134,9 @@ def write_plants(path, config, draw, result, settle):
         truth = [plants.mass_scale, plants.phi_j]
         columns = [f'mass_scale_{link}' for link in plants.links] + \
             [f'true_{name}' for name in plants.phi_j_names]
+        if plants.coulomb is not None:          # drawn in the controller's Fs box
+            truth.append(plants.coulomb)
+            columns += [f'Fs{i + 1}' for i in range(n)]
     else:
         truth = [plants.lengths, plants.masses, plants.coulomb_friction]
         columns = ['L1', 'L2', 'm1', 'm2', 'Fs1', 'Fs2']
