@@ -14,8 +14,6 @@
 
 """URDF plants for `tune`: the draw, the PyBullet loop against the node's law, executors."""
 
-from concurrent.futures import ProcessPoolExecutor
-
 from adaptive_regulator.batch import urdf_plants, workers
 from adaptive_regulator.batch.draws import Draw
 from adaptive_regulator.batch.simulate import Piece, run_piece, simulate
@@ -102,7 +100,7 @@ def test_the_nominal_plant_runs_the_nodes_loop(iiwa):
     errors, peak, end = by_hand(iiwa, 300)
     assert errors[-1] < errors[0] - 0.01          # the arm moved towards x_d
     for steps in (1, 120, 300):
-        out = simulate(config, both, iiwa.dt, steps)
+        out = simulate(config, both, iiwa.dt, steps, 'pybullet')
         assert out.finite.all()
         np.testing.assert_allclose(out.final[0], errors[steps - 1], rtol=0, atol=1e-12)
         assert out.last_above[0] == steps - 1              # still above 1 mm
@@ -114,14 +112,14 @@ def test_the_nominal_plant_runs_the_nodes_loop(iiwa):
 def test_a_nan_is_a_counted_failure_that_spares_the_other_plants(iiwa):
     config = iiwa.config
     draw = urdf_plants.draw(config, iiwa, 2, np.random.default_rng(2))
-    alone = simulate(config, draw.take(slice(1, 2)), iiwa.dt, 50)
+    alone = simulate(config, draw.take(slice(1, 2)), iiwa.dt, 50, 'pybullet')
     q0 = draw.q0.copy()
     q0[0, 3] = np.nan
     bad = Draw(draw.plants, draw.estimates, q0)
-    out = simulate(config, bad, iiwa.dt, 50)
+    out = simulate(config, bad, iiwa.dt, 50, 'pybullet')
     assert out.finite.tolist() == [False, True]
     assert out.final[1] == alone.final[0] and out.last_above[1] == alone.last_above[0]
-    with ProcessPoolExecutor(1) as pool:
+    with workers.pool(workers=1) as pool:      # evaluate's default engine: serial
         figures = evaluate(config, bad, iiwa.dt, 0.05, pool)
     assert figures['nonfinite'] == 1 and np.isnan(figures['settle'][0])
     assert figures['converged'] == 0.0 and np.all(np.isfinite(figures['worst_peak_over_bound']))
@@ -131,8 +129,8 @@ def test_executor_chunks_equal_the_in_process_run(iiwa):
     config = iiwa.config
     draw = urdf_plants.draw(config, iiwa, 5, np.random.default_rng(7))
     steps = 101
-    local = simulate(config, draw, iiwa.dt, steps)
-    with ProcessPoolExecutor(2) as pool:        # pieces of 2, 2 and 1 plants
+    local = simulate(config, draw, iiwa.dt, steps, 'pybullet')
+    with workers.pool(workers=2) as pool:       # pieces of 2, 2 and 1 plants
         pieces = [Piece('pybullet', config, draw.take(sl), iiwa.dt, steps, DixonRegulator,
                         True) for sl in (slice(0, 2), slice(2, 4), slice(4, 5))]
         mapped = list(pool.map(run_piece, pieces))
