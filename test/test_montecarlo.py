@@ -195,9 +195,9 @@ def test_command_exits_1_and_names_the_nonfinite_plants(tmp_path, monkeypatch, c
 IIWA = 'config/kuka_iiwa.yaml'
 
 
-def test_a_urdf_arm_runs_in_the_serial_engine_and_reports_each_plants_truth(tmp_path,
-                                                                           monkeypatch):
-    """montecarlo on the iiwa: the draw of urdf_plants with the seed, simulated as simulate does."""
+def test_a_urdf_arm_runs_in_the_serial_engine_and_reports_each_plants_truth(
+        tmp_path, monkeypatch):
+    """On the iiwa: urdf_plants' draw of the seed, simulated as simulate does, plant by plant."""
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
     assert montecarlo.main([IIWA, '--plants', '5', '--duration', '0.3', '--seed', '4',
                             '--chunk', '3', '--workers', '1']) == 0
@@ -210,8 +210,8 @@ def test_a_urdf_arm_runs_in_the_serial_engine_and_reports_each_plants_truth(tmp_
     result = simulate(setup.config, draw, setup.dt, round(0.3 / setup.dt) + 1, 'serial')
     np.testing.assert_array_equal(rows['final_error_m'], result.final)
     header = (folder / 'plants.csv').read_text().split('\n', 1)[0].split(',')
-    assert header[7:7 + draw.plants.phi_j.shape[1]] == [f'true_{name}' for name
-                                                         in draw.plants.phi_j_names]
+    names = [f'true_{name}' for name in draw.plants.phi_j_names]
+    assert header[7:7 + draw.plants.phi_j.shape[1]] == names
     truth = np.genfromtxt(folder / 'plants.csv', delimiter=',', skip_header=1)
     np.testing.assert_array_equal(truth[:, :7], draw.plants.mass_scale)
     np.testing.assert_array_equal(truth[:, 7:7 + draw.plants.phi_j.shape[1]], draw.plants.phi_j)

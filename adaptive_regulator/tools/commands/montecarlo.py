@@ -111,6 +111,8 @@ def urdf_build(setup, args):
     draw = urdf_plants.draw(setup.config, setup, args.plants, np.random.default_rng(args.seed),
                             args.friction == 'on')
     return setup.config, draw, setup.dt, 1.0
+
+
 def run(config, draw, dt, args, executor):
     """Simulate the draw in chunks of --chunk plants; return (result, settle, worst)."""
     steps, bound = steps_of(args.duration, dt), torque_bound_per_joint(config)
