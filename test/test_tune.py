@@ -178,6 +178,9 @@ def test_command_writes_the_run_folder(tmp_path, monkeypatch, capsys):
     config = load_scenario(str(folder / 'tuned.yaml'))[0]
     np.testing.assert_allclose(config.kp, summary['gains']['kp'], rtol=1e-5)
     np.testing.assert_array_equal(config.effort_limits, [450.0, 150.0])
+    # The x_d the plants were drawn with (--setpoint's default), not the YAML's own.
+    np.testing.assert_array_equal(config.setpoint, two_link.SETPOINT)
+    assert load_scenario(PAPER).config.setpoint.tolist() != list(two_link.SETPOINT)
     assert np.all(by_hand({'kp': config.kp, 'kv': config.kv}) <= [450.0, 150.0])
     best = max((r for r in records if r['feasible']), key=lambda r: r['value'])
     np.testing.assert_allclose(summary['gains']['kv'], best['gains']['kv'])

@@ -326,8 +326,13 @@ def write_report(report):
         for kind in kinds] + [
         f'a-priori bound {np.round(after_b.total, 1).tolist()} N m <= effort_limits '
         f'{task.config.effort_limits.tolist()} N m', 'see tune.md beside this file']
-    if families.FAMILIES[args.family].keeps_box:
-        (folder / 'tuned.yaml').write_text(tuned_yaml(task.paths, gains, comments))
+    family = families.FAMILIES[args.family]
+    if family.keeps_box:
+        written = dict(gains)
+        if not (family.setpoints or args.nominal):    # the x_d the gains were tuned for
+            written['setpoint'] = task.drawn.setpoint
+            comments.insert(1, f'setpoint: the search\'s x_d {task.drawn.setpoint.tolist()} m')
+        (folder / 'tuned.yaml').write_text(tuned_yaml(task.paths, written, comments))
     plot(folder / 'tune.png', figs[f'before_{main_kind}'], figs[f'after_{main_kind}'], history)
     summary = {key: {k: v for k, v in fig.items() if k != 'settle'} if fig else None
                for key, fig in figs.items()}
