@@ -331,7 +331,7 @@ def write_report(report):
         written = dict(gains)
         if not (family.setpoints or args.nominal):    # the x_d the gains were tuned for
             written['setpoint'] = task.drawn.setpoint
-            comments.insert(1, f'setpoint: the search\'s x_d {task.drawn.setpoint.tolist()} m')
+            comments.insert(1, f"setpoint: the search's x_d {task.drawn.setpoint.tolist()} m")
         (folder / 'tuned.yaml').write_text(tuned_yaml(task.paths, written, comments))
     plot(folder / 'tune.png', figs[f'before_{main_kind}'], figs[f'after_{main_kind}'], history)
     summary = {key: {k: v for k, v in fig.items() if k != 'settle'} if fig else None
