@@ -55,6 +55,7 @@ setup(
             'verdict = adaptive_regulator.tools.verdict:main',
             'lifecycle = adaptive_regulator.tools.lifecycle:main',
             'soak = adaptive_regulator.tools.soak:main',
+            'view = adaptive_regulator.tools.view:main',
         ],
     },
 )

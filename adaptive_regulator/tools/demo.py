@@ -15,13 +15,14 @@
 """
 The main demo: plant and controller as two processes over DDS, recorded, then analysed.
 
-    demo [--config A.yaml [B.yaml ...]] [--duration S]
+    demo [--config A.yaml [B.yaml ...]] [--duration S] [--view [PORT]]
 
 Runs on a private ROS_DOMAIN_ID with localhost-only discovery.  The
 recorder starts first, then the controller, then the plant in lockstep,
 which waits until the controller and the recorder both subscribe.  When the
 plant's simulated duration is over, the bag is read back and the summary,
-trace and plot are written into a new folder under runs/.
+trace and plot are written into a new folder under runs/.  With --view, the
+live view (tools/view.py) serves the run to the Foxglove app from the start.
 """
 
 import argparse
@@ -138,12 +139,14 @@ def _wait_or_kill(child, seconds):
         child.proc.wait()
 
 
-def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, plant_args=()):
+def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, plant_args=(),
+             view=None):
     """
     Run the loop over DDS and record it; return the bag path.
 
     ``plant_args`` are more ``-p name:=value`` arguments of the plant (after the
-    lockstep defaults).  Raises RuntimeError if a process exits before its time
+    lockstep defaults).  ``view``: a port to serve the live view on, before the loop
+    starts (a third reader of /joint_states for the plant to wait for).  Raises RuntimeError if a process exits before its time
     (with its exit code and last log lines; the others are stopped within
     STOP_GRACE + RECORDER_GRACE seconds) or if a step does not happen within its timeout.
     """
@@ -161,6 +164,11 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
         # Every typed topic is subscribed once the description alone is awaited.
         _wait(children, lambda: recorder.said(f'waiting for {topics.ROBOT_DESCRIPTION}'), 60.0,
               "the recorder's start")
+        if view is not None:
+            viewer = Child('view', ['adaptive_regulator.tools.view', '--port', str(view),
+                                    '--config', *configs], env)
+            children.append(viewer)
+            _wait(children, lambda: viewer.said('serving'), 60.0, "the view's server")
         # Every update's ~/state record: the analysis pairs one with each joint state.
         controller = Child('controller', ['adaptive_regulator.nodes.regulator_node',
                                           *ros_args, '-p', 'state_rate:=0.0'], env)
@@ -174,7 +182,8 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
             _wait(children, lambda: recorder.said(f'{topic}: 1 publisher(s) matched'), 60.0,
                   f'a {topic} publisher')
         sim = Child('sim', ['sim_bridge.sim_node', *ros_args, '-p', f'duration:={duration}',
-                            '-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2',
+                            '-p', 'mode:=lockstep',
+                            '-p', f'wait_for_subscribers:={2 if view is None else 3}',
                             *plant_args], env)
         others = list(children)
         children.append(sim)
@@ -216,6 +225,9 @@ def main(argv=None):
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID to use (default: one that no other demo, bench '
                         'or test run here has claimed)')
+    parser.add_argument('--view', type=int, nargs='?', const=8765, metavar='PORT',
+                        help='serve the run live to the Foxglove app on ws://localhost:PORT '
+                        '(default 8765; docs/live_view.md)')
     args = parser.parse_args(argv)
     if args.domain_id is None:
         args.domain_id, _claim = claim_domain()     # held until this process exits
@@ -235,7 +247,7 @@ def main(argv=None):
         if args.rate:
             plant_args += ['-p', f'time_step:={1.0 / args.rate}', '-p', f'pose_rate:={args.rate}']
         bag = run_demo(args.config, args.duration, run, args.domain_id, args.storage,
-                       timeout=60 + 20 * args.duration, plant_args=plant_args)
+                       timeout=60 + 20 * args.duration, plant_args=plant_args, view=args.view)
     except (RuntimeError, subprocess.TimeoutExpired) as err:
         print(f'error: {err}', file=sys.stderr)
         return 1
