@@ -29,6 +29,7 @@ a slow client's oldest messages (BACKLOG) instead of holding anything up.
 
 import argparse
 import io
+import json
 import sys
 import time
 
@@ -58,7 +59,12 @@ FORWARDED = {topics.JOINT_STATES: JointState, topics.POSE: PoseStamped,
              topics.DIAGNOSTICS: DiagnosticArray, topics.MARKERS: MarkerArray,
              topics.PLANT_MARKERS: MarkerArray, topics.ROBOT_DESCRIPTION: String}
 SERVED = {**{t: f'{c.__module__.split(".")[0]}/msg/{c.__name__}' for t, c in FORWARDED.items()},
-          TF: 'tf2_msgs/msg/TFMessage', BOXES: 'std_msgs/msg/Float64MultiArray'}
+          TF: 'tf2_msgs/msg/TFMessage'}
+BOX_NAMES = ('phi_lower', 'phi_upper', 'phi_j_lower', 'phi_j_upper')
+BOX_SCHEMA = {'type': 'object', 'title': 'estimate boxes',
+              'properties': {name: {'type': 'array', 'items': {'type': 'number'}}
+                             for name in BOX_NAMES}}
+BOX_PERIOD = 1.0    # [s] between copies of the boxes: a plot draws them as lines
 BACKLOG = 1024      # messages queued per client; the oldest go first (about 0.25 s of the loop)
 NO_LOOP_AFTER = 5.0     # [s] without a /joint_states publisher: say so, once
 
@@ -118,15 +124,15 @@ def tf_message(transforms, stamp):
 
 
 def boxes_message(config):
-    """Return the CDR bytes of the estimates' boxes: a Float64MultiArray labelled as ~/state."""
-    parts = {'phi_lower': config.phi_box.lower, 'phi_upper': config.phi_box.upper,
-             'phi_j_lower': config.phi_j_box.lower, 'phi_j_upper': config.phi_j_box.upper}
-    labels = [f'{name}_{i}' for name, values in parts.items() for i in range(len(values))]
-    return topics.float64_array_cdr(np.concatenate(list(parts.values())), ','.join(labels))
+    """Return the JSON of the estimates' boxes: {'phi_lower': [...], ...} (BOX_SCHEMA)."""
+    values = (config.phi_box.lower, config.phi_box.upper, config.phi_j_box.lower,
+              config.phi_j_box.upper)
+    return json.dumps({name: np.asarray(v, dtype=float).tolist()
+                       for name, v in zip(BOX_NAMES, values)}).encode()
 
 
 class Latched:
-    """The last message of the topics sent once, for the clients that subscribe later."""
+    """The last message of topics sent once (/robot_description), for later subscribers."""
 
     def __init__(self, channels):
         """Keep messages of ``channels`` ({topic: foxglove.Channel})."""
@@ -156,6 +162,11 @@ class ViewNode(Node):
         self.channels = {topic: foxglove.Channel(topic, schema=schema(msgtype),
                                                  message_encoding='cdr')
                          for topic, msgtype in SERVED.items()}
+        if config is not None:
+            self.channels[BOXES] = foxglove.Channel(BOXES, schema=BOX_SCHEMA,
+                                                    message_encoding='json')
+            self.boxes = boxes_message(config)
+            self.create_timer(BOX_PERIOD, self.publish_boxes)
         self.latched = Latched(self.channels)
         try:
             self.server = foxglove.start_server(name='adaptive_regulator view', host=host,
@@ -164,8 +175,6 @@ class ViewNode(Node):
         except RuntimeError as err:
             raise ValueError(f'cannot serve on {host}:{port} ({err}); is another view or '
                              'foxglove_bridge there? Pass --port with a free one') from None
-        if config is not None:
-            self.latched.keep(BOXES, boxes_message(config))
         for topic, msg_type in FORWARDED.items():
             qos = topics.DESCRIPTION_QOS if topic == topics.ROBOT_DESCRIPTION \
                 else topics.SENSOR_QOS
@@ -204,6 +213,11 @@ class ViewNode(Node):
         positions = dict(zip(state.name, state.position.tolist()))
         channel.log(tf_message(self.frames.transforms(positions), state.header.stamp),
                     log_time=time.time_ns())
+
+    def publish_boxes(self):
+        """Send the boxes again (every BOX_PERIOD s)."""
+        if self.channels[BOXES].has_sinks():
+            self.channels[BOXES].log(self.boxes, log_time=time.time_ns())
 
     def check_loop(self):
         """Say once, after NO_LOOP_AFTER s, that no loop publishes on this domain."""
