@@ -21,8 +21,8 @@ got, decoded by mcap-ros2-support, is what the bag of the same run holds; the
 loop's trace is the run without the view's, sample by sample (lockstep).
 """
 
+import contextlib
 import json
-import os
 from pathlib import Path
 import re
 import socket
@@ -53,7 +53,8 @@ import yaml
 BASE = 'config/paper_two_link.yaml'
 DURATION = 3.0      # [s] simulated, each run
 LAYOUT = Path(__file__).resolve().parents[1] / 'config' / 'foxglove_layout.json'
-SUBPROTOCOL = 'foxglove.websocket.v1'
+# foxglove-sdk 0.30 speaks the protocol's current name only; the app offers both.
+SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 MESSAGE_DATA = 0x01     # the server's binary opcode of a message
 QUIT_AFTER = 200        # messages the quitting client reads before it drops its connection
 SCRIPT_TOPICS = '/studio_script/'   # the outputs of the layout's user scripts
@@ -69,9 +70,11 @@ def free_port():
 class Client:
     """A Foxglove WebSocket client: the handshake, the channels, subscribe to all, read."""
 
-    def __init__(self, port, deadline, receive_buffer=None):
+    def __init__(self, stack, port, deadline, receive_buffer=None):
         """
         Connect once the server accepts, read serverInfo and the advertised channels.
+
+        The connection is closed with ``stack`` (a contextlib.ExitStack).
 
         ``receive_buffer`` [bytes] shrinks the socket's buffer (set before connecting),
         so that a client that stops reading fills it within a few messages.
@@ -87,9 +90,10 @@ class Client:
                 sock.close()
                 assert time.monotonic() < deadline, f'nothing serves on port {port}'
                 time.sleep(0.05)
-        self.ws = connect(f'ws://127.0.0.1:{port}', sock=sock, subprotocols=[SUBPROTOCOL],
-                          max_queue=1 if receive_buffer else 16, open_timeout=30)
-        assert self.ws.subprotocol == SUBPROTOCOL
+        self.ws = stack.enter_context(connect(
+            f'ws://127.0.0.1:{port}', sock=sock, subprotocols=SUBPROTOCOLS,
+            max_queue=1 if receive_buffer else 16, open_timeout=30))
+        assert self.ws.subprotocol == SUBPROTOCOLS[0]
         self.info, self.channels = None, {}     # channel id: advertised channel
         while self.info is None or set(SERVED) - {c['topic'] for c in self.channels.values()}:
             message = json.loads(self.ws.recv(timeout=30))
@@ -146,6 +150,16 @@ def bag_messages(bag):
     return out
 
 
+def plain(value):
+    """Return a decoded message as nested dicts and lists (the decoder's classes have no ==)."""
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    fields = getattr(value, '__slots__', None) or getattr(value, '__dict__', None)
+    if fields is None or isinstance(value, (str, bytes)):
+        return value
+    return {name: plain(getattr(value, name)) for name in fields}
+
+
 def key(topic, message):
     """Return what names one message of ``topic`` in a run: its stamp, or the stamp it answers."""
     if topic == topics.STATE:
@@ -179,19 +193,19 @@ def runs(tmp_path_factory):
         thread = threading.Thread(target=demo)
         thread.start()
         deadline = time.monotonic() + 60
-        reader, quitter = Client(port, deadline), Client(port, deadline)
-        staller = Client(port, deadline, receive_buffer=4096)
-        for client in (reader, quitter, staller):
-            client.subscribe_all()
-        threads = [threading.Thread(target=reader.read),
-                   threading.Thread(target=quitter.read, args=(QUIT_AFTER,))]
-        for each in threads:
-            each.start()
-        threads[1].join()
-        quitter.drop()
-        thread.join()
-        threads[0].join(30)
-        staller.ws.close()
+        with contextlib.ExitStack() as stack:
+            reader, quitter = Client(stack, port, deadline), Client(stack, port, deadline)
+            staller = Client(stack, port, deadline, receive_buffer=4096)
+            for client in (reader, quitter, staller):
+                client.subscribe_all()
+            threads = [threading.Thread(target=reader.read),
+                       threading.Thread(target=quitter.read, args=(QUIT_AFTER,))]
+            for each in threads:
+                each.start()
+            threads[1].join()
+            quitter.drop()
+            thread.join()
+            threads[0].join(30)
     finally:
         lock.close()
     assert 'error' not in result, result.get('error')
@@ -208,14 +222,14 @@ def test_the_reader_gets_what_the_bag_holds(runs):
     assert reader.info['name'] == 'adaptive_regulator view'
     decode = reader.decoders()
     recorded = {topic: {key(topic, m): m for m in messages}
-                for topic, messages in bag_messages(runs['viewed']).items()}
+                for topic, messages in bag_messages(runs['viewed']).items() if topic in SERVED}
     got = {}
     for topic, _, payload in reader.messages:
         got.setdefault(topic, []).append(decode[topic](payload))
     assert set(got) == set(SERVED) | {BOXES}
     for topic in set(SERVED) - {TF}:
         for message in got[topic]:
-            assert recorded[topic][key(topic, message)] == message, topic
+            assert plain(recorded[topic][key(topic, message)]) == plain(message), topic
     # Lockstep, 1 ms steps: most of the states reach the client (best-effort, not all).
     assert len(got[topics.JOINT_STATES]) > 0.5 * len(recorded[topics.JOINT_STATES])
     assert got[BOXES][0] == {'phi_lower': runs['config'].phi_box.lower.tolist(),

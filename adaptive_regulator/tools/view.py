@@ -35,6 +35,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import foxglove
+from foxglove.websocket import ServerListener
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rclpy.node import Node
@@ -131,7 +132,7 @@ def boxes_message(config):
                        for name, v in zip(BOX_NAMES, values)}).encode()
 
 
-class Latched:
+class Latched(ServerListener):
     """The last message of topics sent once (/robot_description), for later subscribers."""
 
     def __init__(self, channels):
@@ -222,7 +223,7 @@ class ViewNode(Node):
     def check_loop(self):
         """Say once, after NO_LOOP_AFTER s, that no loop publishes on this domain."""
         self.destroy_timer(self.waiting)
-        if not self.count_publishers(topics.JOINT_STATES):
+        if self.joint_state is None and not self.count_publishers(topics.JOINT_STATES):
             self.get_logger().warning(
                 f'no loop here: nothing publishes {topics.JOINT_STATES} on this ROS_DOMAIN_ID '
                 f'after {NO_LOOP_AFTER:g} s; start the loop (demo, launch), or start view '
