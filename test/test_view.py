@@ -25,6 +25,7 @@ import contextlib
 import json
 from pathlib import Path
 import re
+import signal
 import socket
 import struct
 import subprocess
@@ -34,8 +35,10 @@ import time
 
 from adaptive_regulator.core.models import build_model
 from adaptive_regulator.nodes import topics
+from adaptive_regulator.nodes.spin import use_profiles
 from adaptive_regulator.tools.analysis import summarize
 from adaptive_regulator.tools.bag_analysis import load_trace
+from adaptive_regulator.tools.bench import CONTROLLER, lockstep
 from adaptive_regulator.tools.demo import RECORDED, run_demo
 from adaptive_regulator.tools.processes import claim_domain, private_env
 from adaptive_regulator.tools.scenario import load_scenario
@@ -45,6 +48,7 @@ from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
+import rclpy
 from scipy.spatial.transform import Rotation
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
@@ -248,8 +252,8 @@ def origins(message):
         parent, tf = local[frame]
         offset, turn = pose(parent)
         r, v = tf.rotation, tf.translation
-        return offset + turn.apply([v.x, v.y, v.z]), turn * Rotation.from_quat([r.x, r.y, r.z,
-                                                                                  r.w])
+        turned = turn * Rotation.from_quat([r.x, r.y, r.z, r.w])
+        return offset + turn.apply([v.x, v.y, v.z]), turned
     return {frame: pose(frame)[0] for frame in local}
 
 
@@ -322,3 +326,47 @@ def test_a_taken_port_is_one_line_naming_the_fix():
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and f'127.0.0.1:{port}' in lines[0] and '--port' in lines[0]
+
+
+PAIRS, SECONDS = 5, 8.0     # interleaved A/B pairs of the bench, simulated seconds each
+
+
+@pytest.mark.stress
+@pytest.mark.dds
+def test_the_view_costs_the_lockstep_loop_under_5_percent(ros_env):
+    """
+    The lockstep real-time factor with the view and a reading client, against without (A/B).
+
+    bench's lockstep stage (plant in this process, the controller as its own), in
+    interleaved pairs; the median of the pairs' ratios must be 0.95 or more.
+    """
+    use_profiles()
+    rclpy.init()
+    rows = []
+    try:
+        for _ in range(PAIRS):
+            without = lockstep(CONTROLLER, SECONDS, ros_env)['rtf']
+            port = free_port()
+            view = subprocess.Popen([sys.executable, '-m', 'adaptive_regulator.tools.view',
+                                     '--port', str(port), '--config', BASE], env=ros_env,
+                                    start_new_session=True)
+            try:
+                with contextlib.ExitStack() as stack:
+                    client = Client(stack, port, time.monotonic() + 60)
+                    client.subscribe_all()
+                    reading = threading.Thread(target=client.read, daemon=True)
+                    reading.start()
+                    viewed = lockstep(CONTROLLER, SECONDS, ros_env)['rtf']
+                    got = len(client.messages)
+            finally:
+                view.send_signal(signal.SIGINT)
+                view.wait(30)
+            rows.append((without, viewed, got))
+            print(f'lockstep RTF without the view {without:.3f}, with it {viewed:.3f} '
+                  f'(ratio {viewed / without:.3f}; the client got {got} messages)', flush=True)
+    finally:
+        rclpy.try_shutdown()
+    ratios = [viewed / without for without, viewed, _ in rows]
+    print(f'median ratio {np.median(ratios):.3f} over {PAIRS} pairs', flush=True)
+    assert all(got > SECONDS * 1000 for *_, got in rows)
+    assert np.median(ratios) >= 0.95

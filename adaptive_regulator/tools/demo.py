@@ -145,10 +145,10 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
     Run the loop over DDS and record it; return the bag path.
 
     ``plant_args`` are more ``-p name:=value`` arguments of the plant (after the
-    lockstep defaults).  ``view``: a port to serve the live view on, before the loop
-    starts (a third reader of /joint_states for the plant to wait for).  Raises RuntimeError if a process exits before its time
-    (with its exit code and last log lines; the others are stopped within
-    STOP_GRACE + RECORDER_GRACE seconds) or if a step does not happen within its timeout.
+    lockstep defaults).  ``view``: a port to serve the live view on (tools/view.py),
+    started before the loop, a third reader of /joint_states for the plant to wait
+    for.  Raises RuntimeError if a process exits before its time (with its exit code
+    and last log lines; the others are stopped within STOP_GRACE + RECORDER_GRACE seconds) or if a step does not happen within its timeout.
     """
     env = private_env(domain_id)
     ros_args = ['--ros-args'] + [a for c in configs for a in ('--params-file', c)]

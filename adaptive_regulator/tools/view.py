@@ -241,7 +241,7 @@ def parse_args(argv):
     parser.add_argument('--port', type=int, default=PORT,
                         help=f'WebSocket port (default: {PORT}; 0: any free one)')
     parser.add_argument('--host', default='127.0.0.1',
-                        help="address to serve on (default: 127.0.0.1; 0.0.0.0 for the app "
+                        help='address to serve on (default: 127.0.0.1; 0.0.0.0 for the app '
                         'on another machine)')
     parser.add_argument('--config', nargs='+', metavar='YAML',
                         help="the loop's parameter files: the task frame, the camera's "
