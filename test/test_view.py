@@ -23,32 +23,31 @@ loop's trace is the run without the view's, sample by sample (lockstep).
 
 import contextlib
 import json
+import os
 from pathlib import Path
 import re
-import signal
 import socket
 import struct
 import subprocess
 import sys
 import threading
 import time
+import types
 
 from adaptive_regulator.core.models import build_model
 from adaptive_regulator.nodes import topics
-from adaptive_regulator.nodes.spin import use_profiles
 from adaptive_regulator.tools.analysis import summarize
 from adaptive_regulator.tools.bag_analysis import load_trace
-from adaptive_regulator.tools.bench import CONTROLLER, lockstep
 from adaptive_regulator.tools.demo import RECORDED, run_demo
 from adaptive_regulator.tools.processes import claim_domain, private_env
 from adaptive_regulator.tools.scenario import load_scenario
-from adaptive_regulator.tools.view import BOXES, SERVED, TF
+from adaptive_regulator.params.build import urdf_file
+from adaptive_regulator.tools.view import BOXES, Frames, SERVED, TF
 from mcap.reader import make_reader
 from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
-import rclpy
 from scipy.spatial.transform import Rotation
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
@@ -278,6 +277,25 @@ def test_the_frames_are_the_true_arm_at_the_joint_states(runs):
             np.testing.assert_allclose(found[f'link{j + 1}'][:2], points[j][:2], atol=1e-12)
 
 
+def test_the_frames_of_a_urdf_arm_are_its_chain():
+    """For the iiwa, the link frames of /tf are where UrdfArm.chain_points puts them."""
+    model = load_scenario('config/kuka_iiwa.yaml').config.model
+    frames = Frames(Path(urdf_file(model.urdf_path)).read_text(), 'world',
+                    model.camera_rotation)
+    rng = np.random.default_rng(1)
+    for q in rng.uniform(-np.pi, np.pi, (5, model.n)):
+        message = types.SimpleNamespace(transforms=[types.SimpleNamespace(
+            child_frame_id=child, header=types.SimpleNamespace(frame_id=parent),
+            transform=types.SimpleNamespace(
+                translation=types.SimpleNamespace(x=v[0], y=v[1], z=v[2]),
+                rotation=types.SimpleNamespace(**dict(zip('xyzw', r.as_quat())))))
+            for parent, child, v, r in frames.transforms(dict(zip(model.joint_names, q)))])
+        found = origins(message)
+        points = model.chain_points(q, model.phi_j_values())
+        for f, link in enumerate(model.link_names):
+            np.testing.assert_allclose(found[link], points[f + 1], rtol=0, atol=1e-12)
+
+
 @pytest.mark.dds
 def test_clients_that_quit_or_stall_leave_the_loop_as_it_was(runs):
     """The run with the view and its three clients is the run without it, sample by sample."""
@@ -331,42 +349,50 @@ def test_a_taken_port_is_one_line_naming_the_fix():
 PAIRS, SECONDS = 5, 8.0     # interleaved A/B pairs of the bench, simulated seconds each
 
 
+def real_time_factor(bag):
+    """Return the run's lockstep real-time factor: joint-state time over the recorder's clock."""
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    stamps = []
+    with open(bag / info['relative_file_paths'][0], 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, _, message, decoded in reader.iter_decoded_messages(topics=[topics.JOINT_STATES]):
+            stamps.append((topics.stamp_ns(decoded.header.stamp), message.log_time))
+    (sim0, wall0), (sim1, wall1) = stamps[0], stamps[-1]
+    return (sim1 - sim0) / (wall1 - wall0)
+
+
 @pytest.mark.stress
 @pytest.mark.dds
-def test_the_view_costs_the_lockstep_loop_under_5_percent(ros_env):
+def test_the_view_costs_the_lockstep_loop_under_5_percent(tmp_path):
     """
-    The lockstep real-time factor with the view and a reading client, against without (A/B).
+    The demo's lockstep real-time factor with the view and a reading client, and without.
 
-    bench's lockstep stage (plant in this process, the controller as its own), in
-    interleaved pairs; the median of the pairs' ratios must be 0.95 or more.
+    Interleaved pairs of demo runs (plant, controller and recorder as processes, as a
+    user runs them), each run's factor from its bag: the median of the pairs' ratios
+    must be 0.95 or more.
     """
-    use_profiles()
-    rclpy.init()
+    domain, lock = claim_domain()
     rows = []
-    try:
-        for _ in range(PAIRS):
-            without = lockstep(CONTROLLER, SECONDS, ros_env)['rtf']
-            port = free_port()
-            view = subprocess.Popen([sys.executable, '-m', 'adaptive_regulator.tools.view',
-                                     '--port', str(port), '--config', BASE], env=ros_env,
-                                    start_new_session=True)
-            try:
-                with contextlib.ExitStack() as stack:
-                    client = Client(stack, port, time.monotonic() + 60)
-                    client.subscribe_all()
-                    reading = threading.Thread(target=client.read, daemon=True)
-                    reading.start()
-                    viewed = lockstep(CONTROLLER, SECONDS, ros_env)['rtf']
-                    got = len(client.messages)
-            finally:
-                view.send_signal(signal.SIGINT)
-                view.wait(30)
-            rows.append((without, viewed, got))
-            print(f'lockstep RTF without the view {without:.3f}, with it {viewed:.3f} '
-                  f'(ratio {viewed / without:.3f}; the client got {got} messages)', flush=True)
-    finally:
-        rclpy.try_shutdown()
+    with lock:
+        for pair in range(PAIRS):
+            without = real_time_factor(run_demo([BASE], SECONDS, tmp_path / f'a{pair}', domain,
+                                                timeout=60 + 10 * SECONDS))
+            port, result = free_port(), {}
+            thread = threading.Thread(target=lambda: result.update(bag=run_demo(
+                [BASE], SECONDS, tmp_path / f'b{pair}', domain, timeout=60 + 10 * SECONDS,
+                view=port)))
+            thread.start()
+            with contextlib.ExitStack() as stack:
+                client = Client(stack, port, time.monotonic() + 60)
+                client.subscribe_all()
+                client.read()
+            thread.join()
+            viewed = real_time_factor(result['bag'])
+            rows.append((without, viewed, len(client.messages)))
+            print(f'lockstep RTF without the view {without:.3f}, with it {viewed:.3f} (ratio '
+                  f'{viewed / without:.3f}; the client got {rows[-1][2]} messages)', flush=True)
     ratios = [viewed / without for without, viewed, _ in rows]
-    print(f'median ratio {np.median(ratios):.3f} over {PAIRS} pairs', flush=True)
+    print(f'median ratio {np.median(ratios):.3f} over {PAIRS} pairs; load average '
+          f'{os.getloadavg()}', flush=True)
     assert all(got > SECONDS * 1000 for *_, got in rows)
     assert np.median(ratios) >= 0.95

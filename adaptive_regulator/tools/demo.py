@@ -148,7 +148,8 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
     lockstep defaults).  ``view``: a port to serve the live view on (tools/view.py),
     started before the loop, a third reader of /joint_states for the plant to wait
     for.  Raises RuntimeError if a process exits before its time (with its exit code
-    and last log lines; the others are stopped within STOP_GRACE + RECORDER_GRACE seconds) or if a step does not happen within its timeout.
+    and last log lines; the others are stopped within STOP_GRACE + RECORDER_GRACE
+    seconds) or if a step does not happen within its timeout.
     """
     env = private_env(domain_id)
     ros_args = ['--ros-args'] + [a for c in configs for a in ('--params-file', c)]

@@ -86,7 +86,7 @@ class Frames:
         children = {joint.child for joint in robot.joints}
         root = next(link.name for link in robot.links if link.name not in children)
         self.fixed = [(frame, root, np.zeros(3), Rotation.from_matrix(rotation))]
-        self.joints = []    # (name, parent, child, origin, axis, kind)
+        self.joints = []    # (name, parent, child, offset, turn, unit axis, type)
         for joint in robot.joints:
             origin = np.eye(4) if joint.origin is None else joint.origin
             offset, turn = origin[:3, 3], Rotation.from_matrix(origin[:3, :3])
