@@ -59,7 +59,7 @@ LAYOUT = Path(__file__).resolve().parents[1] / 'config' / 'foxglove_layout.json'
 # foxglove-sdk 0.30 speaks the protocol's current name only; the app offers both.
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 MESSAGE_DATA = 0x01     # the server's binary opcode of a message
-QUIT_AFTER = 200        # messages the quitting client reads before it drops its connection
+QUIT_AFTER = 5000       # messages the quitter reads before it drops its connection: mid-run
 SCRIPT_TOPICS = '/studio_script/'   # the outputs of the layout's user scripts
 
 
@@ -182,8 +182,8 @@ def runs(tmp_path_factory):
     """Run the demo without the view, then with it and three clients; return what they saw."""
     domain, lock = claim_domain()
     try:
-        plain = run_demo([BASE], DURATION, tmp_path_factory.mktemp('plain'), domain,
-                         timeout=60 + 10 * DURATION)
+        unviewed = run_demo([BASE], DURATION, tmp_path_factory.mktemp('plain'), domain,
+                            timeout=60 + 10 * DURATION)
         port, result = free_port(), {}
 
         def demo():
@@ -213,9 +213,9 @@ def runs(tmp_path_factory):
         lock.close()
     assert 'error' not in result, result.get('error')
     config, _, plant, *_ = load_scenario(BASE)
-    return {'plain': plain, 'viewed': result['bag'], 'config': config, 'plant': plant,
+    return {'plain': unviewed, 'viewed': result['bag'], 'config': config, 'plant': plant,
             'reader': reader, 'quitter': quitter,
-            'traces': [load_trace(bag, config, plant) for bag in (plain, result['bag'])]}
+            'traces': [load_trace(bag, config, plant) for bag in (unviewed, result['bag'])]}
 
 
 @pytest.mark.dds
@@ -300,9 +300,9 @@ def test_the_frames_of_a_urdf_arm_are_its_chain():
 def test_clients_that_quit_or_stall_leave_the_loop_as_it_was(runs):
     """The run with the view and its three clients is the run without it, sample by sample."""
     assert len(runs['quitter'].messages) == QUIT_AFTER
-    plain, viewed = runs['traces']
+    unviewed, viewed = runs['traces']
     for name in ('t', 'q', 'e', 'tau', 'phi_hat', 'phi_j_hat'):
-        np.testing.assert_array_equal(viewed[name], plain[name], err_msg=name)
+        np.testing.assert_array_equal(viewed[name], unviewed[name], err_msg=name)
     first, second = (summarize(trace, runs['config']) for trace in runs['traces'])
     assert first == second
 

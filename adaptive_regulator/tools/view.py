@@ -23,13 +23,15 @@ in-process Foxglove WebSocket server, with each topic's ros2msg schema, so the
 app decodes them as it decodes a bag.  It adds /tf, the link frames that the
 URDF on /robot_description and the joint states give (robot_state_publisher's
 work, on a timer at 30 Hz), and /view/boxes, the estimates' boxes of --config.
-The loop never waits for it: its readers are best-effort, and the server drops
-a slow client's oldest messages (BACKLOG) instead of holding anything up.
+The loop never waits for it: its readers are best-effort, it runs at nice NICE,
+and the server drops a slow client's oldest messages (BACKLOG) instead of
+holding anything up.
 """
 
 import argparse
 import io
 import json
+import os
 import sys
 import time
 
@@ -68,6 +70,7 @@ BOX_SCHEMA = {'type': 'object', 'title': 'estimate boxes',
 BOX_PERIOD = 1.0    # [s] between copies of the boxes: a plot draws them as lines
 BACKLOG = 1024      # messages queued per client; the oldest go first (about 0.25 s of the loop)
 NO_LOOP_AFTER = 5.0     # [s] without a /joint_states publisher: say so, once
+NICE = 10           # the view's scheduling niceness: on a busy machine the loop goes first
 
 
 def schema(msgtype):
@@ -265,6 +268,7 @@ def parse_args(argv):
 def main(args=None):
     """Serve until SIGINT or SIGTERM; return the exit code (2: the port is taken)."""
     kwargs = parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
+    os.nice(NICE)       # before any thread starts (DDS, the server): Linux nices per thread
     return spin_node(lambda: ViewNode(**kwargs), 'view', args)
 
 
