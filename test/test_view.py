@@ -346,7 +346,7 @@ def test_a_taken_port_is_one_line_naming_the_fix():
     assert len(lines) == 1 and f'127.0.0.1:{port}' in lines[0] and '--port' in lines[0]
 
 
-PAIRS, SECONDS = 5, 8.0     # interleaved A/B pairs of the bench, simulated seconds each
+PAIRS, SECONDS = 8, 8.0     # interleaved A/B pairs of the bench, simulated seconds each
 
 
 def real_time_factor(bag):
@@ -392,7 +392,9 @@ def test_the_view_costs_the_lockstep_loop_under_5_percent(tmp_path):
             print(f'lockstep RTF without the view {without:.3f}, with it {viewed:.3f} (ratio '
                   f'{viewed / without:.3f}; the client got {rows[-1][2]} messages)', flush=True)
     ratios = [viewed / without for without, viewed, _ in rows]
-    print(f'median ratio {np.median(ratios):.3f} over {PAIRS} pairs; load average '
-          f'{os.getloadavg()}', flush=True)
+    print(f'ratio median {np.median(ratios):.3f}, quartiles {np.percentile(ratios, 25):.3f} '
+          f'{np.percentile(ratios, 75):.3f} over {PAIRS} pairs; RTF medians without '
+          f'{np.median([r[0] for r in rows]):.3f}, with {np.median([r[1] for r in rows]):.3f}; '
+          f'load average {os.getloadavg()}', flush=True)
     assert all(got > SECONDS * 1000 for *_, got in rows)
     assert np.median(ratios) >= 0.95
