@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The live view (tools/view.py) against a real Foxglove WebSocket client, and the layout.
+The live view (`view`) against a real Foxglove WebSocket client, and the layout.
 
 One demo run without the view and one with it: a client that reads everything,
 one that drops its connection mid-run and one that never reads.  What the reader
@@ -36,13 +36,13 @@ import types
 
 from adaptive_regulator.core.models import build_model
 from adaptive_regulator.nodes import topics
-from adaptive_regulator.tools.analysis import summarize
-from adaptive_regulator.tools.bag_analysis import load_trace
-from adaptive_regulator.tools.demo import RECORDED, run_demo
-from adaptive_regulator.tools.processes import claim_domain, private_env
-from adaptive_regulator.tools.scenario import load_scenario
 from adaptive_regulator.params.build import urdf_file
-from adaptive_regulator.tools.view import BOXES, Frames, SERVED, TF
+from adaptive_regulator.tools.lib.bag_trace import load_trace
+from adaptive_regulator.tools.lib.dds_run import RECORDED, run_demo, VIEW
+from adaptive_regulator.tools.lib.live_view import BOXES, Frames, SERVED, TF
+from adaptive_regulator.tools.lib.processes import claim_domain, private_env
+from adaptive_regulator.tools.lib.run_figures import summarize
+from adaptive_regulator.tools.lib.scenario import load_scenario
 from mcap.reader import make_reader
 from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
@@ -338,9 +338,9 @@ def test_a_taken_port_is_one_line_naming_the_fix():
         taken.bind(('127.0.0.1', 0))
         taken.listen()
         port = taken.getsockname()[1]
-        done = subprocess.run([sys.executable, '-m', 'adaptive_regulator.tools.view', '--port',
-                               str(port)], env=private_env(domain), capture_output=True,
-                              text=True, timeout=60)
+        done = subprocess.run([sys.executable, '-m', *VIEW, '--port', str(port)],
+                              env=private_env(domain), capture_output=True, text=True,
+                              timeout=60)
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and f'127.0.0.1:{port}' in lines[0] and '--port' in lines[0]

@@ -14,6 +14,7 @@
 
 """Declare ROS parameters from the tables in params/schema.py, with descriptors and ranges."""
 
+import math
 import sys
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -21,32 +22,30 @@ from rclpy.exceptions import InvalidParameterTypeException
 import yaml
 
 from ..core.errors import ConfigError
-from ..params.schema import resolve, type_name, unknown_name
+from ..params.schema import resolve, type_advice, type_name, unknown_name
 
 
-def declare_table(node, table):
+def declare_table(node, table, cli_args=None):
     """
     Declare every parameter of ``table`` on ``node``; return {name: value}.
 
-    Scalars with a range get a FloatingPointRange or IntegerRange, so `ros2 param describe`
-    shows it and rclpy rejects out-of-range sets by itself.  Values are then
+    A range becomes a FloatingPointRange or IntegerRange (``describe``), so `ros2 param
+    describe` shows it and rclpy rejects out-of-range scalar sets by itself.  Values are then
     checked once more by ``params.resolve`` (the same check the reference
     simulation applies).  What rclpy alone would let pass raises ConfigError
     naming the parameter, where it was given and the fix: a name that nothing
     declares (the node would run on the default), a value of the wrong type, and
     an empty list (which rcl drops).  Names of '/**' sections are exempt from the
-    first check: they are meant for every node, each taking its own.
+    first check: they are meant for every node, each taking its own.  What the node
+    was given is read from its arguments (the process's and ``cli_args``, as rcl
+    reads them), not from rclpy's internals.
     """
-    sections = file_sections(sys.argv, node.get_name())
-    given = getattr(node, '_parameter_overrides', {})   # rclpy keeps this node's values here
+    argv = sys.argv + list(cli_args or [])
+    sections = file_sections(argv, node.get_name())
+    given = {name: value for _, _, values in sections for name, value in values.items()}
+    given.update(_overrides(argv))
     for p in table:
-        descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only)
-        if p.lower is not None and isinstance(p.default, float):
-            descriptor.floating_point_range = [FloatingPointRange(
-                from_value=float(p.lower), to_value=float(p.upper))]
-        elif p.lower is not None and isinstance(p.default, int):
-            descriptor.integer_range = [IntegerRange(
-                from_value=int(p.lower), to_value=int(p.upper), step=1)]
+        descriptor = describe(p)
         for path, _, values in sections:
             if values.get(p.name) == []:
                 raise ConfigError(p.name, f'an empty list in {path}, which ROS drops (the '
@@ -55,9 +54,10 @@ def declare_table(node, table):
         try:
             node.declare_parameter(p.name, p.default, descriptor)
         except InvalidParameterTypeException:
-            raise ConfigError(p.name, f'expected a {type_name(p.default)}, got '
-                              f'{given[p.name].value!r} {_where(p.name, sections)} (write 1.0, '
-                              'not 1, for a double)') from None
+            value = given.get(p.name)
+            raise ConfigError(p.name, f'expected a {type_name(p.default)}, got {value!r} '
+                              f'{_where(p.name, sections)}{type_advice(value, p.default)}'
+                              ) from None
     shared = {name for _, key, values in sections if key == '/**' for name in values}
     undeclared = sorted(name for name in given if not node.has_parameter(name)
                         and name not in shared and not name.startswith('qos_overrides.'))
@@ -66,6 +66,48 @@ def declare_table(node, table):
         raise ConfigError(err.parameter, f'{err.reason} ({_where(err.parameter, sections)})')
     return resolve(table, plain({p.name: node.get_parameter(p.name).value for p in table}),
                    node.get_name())
+
+
+def describe(p):
+    """
+    Return the ParameterDescriptor of Param ``p``: its range, unit and choices.
+
+    A double or integer range goes on arrays too, where it bounds each element
+    (rclcpp checks arrays so; rclpy checks scalars only, and resolve checks both).
+    An open lower end (> 0) is the next double above it.  Unit, range and choices
+    are also spelled out in additional_constraints.
+    """
+    descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only,
+                                     additional_constraints=constraints(p))
+    sample = p.default[0] if isinstance(p.default, list) else p.default
+    if p.lower is not None and isinstance(sample, float):
+        lower = math.nextafter(p.lower, math.inf) if p.open_lower else float(p.lower)
+        descriptor.floating_point_range = [FloatingPointRange(from_value=lower,
+                                                              to_value=float(p.upper))]
+    elif p.lower is not None and isinstance(sample, int):
+        descriptor.integer_range = [IntegerRange(
+            from_value=int(p.lower) + int(p.open_lower), to_value=int(p.upper), step=1)]
+    return descriptor
+
+
+def constraints(p):
+    """Return 'unit: N m; range: (0, 1e+06] per element'-style text, or '' if none applies."""
+    parts = [f'unit: {p.unit}'] if p.unit else []
+    if p.range_text():
+        each = ' per element' if isinstance(p.default, list) and p.numeric else ''
+        parts.append(f'range: {p.range_text()}{each}')
+    return '; '.join(parts)
+
+
+def _overrides(argv):
+    """Return {name: value} of the -p NAME:=VALUE arguments of ``argv`` after --ros-args."""
+    out, ros = {}, False
+    for flag, text in zip(argv, argv[1:] + ['']):
+        ros = (ros or flag == '--ros-args') and flag != '--'
+        if ros and flag in ('-p', '--param') and ':=' in text:
+            name, _, value = text.rpartition(':=')
+            out[name.rsplit(':', 1)[-1]] = yaml.safe_load(value)
+    return out
 
 
 def file_sections(argv, node_name):
