@@ -347,6 +347,24 @@ def test_a_taken_port_is_one_line_naming_the_fix():
 
 
 PAIRS, SECONDS = 8, 8.0     # interleaved A/B pairs of the bench, simulated seconds each
+# The bench's client niceness (default 0, as an app's): 10 measures the view alone.
+CLIENT_NICE = int(os.environ.get('VIEW_BENCH_CLIENT_NICE', '0'))
+
+
+def read_everything(port, nice):
+    """Read every channel until the server closes, in a thread at ``nice``; return the client."""
+    out = []
+
+    def run():
+        os.nice(nice)       # this thread and the client's own, which it starts (Linux)
+        with contextlib.ExitStack() as stack:
+            out.append(Client(stack, port, time.monotonic() + 60))
+            out[0].subscribe_all()
+            out[0].read()
+    reader = threading.Thread(target=run)
+    reader.start()
+    reader.join()
+    return out[0]
 
 
 def real_time_factor(bag):
@@ -382,18 +400,16 @@ def test_the_view_costs_the_lockstep_loop_under_5_percent(tmp_path):
                 [BASE], SECONDS, tmp_path / f'b{pair}', domain, timeout=60 + 10 * SECONDS,
                 view=port)))
             thread.start()
-            with contextlib.ExitStack() as stack:
-                client = Client(stack, port, time.monotonic() + 60)
-                client.subscribe_all()
-                client.read()
+            client = read_everything(port, CLIENT_NICE)
             thread.join()
             viewed = real_time_factor(result['bag'])
             rows.append((without, viewed, len(client.messages)))
             print(f'lockstep RTF without the view {without:.3f}, with it {viewed:.3f} (ratio '
                   f'{viewed / without:.3f}; the client got {rows[-1][2]} messages)', flush=True)
     ratios = [viewed / without for without, viewed, _ in rows]
-    print(f'ratio median {np.median(ratios):.3f}, quartiles {np.percentile(ratios, 25):.3f} '
-          f'{np.percentile(ratios, 75):.3f} over {PAIRS} pairs; RTF medians without '
+    print(f'client nice {CLIENT_NICE}; ratio median {np.median(ratios):.3f}, quartiles '
+          f'{np.percentile(ratios, 25):.3f} {np.percentile(ratios, 75):.3f} over {PAIRS} '
+          'pairs; RTF medians without '
           f'{np.median([r[0] for r in rows]):.3f}, with {np.median([r[1] for r in rows]):.3f}; '
           f'load average {os.getloadavg()}', flush=True)
     assert all(got > SECONDS * 1000 for *_, got in rows)
