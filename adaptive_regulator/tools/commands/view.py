@@ -35,7 +35,7 @@ from ...core.errors import ConfigError
 from ...nodes.spin import spin_node
 from ...params.schema import CONTROLLER_NODE, CONTROLLER_PARAMS, PLANT_NODE, PLANT_PARAMS, resolve
 
-NICE = 10           # the view's scheduling niceness: on a busy machine the loop goes first
+NICE = 10           # the view's niceness, meant to let the loop go first (docs/live_view.md)
 
 
 def make_parser():
