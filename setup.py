@@ -56,6 +56,7 @@ setup(
             'verdict = adaptive_regulator.tools.commands.verdict:main',
             'lifecycle = adaptive_regulator.tools.commands.lifecycle:main',
             'soak = adaptive_regulator.tools.dev.soak:main',
+            'view = adaptive_regulator.tools.commands.view:main',
         ],
     },
 )

@@ -17,7 +17,7 @@
 import importlib.metadata
 
 from adaptive_regulator.tools.commands import (analyze, bag_recover, bound, compare, demo,
-                                               montecarlo, reference, tune, verdict)
+                                               montecarlo, reference, tune, verdict, view)
 import pytest
 import yaml
 
@@ -31,6 +31,7 @@ BAD_INPUT = {
     'verdict': (verdict, [MISSING, '--plants', '2', '--holdout', '2', '--trials', '1']),
     'bound': (bound, [MISSING]),
     'analyze': (analyze, ['nowhere/bag', 'config/paper_two_link.yaml']),
+    'view': (view, ['--config', MISSING]),
 }
 
 

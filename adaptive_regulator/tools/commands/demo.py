@@ -16,15 +16,17 @@
 The main demo: plant and controller as two processes over DDS, recorded, then analysed.
 
     demo [--config A.yaml [B.yaml ...]] [--duration S] [--mode lockstep|realtime]
-        [--rate HZ] [--storage mcap|sqlite3] [--domain-id N]
+        [--rate HZ] [--storage mcap|sqlite3] [--domain-id N] [--view [PORT]]
 
 Runs on a private ROS_DOMAIN_ID with localhost-only discovery.  The
 recorder starts first, then the controller, then the plant in lockstep,
 which waits until the controller and the recorder both subscribe.  When the
 plant's simulated duration is over, the bag is read back and the summary,
 trace and plot are written into a new folder under runs/ (tools/lib/dds_run.py
-starts and stops the processes).  Exit status: 0; 1 for a failed run (a process
-that died, a timeout, a lockstep pairing that slipped); 2 for a bad input.
+starts and stops the processes).  With --view, the live view (the `view`
+command) serves the run to the Foxglove app from its start.  Exit status: 0; 1
+for a failed run (a process that died, a timeout, a lockstep pairing that
+slipped); 2 for a bad input.
 """
 
 import argparse
@@ -34,6 +36,7 @@ import time
 
 from ..lib.bag_trace import load_trace
 from ..lib.dds_run import plant_diagnostics, run_demo
+from ..lib.live_view import PORT
 from ..lib.processes import claim_domain
 from ..lib.run_figures import headline, summarize, write_outputs
 from ..lib.runs import new_run_dir
@@ -58,6 +61,9 @@ def main(argv=None):
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID to use (default: one that no other demo, bench '
                         'or test run here has claimed)')
+    parser.add_argument('--view', type=int, nargs='?', const=PORT, metavar='PORT',
+                        help=f'serve the run live to the Foxglove app on ws://localhost:PORT '
+                        f'(default {PORT}; docs/live_view.md)')
     args = parser.parse_args(argv)
     if args.domain_id is None:
         args.domain_id, _claim = claim_domain()     # held until this process exits
@@ -77,7 +83,7 @@ def main(argv=None):
         if args.rate:
             plant_args += ['-p', f'time_step:={1.0 / args.rate}', '-p', f'pose_rate:={args.rate}']
         bag = run_demo(args.config, args.duration, run, args.domain_id, args.storage,
-                       timeout=60 + 20 * args.duration, plant_args=plant_args)
+                       timeout=60 + 20 * args.duration, plant_args=plant_args, view=args.view)
     except (RuntimeError, subprocess.TimeoutExpired) as err:
         print(f'error: {err}', file=sys.stderr)
         return 1

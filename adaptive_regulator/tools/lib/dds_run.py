@@ -46,6 +46,9 @@ RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
             topics.ROBOT_DESCRIPTION: None}
 
 
+# The live view, started as the `view` command is: a process, as the nodes are, so the
+# library names the command's module rather than importing it (docs/architecture.md).
+VIEW = ['adaptive_regulator.tools.commands.view']
 LAST_LINES = 10          # of a process that exited early, shown in the error
 POLL = 0.05              # [s] between checks that the processes still run
 STOP_GRACE = 0.5         # [s] after a failure: for the loop's processes to stop
@@ -128,14 +131,18 @@ def _wait_or_kill(child, seconds):
         child.proc.wait()
 
 
-def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, plant_args=()):
+def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, plant_args=(),
+             view=None):
     """
     Run the loop over DDS and record it; return the bag path.
 
     ``plant_args`` are more ``-p name:=value`` arguments of the plant (after the
-    lockstep defaults).  Raises RuntimeError if a process exits before its time
-    (with its exit code and last log lines; the others are stopped within
-    STOP_GRACE + RECORDER_GRACE seconds) or if a step does not happen within its timeout.
+    lockstep defaults).  ``view``: a port to serve the live view on (the `view`
+    command, VIEW), started before the loop with ``configs``, a third reader of
+    /joint_states for the plant to wait for (docs/live_view.md).  Raises
+    RuntimeError if a process exits before its time (with its exit code and last
+    log lines; the others are stopped within STOP_GRACE + RECORDER_GRACE seconds)
+    or if a step does not happen within its timeout.
     """
     env = private_env(domain_id)
     ros_args = ['--ros-args'] + [a for c in configs for a in ('--params-file', c)]
@@ -151,6 +158,10 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
         # Every typed topic is subscribed once the description alone is awaited.
         _wait(children, lambda: recorder.said(f'waiting for {topics.ROBOT_DESCRIPTION}'), 60.0,
               "the recorder's start")
+        if view is not None:
+            viewer = Child('view', [*VIEW, '--port', str(view), '--config', *configs], env)
+            children.append(viewer)
+            _wait(children, lambda: viewer.said('serving'), 60.0, "the view's server")
         # Every update's ~/state record: the analysis pairs one with each joint state.
         controller = Child('controller', ['adaptive_regulator.nodes.regulator_node',
                                           *ros_args, '-p', 'state_rate:=0.0'], env)
@@ -164,7 +175,8 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
             _wait(children, lambda: recorder.said(f'{topic}: 1 publisher(s) matched'), 60.0,
                   f'a {topic} publisher')
         sim = Child('sim', ['sim_bridge.sim_node', *ros_args, '-p', f'duration:={duration}',
-                            '-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2',
+                            '-p', 'mode:=lockstep',
+                            '-p', f'wait_for_subscribers:={2 if view is None else 3}',
                             *plant_args], env)
         others = list(children)
         children.append(sim)
