@@ -55,8 +55,9 @@ class PyBulletArm:
     ``tool_offset`` of the tip link's frame.  ``friction`` is a PlanarPlant or a
     JointFriction; ``gravity`` the 3-vector in the base frame.  ``client``: an
     existing PyBullet client to load into (several arms may share one: ``apply``
-    each, stepSimulation once, ``refresh`` each; tools/urdf_trials.py); the
-    client's time step and gravity are then set for all its bodies.
+    each, stepSimulation once, ``refresh`` each; batch/urdf_plants.py); the
+    client's time step and gravity are then set for all its bodies.  Ten arguments:
+    the sim section's description of the arm and its start, one per parameter.
     """
 
     def __init__(self, urdf_path, tip_link, tool_offset, gravity, friction, q0, qdot0,

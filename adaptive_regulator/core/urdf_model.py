@@ -80,7 +80,8 @@ class UrdfArm(RobotModel):
     then 'known' (true value 1) lumping the known components that move with
     some joint.  phi: the base gravity parameters ('<link>.moment_<axis>', see
     ``describe_phi``), then 'Fs<i>' when ``friction``.  ``samples`` seeded
-    random configurations find the structural zeros and the regrouping.
+    random configurations find the structural zeros and the regrouping.  The ten
+    constructor arguments are keyword-only, one per controller parameter of the model.
 
     Attributes besides RobotModel's: joint_names, effort_limits, link_names
     (frames 1..N) with their masses, coms and the URDF's Coulomb levels
