@@ -47,7 +47,7 @@
          tune, verdict                 numba, llvmlite, optuna, cmaes, pybullet
                                        (+ dask, distributed for a Dask scheduler)
          bench                         numba, llvmlite, pybullet, rosbags (+ py-spy)
-         view, demo --view             foxglove-sdk, rosbags, yourdfpy
+         view, demo with its view     foxglove-sdk, rosbags, yourdfpy
        All of them: pip install pybullet==3.2.7 rosbags==0.11.9 yourdfpy==0.0.60
        numba==0.68.1 llvmlite==0.50.0 optuna==5.0.0 cmaes==0.13.1 dask==2026.8.0
        distributed==2026.8.0 foxglove-sdk==0.30.3 -->

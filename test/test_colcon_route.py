@@ -28,6 +28,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+from xml.etree import ElementTree
 
 import pytest
 
@@ -38,6 +39,12 @@ SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'adaptive_regulat
 COLCON = pathlib.Path(sys.executable).parent / 'colcon'
 
 pytestmark = pytest.mark.dds
+
+
+def test_package_xml_is_well_formed():
+    """colcon reads a malformed package.xml (a '--' in a comment) as no ROS package at all."""
+    root = ElementTree.parse(ROOT / 'package.xml').getroot()
+    assert root.findtext('name') == PACKAGE
 
 
 @pytest.fixture(scope='module')
