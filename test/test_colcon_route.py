@@ -42,7 +42,7 @@ pytestmark = pytest.mark.dds
 
 
 def test_package_xml_is_well_formed():
-    """colcon reads a malformed package.xml (a '--' in a comment) as no ROS package at all."""
+    """A malformed package.xml (a '--' in a comment) is no ROS package to colcon."""
     root = ElementTree.parse(ROOT / 'package.xml').getroot()
     assert root.findtext('name') == PACKAGE
 
