@@ -219,6 +219,15 @@ def test_a_urdf_arm_runs_in_the_serial_engine_and_reports_each_plants_truth(
     np.testing.assert_array_equal(peaks, result.peak)
 
 
+def test_stiction_plants_run_and_are_reported_in_the_engine_that_has_it(tmp_path, monkeypatch):
+    """kuka_iiwa_friction.yaml's sim uses 'stiction', which only the pybullet engine models."""
+    monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
+    assert montecarlo.main([IIWA, 'config/kuka_iiwa_friction.yaml', '--plants', '2',
+                            '--duration', '0.05', '--workers', '1']) == 0
+    folder = next(tmp_path.iterdir())
+    assert json.loads((folder / 'summary.json').read_text())['engine'] == 'pybullet'
+
+
 @pytest.mark.parametrize('flag', [['--setpoint', '0.5', '0.2'], ['--family', 'camera60']])
 def test_a_two_link_option_on_a_urdf_arm_is_a_bad_input(tmp_path, monkeypatch, capsys, flag):
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))

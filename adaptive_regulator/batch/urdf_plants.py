@@ -120,8 +120,8 @@ def _plants(config, setup, mass_scale, phi_j, coulomb=None):
                       model.phi_j_names, mass_scale, phi_j, coulomb)
 
 
-def friction_box(config):
-    """Return the (lower, upper) Fs box (n,) of a model with friction: phi's last n entries."""
+def coulomb_box(config):
+    """Return the (lower, upper) box (n,) of the drawn coulomb_friction: phi's Fs entries."""
     n, box = config.model.n, config.phi_box
     return box.lower[-n:], box.upper[-n:]
 
@@ -145,7 +145,7 @@ def draw(config, setup, count, rng, friction=True):
     if not friction:
         coulomb = np.zeros((count, model.n))
     elif model.friction:        # drawn last, so the draws above keep their seeded values
-        coulomb = rng.uniform(*friction_box(config), (count, model.n))
+        coulomb = rng.uniform(*coulomb_box(config), (count, model.n))
     return Draw(_plants(config, setup, mass_scale, phi_j, coulomb), estimates,
                 np.tile(setup.q0, (count, 1)))
 

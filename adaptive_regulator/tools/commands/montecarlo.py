@@ -52,7 +52,7 @@ from ...batch import families, two_link, urdf_plants
 from ...batch.convergence import settle_times, steps_of
 from ...batch.draws import BatchResult
 from ...batch.figures import BoundExceeded, check_bound, report
-from ...batch.simulate import COMPILED, ENGINES, simulate
+from ...batch.simulate import check_engine, simulate
 from ...batch.workers import pool
 from ...core.bounds import torque_bound_per_joint
 from ...core.errors import ConfigError
@@ -113,13 +113,13 @@ def urdf_build(setup, args):
     return setup.config, draw, setup.dt, 1.0
 
 
-def run(config, draw, dt, args, executor):
+def run(config, draw, dt, args, engine, executor):
     """Simulate the draw in chunks of --chunk plants; return (result, settle, worst)."""
     steps, bound = steps_of(args.duration, dt), torque_bound_per_joint(config)
     start, parts, worst = time.perf_counter(), [], np.zeros(config.model.n)
     for first in range(0, len(draw), args.chunk):
         sl = slice(first, min(first + args.chunk, len(draw)))
-        part = simulate(config, draw.take(sl), dt, steps, args.engine, executor)
+        part = simulate(config, draw.take(sl), dt, steps, engine, executor)
         worst = np.maximum(worst, check_bound(part.peak, bound, part.finite, first))
         parts.append(part)
         print(f'plants {sl.start}-{sl.stop - 1}: t = {args.duration:5.1f} s, '
@@ -165,16 +165,16 @@ def main(argv=None):
     try:
         config, draw, dt, acceptance = build(args)
         with contextlib.ExitStack() as stack:
-            engine = args.engine or ENGINES[type(draw.plants)][0]
+            engine = check_engine(args.engine, draw.plants)
             executor = None
-            if engine in COMPILED or type(draw.plants) is urdf_plants.UrdfPlants:
+            if engine != 'numpy':       # numpy steps the batch in this process, at once
                 executor = stack.enter_context(pool(args.scheduler, args.workers))
             folder = new_run_dir('montecarlo')
             print(f'{args.plants} plants x {steps_of(args.duration, dt)} steps of {dt} s on '
                   f'{args.scheduler or "local worker processes"}; length draws accepted: '
                   f'{acceptance:.1%}', file=sys.stderr)
             start = time.perf_counter()
-            result, settle, worst = run(config, draw, dt, args, executor)
+            result, settle, worst = run(config, draw, dt, args, engine, executor)
     except ConfigError as err:
         print(f'error: {err}', file=sys.stderr)
         return 2

@@ -193,7 +193,7 @@ def urdf_task(args, setup, paths):
                           "the 'paper' family only")
     args.setpoint = config.setpoint.tolist()
     has = bool(np.any(plant.coulomb_friction) or np.any(plant.viscous_friction)
-               or config.model.friction and np.any(urdf_plants.friction_box(config)[1]))
+               or config.model.friction and np.any(urdf_plants.coulomb_box(config)[1]))
     cases = tuple(dict.fromkeys(has and f for f in CASES[args.friction]))
     bare = setup._replace(plant=replace(plant, coulomb_friction=np.zeros(plant.n),
                                         viscous_friction=np.zeros(plant.n)))

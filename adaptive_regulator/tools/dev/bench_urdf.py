@@ -83,6 +83,26 @@ def bare_pybullet(urdf_path, q0, copies, steps, dt, kp=100.0, kd=10.0):
         pybullet.disconnect(client)
 
 
+def one_round(setup, serial_draw, steps, copies, short, pybullet=None):
+    """
+    Return {path: wall seconds} of one round of the paths timed here.
+
+    'serial' on ``serial_draw`` for ``steps``, 'bare_pybullet' (``copies`` arms for
+    ``short`` steps), and with ``pybullet`` = (Draw, executor) the 'pybullet' engine
+    on that draw for ``short`` steps.
+    """
+    start = time.perf_counter()
+    simulate(setup.config, serial_draw, setup.dt, steps, 'serial')
+    walls = {'serial': time.perf_counter() - start,
+             'bare_pybullet': bare_pybullet(urdf_file(setup.plant.urdf_path), setup.q0,
+                                            copies, short, setup.dt)}
+    if pybullet is not None:
+        start = time.perf_counter()
+        simulate(setup.config, pybullet[0], setup.dt, short, 'pybullet', pybullet[1])
+        walls['pybullet'] = time.perf_counter() - start
+    return walls
+
+
 def urdf_rates(params=IIWA, plants=64, seconds=0.5, copies=16, short=0.1):
     """
     Return the iiwa's plant-steps/s in the 'serial' engine and in the bare PyBullet loop.
@@ -93,15 +113,10 @@ def urdf_rates(params=IIWA, plants=64, seconds=0.5, copies=16, short=0.1):
     setup = load_scenario(params)
     draw = urdf_plants.draw(setup.config, setup, plants, np.random.default_rng(0))
     warm = serial_compiled.warm_up()
-    steps = steps_of(seconds, setup.dt)
-    start = time.perf_counter()
-    simulate(setup.config, draw, setup.dt, steps, 'serial')
-    serial = plants * steps / (time.perf_counter() - start)
-    bare_steps = steps_of(short, setup.dt)
-    bare = bare_pybullet(urdf_file(setup.plant.urdf_path), setup.q0, copies, bare_steps,
-                         setup.dt)
-    return {'urdf_plant_steps_per_s': serial,
-            'urdf_bare_pybullet_plant_steps_per_s': copies * bare_steps / bare,
+    steps, bare_steps = steps_of(seconds, setup.dt), steps_of(short, setup.dt)
+    walls = one_round(setup, draw, steps, copies, bare_steps)
+    return {'urdf_plant_steps_per_s': plants * steps / walls['serial'],
+            'urdf_bare_pybullet_plant_steps_per_s': copies * bare_steps / walls['bare_pybullet'],
             'urdf_engine_warm_up_s': warm}
 
 
@@ -136,14 +151,9 @@ def main(argv=None):
     with pool() as executor:
         simulate(config, small, dt, 2, 'pybullet', executor)          # start the workers
         for _ in range(args.repeat):
-            start = time.perf_counter()
-            simulate(config, big, dt, steps, 'serial')
-            walls['serial'].append(time.perf_counter() - start)
-            walls['bare_pybullet'].append(bare_pybullet(urdf_file(setup.plant.urdf_path),
-                                                        setup.q0, args.copies, short, dt))
-            start = time.perf_counter()
-            simulate(config, small, dt, short, 'pybullet', executor)
-            walls['pybullet'].append(time.perf_counter() - start)
+            for name, wall in one_round(setup, big, steps, args.copies, short,
+                                        (small, executor)).items():
+                walls[name].append(wall)
     work = {'serial': args.plants * steps, 'bare_pybullet': args.copies * short,
             'pybullet': args.trial_plants * short}
     out.update({'cores': os.cpu_count(), 'load_average': os.getloadavg()[0]})
