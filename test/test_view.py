@@ -224,15 +224,20 @@ def test_the_reader_gets_what_the_bag_holds(runs):
     reader = runs['reader']
     assert reader.info['name'] == 'adaptive_regulator view'
     decode = reader.decoders()
-    recorded = {topic: {key(topic, m): m for m in messages}
-                for topic, messages in bag_messages(runs['viewed']).items() if topic in SERVED}
+    # A key can name several messages: the marker timer can fire twice on one joint
+    # state while the measured pose or the estimates move (CI saw it at stamp 0).
+    recorded = {}
+    for topic, messages in bag_messages(runs['viewed']).items():
+        if topic in SERVED:
+            for m in messages:
+                recorded.setdefault(topic, {}).setdefault(key(topic, m), []).append(plain(m))
     got = {}
     for topic, _, payload in reader.messages:
         got.setdefault(topic, []).append(decode[topic](payload))
     assert set(got) == set(SERVED) | {BOXES}
     for topic in set(SERVED) - {TF}:
         for message in got[topic]:
-            assert plain(recorded[topic][key(topic, message)]) == plain(message), topic
+            assert plain(message) in recorded[topic][key(topic, message)], topic
     # Lockstep, 1 ms steps: most of the states reach the client (best-effort, not all).
     assert len(got[topics.JOINT_STATES]) > 0.5 * len(recorded[topics.JOINT_STATES])
     assert got[BOXES][0] == {'phi_lower': runs['config'].phi_box.lower.tolist(),
