@@ -88,6 +88,7 @@ class PyBulletArm:
         self.joint_names = [info[1].decode() for info in infos]
         # The URDF's <limit effort>; 0 where it gives none (no limit).
         self.effort_limits = np.array([info[10] if info[10] > 0 else np.inf for info in infos])
+        self.velocity_limits = np.array([info[11] if info[11] > 0 else np.inf for info in infos])
         if len(q0) != self.n or len(qdot0) != self.n:
             self.close()
             raise ConfigError('initial_positions', f'the arm has {self.n} joints '

@@ -79,6 +79,29 @@ def load_arm(values, plant, q0, qdot0, dt):
     return arm
 
 
+def physics_failure(arm, max_joint_speed):
+    """
+    Return why the arm's physics failed, or '' while its state is plausible.
+
+    PyBullet lets NaN through and, for a URDF it cannot integrate at the time
+    step, keeps publishing joints that spin at 1e9 rad/s: a joint faster than
+    ``max_joint_speed`` is taken as failed physics (docs/nodes.md#physics-failure).
+    """
+    if not arm.finite():
+        return 'the state is not finite'
+    qdot = arm.state()[1]
+    fast = np.flatnonzero(np.abs(qdot) > max_joint_speed)
+    if not fast.size:
+        return ''
+    i = fast[np.argmax(np.abs(qdot[fast]))]
+    urdf = arm.velocity_limits[i]
+    known = f' (its URDF <limit velocity> is {urdf:g} rad/s)' if np.isfinite(urdf) else ''
+    return (f"joint '{arm.joint_names[i]}' moves at {abs(qdot[i]):.3g} rad/s, beyond "
+            f'max_joint_speed {max_joint_speed:g} rad/s{known}; try a smaller time_step '
+            "or check the URDF's <inertia> (PyBullet's 'Bad inertia tensor' warning), or "
+            'raise max_joint_speed if the arm is this fast')
+
+
 def stamp(nanoseconds):
     """Return a builtin_interfaces/Time for a count of nanoseconds."""
     return Time(sec=nanoseconds // 10 ** 9, nanosec=nanoseconds % 10 ** 9)
@@ -101,6 +124,7 @@ class SimNode(Node):
         self.rng = np.random.default_rng(values['noise_seed'])
         self.poses = deque(maxlen=values['pose_latency_steps'] + 1)
         self.arm = load_arm(values, plant, q0, qdot0, self.dt)
+        self.max_joint_speed = values['max_joint_speed']
         self.joint_names = self.arm.joint_names
         self.camera_rotation = rpy_matrix(values['camera_rpy'])
         self.finished = Future()
@@ -243,8 +267,9 @@ class SimNode(Node):
             if i and self.mode == 'realtime':
                 effort = self.stepping.watchdog_effort(time.monotonic())
             self.arm.step(effort)
-            if not self.arm.finite():
-                self.stop_diverged(effort)
+            failure = physics_failure(self.arm, self.max_joint_speed)
+            if failure:
+                self.stop_diverged(failure, effort)
                 return
             self.stepping.stepped()
             self.effort = effort
@@ -284,10 +309,11 @@ class SimNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(msg)
 
-    def stop_diverged(self, effort):
-        """Stop with exit code 1, publishing nothing more: the physics left finite numbers."""
-        self.get_logger().error(f'the simulation diverged at step {self.k + 1} (state not '
-                                f'finite after effort {effort.tolist()} N m); stopping')
+    def stop_diverged(self, failure, effort):
+        """Stop with exit code 1, publishing nothing more: the physics failed."""
+        self.get_logger().error(f'the simulation diverged at step {self.k + 1} '
+                                f'(t = {(self.k + 1) * self.dt:.3f} s, effort '
+                                f'{np.round(effort, 4).tolist()} N m): {failure}; stopping')
         self.exit_code = 1
         self.timer.cancel()
         if not self.finished.done():

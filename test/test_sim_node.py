@@ -182,6 +182,26 @@ def test_a_diverging_simulation_stops_with_exit_1_and_publishes_no_nan(processes
     assert 'the simulation diverged' in sim.stdout.read()
 
 
+def test_a_urdf_the_physics_cannot_integrate_stops_the_plant(processes, probe):
+    # pybullet_data's xArm6 spins joint6 up under 0.02 N m at this step (PyBullet zeroes
+    # two links' inertias): 2.6 rad/s after 2 ms, 350 rad/s after 4 ms, then 1e9 rad/s.
+    zeros = '[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]'
+    sim = start_sim(processes, 'mode:=lockstep', 'lockstep_timeout:=30.0', 'gravity:=9.81',
+                    'urdf_path:=pybullet_data/xarm/xarm6_robot.urdf', 'tip_link:=link6',
+                    *(f'{name}:={zeros}' for name in ('initial_positions', 'initial_velocities',
+                                                      'coulomb_friction', 'viscous_friction')))
+    command = [0.0] * 5 + [0.02]
+    probe.spin_until(lambda: probe.send(command) or probe.spin_for(0.2)
+                     or (probe.states and step_of(probe.states[-1]) > 0), 30, 'the first step')
+    probe.spin_until(lambda: probe.send(command) or probe.spin_for(0.05)
+                     or sim.poll() is not None, 30, 'the plant stopping')
+    assert sim.wait() == 1
+    assert all(np.abs(m.velocity).max() <= 100.0 for m in probe.states)
+    log = sim.stdout.read()
+    assert "joint 'joint6' moves at" in log and 'beyond max_joint_speed 100 rad/s (its URDF ' \
+        '<limit velocity> is 3.14 rad/s); try a smaller time_step' in log, log
+
+
 def test_lockstep_start_waits_for_subscribers_and_pose_latency(processes, probe):
     start_sim(processes, 'mode:=lockstep', 'wait_for_subscribers:=2', 'pose_latency_steps:=3',
               'pose_rate:=500.0', 'clock_rate:=250.0')
