@@ -57,6 +57,7 @@ setup(
             'lifecycle = adaptive_regulator.tools.commands.lifecycle:main',
             'soak = adaptive_regulator.tools.dev.soak:main',
             'view = adaptive_regulator.tools.commands.view:main',
+            'new_config = adaptive_regulator.tools.commands.new_config:main',
         ],
     },
 )

@@ -30,6 +30,7 @@ PlanarPlant.
 
 import os
 import tempfile
+import xml.etree.ElementTree as ElementTree
 
 from adaptive_regulator.core.errors import ConfigError
 import numpy as np
@@ -44,6 +45,12 @@ def quaternion_matrix(quaternion):
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def massless_links(urdf_path):
+    """Return the names of the links without <inertial>: massless by the URDF specification."""
+    return {link.get('name') for link in ElementTree.parse(urdf_path).getroot().iter('link')
+            if link.find('inertial') is None}
 
 
 class PyBulletArm:
@@ -93,10 +100,16 @@ class PyBulletArm:
             self.close()
             raise ConfigError('initial_positions', f'the arm has {self.n} joints '
                               f'({", ".join(self.joint_names)}), got {len(q0)} positions')
+        massless = massless_links(urdf_path)
         for j in range(pybullet.getNumJoints(self.body, **self._call)):
             # PyBullet's defaults add link damping 0.04 and clamp joint speeds to 100 rad/s.
             pybullet.changeDynamics(self.body, j, linearDamping=0, angularDamping=0,
                                     jointDamping=0, maxJointVelocity=1e9, **self._call)
+            # It gives a link without <inertial> 1 kg and unit inertia; the URDF, and the
+            # controller's model, none (docs/urdf_arms.md#gravity).
+            if pybullet.getJointInfo(self.body, j, **self._call)[12].decode() in massless:
+                pybullet.changeDynamics(self.body, j, mass=0.0, localInertiaDiagonal=[0, 0, 0],
+                                        **self._call)
         for j, q, qdot in zip(self.joints, q0, qdot0):
             pybullet.resetJointState(self.body, j, q, qdot, **self._call)
         self.refresh()
@@ -161,6 +174,27 @@ class PyBulletArm:
     def finite(self):
         """Return True while q and qdot hold only finite numbers (PyBullet lets NaN through)."""
         return bool(np.isfinite(self._q).all() and np.isfinite(self._qdot).all())
+
+    def physics_failure(self, max_joint_speed):
+        """
+        Return why the physics failed, or '' while the state is plausible.
+
+        PyBullet lets NaN through and, for a URDF it cannot integrate at the time
+        step, keeps stepping a joint that spins at 1e9 rad/s: a joint faster than
+        ``max_joint_speed`` [rad/s] is taken as failed physics (docs/nodes.md#physics-failure).
+        """
+        if not self.finite():
+            return 'the state is not finite'
+        fast = np.flatnonzero(np.abs(self._qdot) > max_joint_speed)
+        if not fast.size:
+            return ''
+        i = fast[np.argmax(np.abs(self._qdot[fast]))]
+        urdf = self.velocity_limits[i]
+        known = f' (its URDF <limit velocity> is {urdf:g} rad/s)' if np.isfinite(urdf) else ''
+        return (f"joint '{self.joint_names[i]}' moves at {abs(self._qdot[i]):.3g} rad/s, beyond "
+                f'max_joint_speed {max_joint_speed:g} rad/s{known}; try a smaller time_step '
+                "or check the URDF's <inertia> (PyBullet's 'Bad inertia tensor' warning), or "
+                'raise max_joint_speed if the arm is this fast')
 
     def state(self):
         """Return (q, qdot) as arrays (copies)."""

@@ -79,29 +79,6 @@ def load_arm(values, plant, q0, qdot0, dt):
     return arm
 
 
-def physics_failure(arm, max_joint_speed):
-    """
-    Return why the arm's physics failed, or '' while its state is plausible.
-
-    PyBullet lets NaN through and, for a URDF it cannot integrate at the time
-    step, keeps publishing joints that spin at 1e9 rad/s: a joint faster than
-    ``max_joint_speed`` is taken as failed physics (docs/nodes.md#physics-failure).
-    """
-    if not arm.finite():
-        return 'the state is not finite'
-    qdot = arm.state()[1]
-    fast = np.flatnonzero(np.abs(qdot) > max_joint_speed)
-    if not fast.size:
-        return ''
-    i = fast[np.argmax(np.abs(qdot[fast]))]
-    urdf = arm.velocity_limits[i]
-    known = f' (its URDF <limit velocity> is {urdf:g} rad/s)' if np.isfinite(urdf) else ''
-    return (f"joint '{arm.joint_names[i]}' moves at {abs(qdot[i]):.3g} rad/s, beyond "
-            f'max_joint_speed {max_joint_speed:g} rad/s{known}; try a smaller time_step '
-            "or check the URDF's <inertia> (PyBullet's 'Bad inertia tensor' warning), or "
-            'raise max_joint_speed if the arm is this fast')
-
-
 def stamp(nanoseconds):
     """Return a builtin_interfaces/Time for a count of nanoseconds."""
     return Time(sec=nanoseconds // 10 ** 9, nanosec=nanoseconds % 10 ** 9)
@@ -267,7 +244,7 @@ class SimNode(Node):
             if i and self.mode == 'realtime':
                 effort = self.stepping.watchdog_effort(time.monotonic())
             self.arm.step(effort)
-            failure = physics_failure(self.arm, self.max_joint_speed)
+            failure = self.arm.physics_failure(self.max_joint_speed)
             if failure:
                 self.stop_diverged(failure, effort)
                 return

@@ -40,6 +40,39 @@ LOOP_KEYS = ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat')    # pybullet
 use_profiles()
 
 
+def five_joint_urdf(kinds=('revolute',) * 5, branch=False, effort=True):
+    """
+    Return the URDF of a 5-joint spatial arm no config ships: yaw, two pitches, roll, pitch.
+
+    Rods of their own lengths and masses, and a fixed 'flange' without <inertial>
+    (massless by the URDF specification).  ``kinds`` the joint types, ``branch`` a
+    0.3 kg camera on link l2, ``effort`` False leaves out joint j3's <limit effort>.
+    """
+    lengths, masses = (0.32, 0.45, 0.38, 0.12, 0.08), (3.2, 2.6, 1.9, 0.8, 0.4)
+    axes, limits = ('0 0 1', '0 1 0', '0 1 0', '0 0 1', '0 1 0'), (120, 120, 60, 15, 15)
+    parts = ['<robot name="five">', '<link name="base"/>']
+    for k, (length, mass) in enumerate(zip(lengths, masses)):
+        rod = mass * length ** 2 / 12
+        parts.append(f'<link name="l{k + 1}"><inertial><origin xyz="0 0 {length / 2}"/>'
+                     f'<mass value="{mass}"/><inertia ixx="{rod:.6f}" iyy="{rod:.6f}" '
+                     f'izz="{mass * 0.03 ** 2 / 2:.6f}" ixy="0" ixz="0" iyz="0"/></inertial>'
+                     '</link>')
+        limit = f'effort="{limits[k]}" ' if effort or k != 2 else ''
+        parts.append(f'<joint name="j{k + 1}" type="{kinds[k]}">'
+                     f'<parent link="{"base" if k == 0 else f"l{k}"}"/><child link="l{k + 1}"/>'
+                     f'<origin xyz="0 0 {0.05 if k == 0 else lengths[k - 1]}"/>'
+                     f'<axis xyz="{axes[k]}"/><limit {limit}lower="-2.9" upper="2.9" '
+                     'velocity="3"/></joint>')
+    parts.append('<link name="flange"/><joint name="flange_joint" type="fixed"><parent '
+                 f'link="l5"/><child link="flange"/><origin xyz="0 0 {lengths[-1]}"/></joint>')
+    if branch:
+        parts.append('<link name="camera"><inertial><mass value="0.3"/><inertia ixx="0.001" '
+                     'iyy="0.001" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+                     '<joint name="camera_mount" type="fixed"><parent link="l2"/>'
+                     '<child link="camera"/><origin xyz="0.05 0 0.2"/></joint>')
+    return '\n'.join(parts + ['</robot>'])
+
+
 def reference_run(*paths, duration):
     """Return (config, plant, trace, summary) of the reference simulation of ``paths``."""
     setup = load_scenario(*paths)

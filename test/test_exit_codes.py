@@ -17,7 +17,8 @@
 import importlib.metadata
 
 from adaptive_regulator.tools.commands import (analyze, bag_recover, bound, compare, demo,
-                                               montecarlo, reference, tune, verdict, view)
+                                               montecarlo, new_config, reference, tune,
+                                               verdict, view)
 import pytest
 import yaml
 
@@ -32,6 +33,7 @@ BAD_INPUT = {
     'bound': (bound, [MISSING]),
     'analyze': (analyze, ['nowhere/bag', 'config/paper_two_link.yaml']),
     'view': (view, ['--config', MISSING]),
+    'new_config': (new_config, ['nowhere/arm.urdf', '--tip', 'tool']),
 }
 
 

@@ -19,6 +19,7 @@ from adaptive_regulator.core.models import PlanarArm
 from adaptive_regulator.core.plant import JointFriction, PlanarPlant
 from adaptive_regulator.core.urdf_model import UrdfArm
 from adaptive_regulator.params.build import urdf_file
+from conftest import five_joint_urdf
 import numpy as np
 import pybullet
 import pytest
@@ -142,6 +143,23 @@ def test_urdf_arm_chain_pose_and_gravity():
     with pytest.raises(ConfigError, match='^tip_link:'):
         PyBulletArm(urdf, 'no_such_link', tool, [0.0, 0.0, -9.81],
                     JointFriction(np.zeros(7), np.zeros(7)), q0, np.zeros(7), DT)
+
+
+def test_a_link_without_inertial_is_massless_as_in_the_urdf(tmp_path):
+    """A link without <inertial> weighs 1 kg in PyBullet; in the plant, as in the model, 0."""
+    urdf = tmp_path / 'five.urdf'
+    urdf.write_text(five_joint_urdf())        # its 'flange' has no <inertial>
+    model = UrdfArm(urdf_path=str(urdf), base_link='base', tip_link='flange')
+    q0 = np.random.default_rng(4).uniform(-1.5, 1.5, 5)
+    arm = PyBulletArm(str(urdf), 'flange', [0.0, 0.0, 0.0], [0.0, 0.0, -9.81],
+                      JointFriction(np.zeros(5), np.zeros(5)), q0, np.zeros(5), DT)
+    try:
+        hold = model.Y(q0, np.zeros(5)) @ model.phi_values()
+        for _ in range(200):
+            arm.step(hold)
+        np.testing.assert_allclose(arm.state()[0], q0, atol=1e-8)
+    finally:
+        arm.close()
 
 
 def test_mass_matrix_is_the_analytic_one(make_arm):

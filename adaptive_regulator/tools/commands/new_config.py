@@ -1,0 +1,195 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Write a first parameter file for both nodes from an arm's URDF.
+
+    new_config URDF --tip LINK [--base LINK] [--tool X Y Z] [--friction FS]
+        [--gravity G] [--time-step DT] [--seed S] [--output FILE] [--force]
+
+The file holds the joints, the URDF's effort limits, the phi_J entries in order
+with a box around the URDF's values, the link-mass box, the static-friction box,
+a start pose away from singular poses, a setpoint the arm reaches, and gains
+that the a-priori bound accepts (tools/lib/arm_setup.py, docs/new_arm.md).  A
+URDF the model cannot hold (a prismatic joint, a side branch between the base
+and the tip, a joint without <limit effort>) is refused with one line; a short
+passive PyBullet run warns when the arm cannot be simulated at the time step.
+Exit status 2: a bad input; the file is then not written.
+"""
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+
+import numpy as np
+import pybullet
+from sim_bridge.pybullet_arm import PyBulletArm
+
+from ..lib import arm_setup
+from ..lib.scenario import load_scenario
+from ...core.bounds import check_effort_limits
+from ...core.errors import ConfigError
+from ...params.build import urdf_file
+
+
+def parser():
+    """Return the argument parser."""
+    p = argparse.ArgumentParser(prog='new_config', description=__doc__.split('\n\n')[0])
+    p.add_argument('urdf', help="the arm's URDF; 'pybullet_data/...' is read inside the "
+                   'pybullet_data package')
+    p.add_argument('--tip', required=True, help='the link whose frame carries the end effector')
+    p.add_argument('--base', default='', help='the link the task space is fixed to (default: '
+                   "the URDF's root link)")
+    p.add_argument('--tool', type=float, nargs=3, default=[0.0, 0.0, 0.0],
+                   metavar=('X', 'Y', 'Z'), help='the end-effector point in the tip frame [m]')
+    p.add_argument('--friction', type=float, default=None, metavar='FS',
+                   help='upper end of the static-friction box [N m], every joint; 0: off '
+                   "(default: 1.5x the URDF's largest <dynamics friction>, off without one)")
+    p.add_argument('--gravity', type=float, default=9.81, help='g along -z of the base [m/s^2]')
+    p.add_argument('--time-step', type=float, default=0.001, help="the plant's step [s]")
+    p.add_argument('--seed', type=int, default=0, help='seed of the poses tried')
+    p.add_argument('--output', default='',
+                   help="the file to write (default: the URDF's name with .yaml)")
+    p.add_argument('--force', action='store_true', help='overwrite --output if it exists')
+    return p
+
+
+def _check_args(args):
+    if args.friction is not None and not (np.isfinite(args.friction) and args.friction >= 0):
+        raise ConfigError('--friction', f'expected a value >= 0 N m, got {args.friction}')
+    if not (np.isfinite(args.gravity) and args.gravity >= 0):
+        raise ConfigError('--gravity', f'expected a magnitude >= 0, got {args.gravity}')
+    if not 1e-6 <= args.time_step <= 0.1:
+        raise ConfigError('--time-step', f'expected a step in [1e-06, 0.1] s, got '
+                          f'{args.time_step}')
+
+
+def _robot(path):
+    import yourdfpy     # here: it pulls in trimesh and scipy
+    if not os.path.isfile(path):
+        raise ConfigError('urdf', f"no file '{path}'")
+    try:
+        return yourdfpy.URDF.load(path, load_meshes=False, build_scene_graph=False,
+                                  load_collision_meshes=False).robot
+    except Exception as err:       # yourdfpy raises what its XML parser raises
+        raise ConfigError('urdf', f"cannot read '{path}': {err}") from None
+
+
+def build(args):
+    """Return (ArmSetup, Chain, base link, friction box top, warning or '') for ``args``."""
+    _check_args(args)
+    path = urdf_file(args.urdf)
+    robot = _robot(path)
+    chain = arm_setup.chain_masses(robot, args.base, args.tip)
+    base = args.base or chain.root
+    model = arm_setup.load_model(path, base, args.tip, args.tool, args.gravity, False)
+    fs_upper = args.friction if args.friction is not None else \
+        float(f'{1.5 * model.coulomb.max():.3g}')
+    if fs_upper > 0:
+        model = arm_setup.load_model(path, base, args.tip, args.tool, args.gravity, True)
+    unlimited = [name for name, limit in zip(model.joint_names, model.effort_limits)
+                 if not np.isfinite(limit)]
+    if unlimited:
+        raise ConfigError('urdf', f"joint '{unlimited[0]}' has no <limit effort>: the a-priori "
+                          "bound is checked against the drives' limits; add them to the URDF")
+
+    def plant(q0):
+        arm = PyBulletArm(path, args.tip, args.tool, [0.0, 0.0, -args.gravity],
+                          arm_setup.plant_friction(model), q0, np.zeros(model.n),
+                          args.time_step)
+        if arm.joint_names != list(model.joint_names):
+            arm.close()
+            raise ConfigError('--base', f"joints between the URDF's root and '{base}' move "
+                              f'({arm.joint_names} against {list(model.joint_names)}); the '
+                              "plant fixes the root: give the root's name")
+        return arm
+
+    arm = plant(np.zeros(model.n))
+    try:
+        setup = arm_setup.ArmSetup(model, robot, arm, args.time_step, args.seed)
+    finally:
+        arm.close()
+    arm = plant(setup.q0)
+    try:
+        failed = arm_setup.passive_run(arm, args.time_step)
+    finally:
+        arm.close()
+    warning = '' if failed is None else (
+        f'PyBullet cannot simulate this arm at time_step {args.time_step:g} s: after '
+        f'{failed[0]:.3f} s of a passive run from the start pose, {failed[1]}')
+    return setup, chain, base, fs_upper, warning
+
+
+def write(args, setup, chain, base, fs_upper, output):
+    """Choose the gains on a draft, check the final file, then copy it to ``output``."""
+    urdf = args.urdf if str(args.urdf).startswith('pybullet_data/') else \
+        os.path.abspath(args.urdf)
+    source = 'new_config ' + ' '.join(sys.argv[1:]) if sys.argv[1:] else 'new_config'
+    with tempfile.TemporaryDirectory() as tmp:
+        draft = os.path.join(tmp, 'draft.yaml')
+
+        def render():
+            with open(draft, 'w', encoding='utf-8') as stream:
+                stream.write(arm_setup.config_text(setup, urdf, base, args.tip, args.tool,
+                                                   args.gravity, fs_upper, chain, source))
+            return load_scenario(draft).config    # read as the tools and nodes read it
+        for width in arm_setup.MASS_WIDTHS:
+            setup.mass_box = (1.0 - width, 1.0 + width)
+            config = render()
+            if setup.dynamic_share(config) <= arm_setup.DYNAMIC_SHARE:
+                break
+        setup.gains(config)
+        config = render()
+        check_effort_limits(config)
+        shutil.copyfile(draft, output)             # only a file that passed
+    return config
+
+
+def main(argv=None):
+    """Command-line entry point; returns 0, or 2 for a bad input."""
+    args = parser().parse_args(argv)
+    try:
+        setup, chain, base, fs_upper, warning = build(args)
+        output = args.output or f'{os.path.splitext(os.path.basename(args.urdf))[0]}.yaml'
+        if os.path.exists(output) and not args.force:
+            raise ConfigError('--output', f"'{output}' exists; give another --output, or "
+                              '--force to overwrite it')
+        config = write(args, setup, chain, base, fs_upper, output)
+    except (ConfigError, pybullet.error) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    model = config.model
+    print(f'{model.n} joints from {base} to {args.tip}: {", ".join(model.joint_names)}')
+    print(f'phi_J ({len(model.phi_j_names)}): {", ".join(model.phi_j_names)}')
+    print(f'phi ({len(model.phi_names)}): {len(model.phi_names) - model.friction * model.n} '
+          f'gravity{f" + {model.n} static friction" if model.friction else ""}')
+    print(f"link masses in [{setup.mass_box[0]:g}, {setup.mass_box[1]:g}] x the URDF's; "
+          f'gravity and friction take at most {100 * setup.dynamic_share(config):.0f} % of a '
+          "joint's effort limit")
+    if chain.beyond_tip > 0:
+        print(f'note: {chain.beyond_tip:g} kg below {args.tip} are not in the model')
+    print(f'kp {config.kp.tolist()} N, kv {config.kv.tolist()} N m; a-priori bound '
+          f'{np.round(setup.breakdown.total, 2).tolist()} N m within effort_limits '
+          f'{config.effort_limits.tolist()} N m')
+    if warning:
+        print(f'warning: {warning}', file=sys.stderr)
+    print(f'wrote {output}; next: bound {output}; tune {output}; '
+          f'demo --config {output} --duration 10')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

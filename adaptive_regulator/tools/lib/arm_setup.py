@@ -1,0 +1,306 @@
+# Copyright 2026 The adaptive_regulator developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A first parameter file for a URDF arm: what ``new_config`` writes (docs/new_arm.md).
+
+The chain is checked first (``chain_masses``), then ``ArmSetup`` chooses the
+start pose and the setpoint (the true arm's forward kinematics, away from
+singular poses), the boxes around the URDF's values, and gains that the
+a-priori bound accepts; ``passive_run`` tells whether PyBullet integrates the
+arm at the time step; ``config_text`` renders the commented YAML.
+"""
+
+from collections import defaultdict
+from typing import NamedTuple
+
+import numpy as np
+
+from ...core.bounds import bound_breakdown
+from ...core.errors import ConfigError
+from ...core.plant import JointFriction
+from ...core.urdf_model import UrdfArm
+
+PHI_J_BOX = (0.75, 1.25)        # the phi_J box, times the URDF's lengths
+PHI_J_START = 1.2               # estimates start 20 % long
+MASS_WIDTHS = (0.3, 0.2, 0.1, 0.05)     # the link-mass box 1 +- w, the widest that fits
+MASS_START = 0.8                # times the URDF's masses, or the box's lower end
+DYNAMIC_SHARE = 0.7             # of each limit that gravity and friction may take
+KP_SHARE = 0.5                  # of the largest Kp the bound allows
+KV_STEP_SHARE = 0.4             # kv_i dt / M_ii at most this (docs/urdf_arms.md: << 2)
+KV_FLOOR = 0.025                # of that cap: damps a joint the task spring does not hold
+CANDIDATES = 256                # seeded poses tried for q0 and for the setpoint
+SETPOINT_DISTANCE = (0.1, 0.3)  # |x_d - x(q0)| as a share of the arm's reach
+PASSIVE_SECONDS = 0.5
+MAX_JOINT_SPEED = 100.0         # rad/s, the plant's default max_joint_speed
+START_GAINS = {'epsilon': 10.0, 'gamma_kinematic': 0.01, 'gamma_gravity': 50.0,
+               'gamma_friction': 10.0}
+
+
+class Chain(NamedTuple):
+    """Mass that hangs off the chain: the model carries only the chain's links."""
+
+    beyond_tip: float           # kg below tip_link (a gripper: not in the model)
+    root: str                   # the URDF's root link, the default base_link
+
+
+def _subtree(children, links, joint):
+    """Return (mass, movable joint names) of the subtree below ``joint``."""
+    mass, movable, stack = 0.0, [], [joint]
+    while stack:
+        j = stack.pop()
+        if j.type != 'fixed':
+            movable.append(j.name)
+        inertial = links[j.child].inertial
+        mass += inertial.mass if inertial is not None else 0.0
+        stack.extend(children[j.child])
+    return mass, movable
+
+
+def chain_masses(robot, base_link, tip_link):
+    """
+    Return the Chain of base_link..tip_link; ConfigError for a branch the model cannot hold.
+
+    A link between the base and the tip that carries a massive or movable side
+    branch would move mass the model does not know, so it is refused; what hangs
+    below the tip is reported.
+    """
+    links = {link.name: link for link in robot.links}
+    children = defaultdict(list)
+    for joint in robot.joints:
+        children[joint.parent].append(joint)
+    root = next(name for name in links if name not in {j.child for j in robot.joints})
+    for name, value in (('--base', base_link or root), ('--tip', tip_link)):
+        if value not in links:
+            raise ConfigError(name, f"no link '{value}' in the URDF (links: {', '.join(links)})")
+    parent = {joint.child: joint for joint in robot.joints}
+    path, link = [tip_link], tip_link
+    while link != (base_link or root):
+        if link not in parent:
+            raise ConfigError('--base', f"'{base_link}' is not an ancestor of '{tip_link}'")
+        link = parent[link].parent
+        path.append(link)
+    on_path = set(path)
+    for link in path[1:-1]:
+        for joint in children[link]:
+            if joint.child in on_path:
+                continue
+            mass, movable = _subtree(children, links, joint)
+            if mass > 0 or movable:
+                moving = f", movable joints {', '.join(movable)}" if movable else ''
+                raise ConfigError('--tip', f"link '{link}' between the base and the tip "
+                                  f"carries a branch ('{joint.child}': {mass:g} kg{moving}) "
+                                  'that the model cannot hold; choose a tip on a chain '
+                                  'without side branches')
+    beyond = sum(_subtree(children, links, j)[0] for j in children[tip_link])
+    return Chain(beyond, root)
+
+
+def _ranges(robot, names, reach=1.5):
+    """Return the joints' (lower, upper): their URDF limits' inner 80 %, within +-reach rad."""
+    joints = {j.name: j for j in robot.joints}
+    lower, upper = [], []
+    for name in names:
+        limit = joints[name].limit
+        lo, hi = (-np.pi, np.pi) if limit is None or limit.lower is None or \
+            limit.upper is None or limit.lower >= limit.upper else (limit.lower, limit.upper)
+        middle, half = (lo + hi) / 2, 0.4 * (hi - lo)
+        lower.append(max(middle - half, -reach))
+        upper.append(min(middle + half, reach))
+    return np.array(lower), np.array(upper)
+
+
+def _sigma_min(model, q, phi_j):
+    """Return the smallest singular value of J(q) for each row of q."""
+    return np.linalg.svd(model.jacobian(q, phi_j), compute_uv=False)[..., -1]
+
+
+class ArmSetup:
+    """
+    The choices of a first parameter file for one URDF arm (no file written).
+
+    ``model`` is the controller's UrdfArm with the chosen friction; ``arm`` (a
+    sim_bridge PyBulletArm) gives M(q).  Attributes: q0, setpoint, kp, kv,
+    M_ii (the smallest diagonal of M over the candidates), breakdown.
+    """
+
+    def __init__(self, model, robot, arm, dt, seed=0):
+        self.model, self.dt = model, dt
+        rng = np.random.default_rng(seed)
+        lower, upper = _ranges(robot, model.joint_names)
+        self.phi_j = model.phi_j_values()
+        candidates = rng.uniform(lower, upper, (CANDIDATES, model.n))
+        self.q0 = candidates[np.argmax(_sigma_min(model, candidates, self.phi_j))]
+        reach = model.max_reach(np.abs(self.phi_j))
+        x0 = model.forward_kinematics(self.q0, self.phi_j)
+        goals = np.clip(self.q0 + rng.uniform(-0.6, 0.6, (CANDIDATES, model.n)), lower, upper)
+        distance = np.linalg.norm(model.forward_kinematics(goals, self.phi_j) - x0, axis=-1)
+        fits = (distance >= SETPOINT_DISTANCE[0] * reach) & \
+            (distance <= SETPOINT_DISTANCE[1] * reach)
+        if not fits.any():
+            raise ConfigError('--tip', f'no pose within 0.6 rad of q0 moves the end effector '
+                              f'{SETPOINT_DISTANCE[0]:g}-{SETPOINT_DISTANCE[1]:g} of its reach '
+                              f'({reach:.3g} m): is the tip on the moving chain?')
+        goals = goals[fits]
+        self.q_d = goals[np.argmax(_sigma_min(model, goals, self.phi_j))]
+        self.setpoint = model.forward_kinematics(self.q_d, self.phi_j)
+        self.M_ii = np.min([np.diag(arm.mass_matrix(q)) for q in candidates], axis=0)
+        self._M_d = np.diag(arm.mass_matrix(self.q_d))
+        # Placeholders of the first rendering, which ``gains`` reads back.
+        self.kp, self.kv, self.breakdown = np.ones(3), np.full(model.n, 1e-3), None
+        self.mass_box = (1.0 - MASS_WIDTHS[0], 1.0 + MASS_WIDTHS[0])
+
+    def dynamic_share(self, config):
+        """Return the largest share of a limit that the dynamic part of the bound takes."""
+        free = bound_breakdown(config, kp=np.ones(3), kv=np.zeros(self.model.n))
+        return float(np.max(free.dynamic / free.limits))
+
+    def gains(self, config):
+        """
+        Set kp and kv for ``config`` (built with kp = 1 per axis and kv = 0).
+
+        kp: KP_SHARE of the largest Kp the bound allows.  kv_i: the critical damping
+        2 sqrt(k_i M_ii) of joint i's stiffness k_i = kp ||J_i(q_d)||^2 under the
+        task-space spring, at most KV_STEP_SHARE M_ii / dt (the sampled damping
+        chatters near 2) and at least KV_FLOOR of that (a joint along the tool axis has
+        no stiffness), and at most half of what the bound leaves the joint.
+        """
+        free = bound_breakdown(config, kp=np.ones(3), kv=np.zeros(self.model.n))
+        scale = free.kp_scale_max()
+        if scale <= 0:
+            raise ConfigError('effort_limits', 'the gravity and friction bound alone reaches '
+                              'a limit: ' + '; '.join(free.fixes()))
+        kp = float(f'{KP_SHARE * scale:.3g}')
+        stiffness = kp * (self.model.jacobian(self.q_d, self.phi_j) ** 2).sum(axis=0)
+        room = free.limits - free.dynamic - kp * free.kinematic_per_kp * np.sqrt(3)
+        cap = KV_STEP_SHARE * self.M_ii / self.dt
+        kv = np.minimum(np.clip(2 * np.sqrt(stiffness * self._M_d), KV_FLOOR * cap, cap),
+                        0.5 * room)
+        self.kp = np.full(3, kp)
+        self.kv = np.array([float(f'{v:.3g}') for v in kv])
+        self.breakdown = bound_breakdown(config, kp=self.kp, kv=self.kv)
+        return self.kp, self.kv
+
+
+def passive_run(arm, dt, seconds=PASSIVE_SECONDS):
+    """
+    Step ``arm`` (time step ``dt``) with zero effort for ``seconds``; return (t, why) or None.
+
+    Under gravity alone a sound URDF falls at a few rad/s; one PyBullet cannot
+    integrate at the time step spins up within milliseconds (docs/nodes.md#physics-failure).
+    """
+    for k in range(round(seconds / dt)):
+        arm.step(np.zeros(arm.n))
+        why = arm.physics_failure(MAX_JOINT_SPEED)
+        if why:
+            return (k + 1) * dt, why
+    return None
+
+
+def load_model(urdf_path, base_link, tip_link, tool, gravity, friction):
+    """Return the controller's UrdfArm (all uncertain lengths) for these choices."""
+    return UrdfArm(urdf_path=urdf_path, base_link=base_link, tip_link=tip_link,
+                   tool_offset=tool, gravity=gravity, friction=friction)
+
+
+def plant_friction(model):
+    """Return the JointFriction of the URDF's <dynamics friction> (what the sim is given)."""
+    return JointFriction(model.coulomb.copy(), np.zeros(model.n))
+
+
+def _list(values):
+    """Return a YAML flow list of floats, each with a decimal point (rcl's double[])."""
+    return '[' + ', '.join(repr(float(f'{v:.6g}')) for v in values) + ']'
+
+
+def _names(values):
+    return '[' + ', '.join(values) + ']'
+
+
+def config_text(s, urdf_arg, base_link, tip_link, tool, gravity, fs_upper, chain, source):
+    """Return the commented YAML for both nodes of ArmSetup ``s`` (after ``gains``)."""
+    m = s.model
+    lo = np.minimum(s.phi_j * PHI_J_BOX[0], s.phi_j * PHI_J_BOX[1])
+    hi = np.maximum(s.phi_j * PHI_J_BOX[0], s.phi_j * PHI_J_BOX[1])
+    start = s.phi_j * PHI_J_START
+    if m.phi_j_names[-1] == 'known':        # the known components, lumped: box [1, 1]
+        lo[-1] = hi[-1] = start[-1] = 1.0
+    n_gravity = len(m.phi_names) - (m.n if m.friction else 0)
+    gamma = [START_GAINS['gamma_gravity']] * n_gravity + \
+        [START_GAINS['gamma_friction']] * (m.n if m.friction else 0)
+    bound = '' if s.breakdown is None else \
+        f'  The a-priori bound is {_list(s.breakdown.total)} N m.'
+    beyond = (f'\n# {chain.beyond_tip:g} kg hang below {tip_link} (a gripper?): the model '
+              'leaves them out, so the gravity\n# estimates must absorb them '
+              '(docs/urdf_arms.md).' if chain.beyond_tip > 0 else '')
+    friction = (f'    # Static friction Fs [N m], one value for all joints: the box '
+                f'[0, {fs_upper:g}] is adapted\n    # from 0 (eq. 6; docs/urdf_arms.md).  '
+                '[0.0] everywhere turns it off.\n' if m.friction else
+                '    # Static friction Fs [N m], one value for all joints: [0.0] is off.  Give '
+                'new_config\n    # --friction FS for a box [0, FS] (docs/urdf_arms.md).\n')
+    return f"""# Written by {source}.
+# A first parameter file for both nodes; check it with
+#   bound FILE        (the a-priori torque bound against effort_limits)
+#   tune FILE         (gains that settle the plants the boxes allow)
+#   demo --config FILE --duration 10
+# Units are SI (docs/parameters.md); the walkthrough is docs/new_arm.md.{beyond}
+regulator:
+  ros__parameters:
+    joints: {_names(m.joint_names)}
+    model: urdf
+    urdf_path: {urdf_arg}
+    base_link: {base_link}
+    tip_link: {tip_link}
+    tool_offset: {_list(tool)}    # [m] the end-effector point in the {tip_link} frame
+    gravity: {float(gravity)!r}    # [m/s^2] {n_gravity} base gravity parameters
+    # phi_J, in this order: {', '.join(m.phi_j_names)}.
+    # The URDF's values {_list(s.phi_j)} m; the estimates start 20 % long.
+    kinematic_parameters: [default]
+    phi_j_initial: {_list(start)}    # [m]
+    phi_j_lower: {_list(lo)}    # [m] 0.75x the URDF's
+    phi_j_upper: {_list(hi)}    # [m] 1.25x
+    # Link masses, times the URDF's: the widest box of 1 +- {MASS_WIDTHS} whose gravity
+    # bound takes at most {DYNAMIC_SHARE:g} of every effort limit.
+    mass_scale_initial: {max(MASS_START, s.mass_box[0])!r}
+    mass_scale_lower: {s.mass_box[0]!r}
+    mass_scale_upper: {s.mass_box[1]!r}
+{friction}    friction_initial: [0.0]    # [N m]
+    friction_lower: [0.0]    # [N m]
+    friction_upper: [{float(fs_upper)!r}]    # [N m]
+    # The point [m] the URDF's arm reaches at q = {_list(s.q_d)} rad.
+    setpoint: {_list(s.setpoint)}
+    # kp [N]: {KP_SHARE:g} of the largest Kp the bound allows with kv = 0.  kv [N m]: critical
+    # damping of each joint under kp at the setpoint, with kv_i dt / M_ii between
+    # {KV_FLOOR * KV_STEP_SHARE:g} and {KV_STEP_SHARE:g} (smallest M_ii over the poses tried:
+    # {_list(s.M_ii)} kg m^2).
+    kp: {_list(s.kp)}
+    kv: {_list(s.kv)}
+    epsilon: {START_GAINS['epsilon']!r}    # [1/(m s)] tune next (docs/tuning.md)
+    gamma_dynamic: {_list(gamma)}    # [kg s^2] gravity, [N m] Fs
+    gamma_kinematic: [{START_GAINS['gamma_kinematic']!r}]    # [m/N] one value for all
+    # [N m] the URDF's <limit effort>.{bound}
+    effort_limits: {_list(m.effort_limits)}
+sim:
+  ros__parameters:
+    urdf_path: {urdf_arg}
+    tip_link: {tip_link}
+    tool_offset: {_list(tool)}    # [m]
+    gravity: {float(gravity)!r}    # [m/s^2]
+    initial_positions: {_list(s.q0)}    # [rad] away from singular poses
+    initial_velocities: {_list(np.zeros(m.n))}    # [rad/s]
+    # [N m] the URDF's <dynamics friction>: set your drives' static friction here.
+    coulomb_friction: {_list(m.coulomb)}
+    viscous_friction: {_list(np.zeros(m.n))}    # [N m s/rad]
+    time_step: {float(s.dt)!r}    # [s]
+"""
