@@ -101,11 +101,17 @@ def test_gravity_alone_over_the_limit_says_no_kp_fits():
                                rtol=1e-12)
 
 
-def table_rows(out):
-    """Return {joint: [gravity, friction, per unit, kinematic, kv, bound, limit, margin]}."""
+def table_rows(out, width=9):
+    """
+    Return {joint: the numbers of its row} of the table with ``width`` columns.
+
+    The bound's (9): gravity, friction, per unit, kinematic, kv, bound, limit, margin;
+    the damping rule's (4): M_ii, kv, kv dt / M_ii.
+    """
     rows = [line.strip('|').split('|') for line in out.splitlines()
             if line.startswith('| ') and not line.startswith('| joint |')]
-    return {cells[0].strip(): [float(c) for c in cells[1:]] for cells in rows}
+    return {cells[0].strip(): [float(c) for c in cells[1:]] for cells in rows
+            if len(cells) == width}
 
 
 def test_command_on_the_paper_file_gives_the_bound_by_hand(tmp_path, capsys):
@@ -150,6 +156,24 @@ def test_command_on_a_urdf_arm_offline(capsys):
     config = load_regulator(IIWA)[0]
     np.testing.assert_allclose([rows[j][5] for j in section['joints']],
                                torque_bound_per_joint(config), atol=0.005)
+
+
+def test_a_urdf_arm_gets_the_damping_rule_with_pybullets_inertias(tmp_path, capsys):
+    """kv_i dt / M_ii per joint, M_ii PyBullet's smallest over seeded poses; 0.4 at most."""
+    assert bound.main([IIWA]) == 0
+    rows = table_rows(capsys.readouterr().out, width=4)
+    section = load_sections(IIWA)['regulator']
+    assert list(rows) == section['joints']
+    for joint, kv in zip(section['joints'], section['kv']):
+        inertia, shown_kv, ratio = rows[joint]
+        assert shown_kv == kv and ratio == pytest.approx(kv * 0.001 / inertia, rel=2e-3)
+    # Joint 7 turns link 7 alone, its centre of mass on the axis: M_77 is its izz.
+    assert rows['lbr_iiwa_joint_7'][0] == pytest.approx(0.001, rel=1e-3)
+    heavy = tmp_path / 'heavy.yaml'
+    heavy.write_text('regulator:\n  ros__parameters:\n    kv: [10.0, 10.0, 5.0, 5.0, 2.0, '
+                     '2.0, 1.5]\n')
+    assert bound.main([IIWA, str(heavy)]) == 0
+    assert 'lbr_iiwa_joint_7: kv dt / M_ii above 0.4; keep kv <= 0.4' in capsys.readouterr().out
 
 
 def test_command_names_a_bad_file(capsys):

@@ -30,10 +30,31 @@ import argparse
 import sys
 
 import numpy as np
+import pybullet
 
+from ..lib import arm_setup
 from ..lib.scenario import load_regulator
 from ...core.bounds import bound_breakdown
 from ...core.errors import ConfigError
+from ...core.urdf_model import UrdfArm
+
+
+def damping(config, joints, dt):
+    """Return the lines of the kv_i dt / M_ii rule for a URDF model (none for the others)."""
+    if not isinstance(config.model, UrdfArm):
+        return []
+    inertias, ratios = arm_setup.damping_ratios(config.model, config.kv, dt)
+    lines = [f"damping: kv_i dt / M_ii, dt = {dt:g} s (the sim section's time_step), M_ii "
+             f'the smallest over {arm_setup.CANDIDATES} seeded poses; the sampled damping '
+             'chatters as it nears 2', '',
+             '| joint | M_ii [kg m^2] | kv [N m] | kv dt / M_ii |', '|---|---|---|---|']
+    lines += [f'| {name} | {m:.4g} | {kv:.4g} | {r:.3g} |'
+              for name, m, kv, r in zip(joints, inertias, config.kv, ratios)]
+    over = [(name, m) for name, m, r in zip(joints, inertias, ratios)
+            if r > arm_setup.KV_STEP_SHARE]
+    lines += [''] + [f'  {name}: kv dt / M_ii above {arm_setup.KV_STEP_SHARE:g}; keep kv <= '
+                     f'{arm_setup.KV_STEP_SHARE * m / dt:.3g}' for name, m in over]
+    return lines
 
 
 def describe(config, joints):
@@ -73,6 +94,10 @@ def main(argv=None):
         print(f'error: {err}', file=sys.stderr)
         return 2
     lines, breakdown = describe(setup.config, setup.joints)
+    try:
+        lines += [''] + damping(setup.config, setup.joints, setup.dt)
+    except (ConfigError, pybullet.error) as err:
+        lines += ['', f'damping: not checked ({err})']
     print('\n'.join(lines))
     return 1 if len(breakdown.over()) else 0
 

@@ -121,6 +121,40 @@ def _ranges(robot, names, reach=1.5):
     return np.array(lower), np.array(upper)
 
 
+def draw_poses(robot, model, rng, count=CANDIDATES):
+    """Return ``count`` seeded poses (count, n) inside the joints' working ranges."""
+    lower, upper = _ranges(robot, model.joint_names)
+    return rng.uniform(lower, upper, (count, model.n))
+
+
+def smallest_inertias(arm, poses):
+    """Return the smallest M_ii of each joint over ``poses``: the kv_i dt / M_ii rule's M_ii."""
+    return np.min([np.diag(arm.mass_matrix(q)) for q in poses], axis=0)
+
+
+def damping_ratios(model, kv, dt, seed=0):
+    """
+    Return (M_ii, kv_i dt / M_ii) of a URDF model, M_ii the smallest over seeded poses.
+
+    The sampled damping chatters as kv_i dt / M_ii nears 2 (docs/urdf_arms.md).
+    """
+    import yourdfpy     # here: it pulls in trimesh and scipy
+    from sim_bridge.pybullet_arm import PyBulletArm
+    robot = yourdfpy.URDF.load(model.urdf_path, load_meshes=False, build_scene_graph=False,
+                               load_collision_meshes=False).robot
+    arm = PyBulletArm(model.urdf_path, model.link_names[-1], [0.0, 0.0, 0.0],
+                      [0.0, 0.0, -model.gravity], plant_friction(model), np.zeros(model.n),
+                      np.zeros(model.n), dt)
+    try:
+        if arm.joint_names != list(model.joint_names):
+            raise ConfigError('base_link', 'joints between the URDF root and base_link move; '
+                              'M(q) of the chain alone is not known')
+        inertias = smallest_inertias(arm, draw_poses(robot, model, np.random.default_rng(seed)))
+    finally:
+        arm.close()
+    return inertias, np.asarray(kv) * dt / inertias
+
+
 def _sigma_min(model, q, phi_j):
     """Return the smallest singular value of J(q) for each row of q."""
     return np.linalg.svd(model.jacobian(q, phi_j), compute_uv=False)[..., -1]
@@ -140,7 +174,7 @@ class ArmSetup:
         rng = np.random.default_rng(seed)
         lower, upper = _ranges(robot, model.joint_names)
         self.phi_j = model.phi_j_values()
-        candidates = rng.uniform(lower, upper, (CANDIDATES, model.n))
+        candidates = draw_poses(robot, model, rng)
         self.q0 = candidates[np.argmax(_sigma_min(model, candidates, self.phi_j))]
         reach = model.max_reach(np.abs(self.phi_j))
         x0 = model.forward_kinematics(self.q0, self.phi_j)
@@ -155,7 +189,7 @@ class ArmSetup:
         goals = goals[fits]
         self.q_d = goals[np.argmax(_sigma_min(model, goals, self.phi_j))]
         self.setpoint = model.forward_kinematics(self.q_d, self.phi_j)
-        self.M_ii = np.min([np.diag(arm.mass_matrix(q)) for q in candidates], axis=0)
+        self.M_ii = smallest_inertias(arm, candidates)
         self._M_d = np.diag(arm.mass_matrix(self.q_d))
         # Placeholders of the first rendering, which ``gains`` reads back.
         self.kp, self.kv, self.breakdown = np.ones(3), np.full(model.n, 1e-3), None

@@ -137,11 +137,15 @@ class RegulatorSetup(NamedTuple):
     estimates: Estimates
     allow_exceeding_limits: bool
     joints: list
+    dt: float                   # the sim section's time_step (its default without one)
 
 
 def load_regulator(*paths):
     """Return the RegulatorSetup of the regulator: section of parameter files."""
     paths = [find_config(p) for p in paths]
-    ctrl = _node_section(read_table(*paths), paths, CONTROLLER_NODE, CONTROLLER_PARAMS)
+    entries = read_table(*paths)
+    ctrl = _node_section(entries, paths, CONTROLLER_NODE, CONTROLLER_PARAMS)
     config, estimates = regulator_from_params(ctrl)
-    return RegulatorSetup(config, estimates, ctrl['allow_exceeding_limits'], list(ctrl['joints']))
+    dt = _node_section(entries, paths, PLANT_NODE, PLANT_PARAMS)['time_step']
+    return RegulatorSetup(config, estimates, ctrl['allow_exceeding_limits'],
+                          list(ctrl['joints']), dt)
