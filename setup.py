@@ -26,7 +26,8 @@ setup(
     packages=[package_name] + [f'{package_name}.{layer}' for layer in
                                ('core', 'params', 'nodes', 'batch', 'tools', 'tools.commands',
                                 'tools.dev', 'tools.lib')] + ['sim_bridge'],
-    package_data={f'{package_name}.nodes': ['fastdds_profiles.xml']},
+    package_data={f'{package_name}.nodes': ['fastdds_profiles.xml',
+                                            'fastdds_udp_localhost.xml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

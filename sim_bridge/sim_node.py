@@ -113,6 +113,7 @@ class SimNode(Node):
         self.state0_delivered = False           # lockstep: every reader acknowledged state 0
         self.ack_deadline = None                # lockstep: start without the acks after it
         self.exit_code = 0
+        self.longest_publish = 0.0              # [s] one step's publishes, since the last report
         self.progress_mark = (0, time.monotonic())
         self._create_interfaces(values)
         self.get_logger().info(
@@ -271,7 +272,9 @@ class SimNode(Node):
         self.diag_mark = (now, s.missed(), s.zero_steps, s.k)
         rates = {'missed_periods_per_s': (s.missed() - missed0) / (now - last),
                  'zero_effort_steps_per_s': (s.zero_steps - zero0) / (now - last),
-                 'real_time_factor': (s.k - k0) * self.dt / (now - last)}
+                 'real_time_factor': (s.k - k0) * self.dt / (now - last),
+                 'longest_publish_ms': 1e3 * self.longest_publish}
+        self.longest_publish = 0.0          # per report: a blocked publish shows once
         status = DiagnosticStatus(name=f'{self.get_name()}: plant', hardware_id='sim_bridge',
                                   level=DiagnosticStatus.OK, message='stepping')
         if rates['missed_periods_per_s'] or rates['zero_effort_steps_per_s']:
@@ -322,6 +325,7 @@ class SimNode(Node):
         if self.k % self.clock_every == 0:
             self.clock_msg.clock = now
             self.clock_pub.publish(self.clock_msg)
+        self.longest_publish = max(self.longest_publish, time.monotonic() - began)
 
     def publish_markers(self):
         """Publish the true arm, in the pose's frame, as the camera sees it."""

@@ -79,12 +79,16 @@ def test_tune_runs_on_it_and_writes_a_file_the_tools_read(written, tmp_path, mon
 
 
 @pytest.mark.dds
-def test_the_demo_settles_it_over_dds(written, ros_env, tmp_path, monkeypatch):
+def test_the_demo_settles_it_over_dds(written, ros_env, tmp_path, monkeypatch, capsys):
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
     assert demo.main(['--config', str(written[1]), '--duration', '4',
                       '--domain-id', os.environ['ROS_DOMAIN_ID']]) == 0
     summary = json.loads(next(tmp_path.glob('*/summary.json')).read_text())
     assert summary['final_error_norm'] < 1e-3
+    # The plant's counts, as its last /diagnostics report gave them.
+    diag = summary['plant_diagnostics']
+    assert f"plant at its last report (step {diag['step']:.0f}): " \
+        f"{diag['lockstep_timeouts']:.0f} lockstep timeouts" in capsys.readouterr().out
 
 
 REFUSED = {

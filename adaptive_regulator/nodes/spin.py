@@ -32,6 +32,8 @@ ACK_TIMEOUT = 5.0   # [s] at most, at exit, for reliable readers to acknowledge 
 # Fast DDS 2.14 (Jazzy) reads FASTRTPS_DEFAULT_PROFILES_FILE; FASTDDS_DEFAULT_PROFILES_FILE
 # is the name Fast DDS 3 reads.
 PROFILES = os.path.join(os.path.dirname(__file__), 'fastdds_profiles.xml')
+# The same with UDPv4 on 127.0.0.1 as the only transport (docs/nodes.md, "A publish that blocks").
+UDP_PROFILES = os.path.join(os.path.dirname(__file__), 'fastdds_udp_localhost.xml')
 
 
 def use_profiles():

@@ -95,6 +95,11 @@ def main(argv=None):
     write_outputs(trace, summary, 'DDS loop: ' + ' + '.join(args.config), run / 'summary.json',
                   run / 'trace.csv', run / 'plot.png')
     print(f'{headline(summary)}; {wall:.1f} s wall')
+    diag = summary['plant_diagnostics']
+    if diag:
+        print(f"plant at its last report (step {diag['step']:.0f}): "
+              f"{diag['lockstep_timeouts']:.0f} lockstep timeouts, {diag['missed_periods']:.0f} "
+              f"missed periods, {diag['zero_effort_steps']:.0f} zero-effort steps")
     print(f'outputs: {run.resolve()}')
     if args.mode == 'lockstep' and (summary['answer_lag_steps_nonzero']
                                     or not summary['answer_lags_checked']):

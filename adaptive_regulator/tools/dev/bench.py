@@ -58,7 +58,7 @@ from sim_bridge.sim_node import SimNode
 
 from . import bench_profile
 from .bench_urdf import urdf_rates
-from ..lib.processes import claim_domain, private_env
+from ..lib.processes import claim_domain, private_env, TRANSPORTS
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario
 from ...batch import compiled as compiled_engine, two_link
@@ -278,14 +278,15 @@ def reference_rate(seconds=5.0, repeats=5):
     return float(np.median(rates))
 
 
-def run(seconds, domain, controller=CONTROLLER):
+def run(seconds, domain, controller=CONTROLLER, transport='shm+udp'):
     """
     Run all five benchmarks on ROS_DOMAIN_ID ``domain``; return the bench.json dictionary.
 
-    ``controller`` is the peer of the loop and lockstep figures, as ``python -m`` arguments.
+    ``controller`` is the peer of the loop and lockstep figures, as ``python -m`` arguments;
+    ``transport`` the DDS transport of every process (processes.private_env).
     """
     use_profiles()                  # the in-process plant is configured as the plant process
-    env = private_env(domain)
+    env = private_env(domain, transport)
     os.environ.update(env)          # the in-process plant too
     rclpy.init()
     try:
@@ -439,6 +440,10 @@ def main(argv=None):
     parser.add_argument('--controller', default=CONTROLLER[0], metavar='MODULE',
                         help='the controller of the loop and lockstep figures, run as '
                         '"python -m MODULE --ros-args --params-file ..." (default: %(default)s)')
+    parser.add_argument('--transport', choices=TRANSPORTS, default=TRANSPORTS[0],
+                        help="DDS transport: rmw_fastrtps's shared memory and UDPv4 on "
+                        'localhost (%(default)s), or UDPv4 on 127.0.0.1 alone (docs/nodes.md, '
+                        '"A publish that blocks")')
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument('--core', action='store_true',
                       help='only the figures without DDS, in seconds: core_compute_p50_us, '
@@ -470,7 +475,8 @@ def main(argv=None):
     folder = new_run_dir('bench')
     scale = args.seconds / SECONDS
     result = core_figures(core_times(_count(20000, scale)), scale) if args.core else \
-        run(args.seconds, args.domain_id, [args.controller])
+        dict(run(args.seconds, args.domain_id, [args.controller], args.transport),
+             transport=args.transport)
     (folder / 'bench.json').write_text(json.dumps(result, indent=2) + '\n')
     text = table(result)
     (folder / 'bench.md').write_text(text + '\n')

@@ -19,6 +19,8 @@ import os
 import random
 import tempfile
 
+from ...nodes.spin import UDP_PROFILES
+
 DOMAINS = range(1, 102)     # the ROS_DOMAIN_IDs that are safe on Linux with default ports
 
 
@@ -42,12 +44,22 @@ def claim_domain():
     raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAINS} is claimed by another run here')
 
 
-def private_env(domain):
+TRANSPORTS = ('shm+udp', 'udp')
+
+
+def private_env(domain, transport='shm+udp'):
     """
     Return this process's environment on ROS_DOMAIN_ID ``domain``, discovery on localhost only.
 
     For the processes a command starts (demo, bench): they see no other ROS
     user on the machine; PYTHONUNBUFFERED so that their logs arrive line by line.
+    ``transport`` 'shm+udp': rmw_fastrtps's localhost transports (shared memory and
+    UDPv4); 'udp': UDPv4 on 127.0.0.1 alone, from nodes/fastdds_udp_localhost.xml
+    (docs/nodes.md, "A publish that blocks").
     """
-    return {**os.environ, 'ROS_DOMAIN_ID': str(domain),
-            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
+           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
+    if transport == 'udp':
+        env.update(FASTRTPS_DEFAULT_PROFILES_FILE=UDP_PROFILES,
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='SYSTEM_DEFAULT')
+    return env
