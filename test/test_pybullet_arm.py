@@ -119,6 +119,14 @@ def test_stiction_holds_below_and_slips_above(make_arm):
     np.testing.assert_allclose(q_sim, q, atol=1e-9)
 
 
+def assert_gravity_holds(arm, model, q0):
+    """Assert that the model's gravity torque at q0, for 200 steps, holds the arm at q0."""
+    hold = model.Y(q0, np.zeros(model.n)) @ model.phi_values()
+    for _ in range(200):
+        arm.step(hold)
+    np.testing.assert_allclose(arm.state()[0], q0, atol=1e-8)
+
+
 def test_urdf_arm_chain_pose_and_gravity():
     """A URDF arm: joints from the URDF chain, the tool point in double precision, gravity."""
     urdf, tool = urdf_file('pybullet_data/kuka_iiwa/model.urdf'), [0.01, -0.02, 0.1]
@@ -134,10 +142,7 @@ def test_urdf_arm_chain_pose_and_gravity():
         np.testing.assert_allclose(arm.end_effector_position(),
                                    model.forward_kinematics(q0, model.phi_j_values()),
                                    atol=1e-12)
-        hold = model.Y(q0, np.zeros(7)) @ model.phi_values()
-        for _ in range(200):
-            arm.step(hold)
-        np.testing.assert_allclose(arm.state()[0], q0, atol=1e-8)
+        assert_gravity_holds(arm, model, q0)
     finally:
         arm.close()
     with pytest.raises(ConfigError, match='^tip_link:'):
@@ -154,10 +159,7 @@ def test_a_link_without_inertial_is_massless_as_in_the_urdf(tmp_path):
     arm = PyBulletArm(str(urdf), 'flange', [0.0, 0.0, 0.0], [0.0, 0.0, -9.81],
                       JointFriction(np.zeros(5), np.zeros(5)), q0, np.zeros(5), DT)
     try:
-        hold = model.Y(q0, np.zeros(5)) @ model.phi_values()
-        for _ in range(200):
-            arm.step(hold)
-        np.testing.assert_allclose(arm.state()[0], q0, atol=1e-8)
+        assert_gravity_holds(arm, model, q0)
     finally:
         arm.close()
 

@@ -112,9 +112,10 @@ def test_bound_includes_the_friction_part(capsys):
     assert bound.main([IIWA, FRICTION]) == 0
     after = capsys.readouterr().out
 
-    def rows(text):
+    def rows(text):         # the bound's table (9 columns), not the damping rule's (4)
         return {r.split('|')[1].strip(): [float(c) for c in r.split('|')[2:9]]
-                for r in text.splitlines() if r.startswith('| lbr_iiwa_joint')}
+                for r in text.splitlines()
+                if r.startswith('| lbr_iiwa_joint') and len(r.split('|')) == 11}
     plain, friction = rows(before), rows(after)
     assert len(friction) == 7
     for joint, row in friction.items():
