@@ -324,6 +324,17 @@ def _cross(a0, a1, a2, b0, b1, b2):   # pragma: no cover (compiled)
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
+@numba.njit(inline='always')
+def _inertia_times(bd, w0, w1, w2, u0, u1, u2):    # pragma: no cover (compiled)
+    """Return I (w, u) = (I_O w + h x u, m u - h x w), bd = (m, h, I_O) as in _dynamics."""
+    g0, g1, g2 = _cross(bd[1], bd[2], bd[3], u0, u1, u2)
+    k0, k1, k2 = _cross(bd[1], bd[2], bd[3], w0, w1, w2)
+    return (bd[4] * w0 + bd[7] * w1 + bd[8] * w2 + g0,
+            bd[7] * w0 + bd[5] * w1 + bd[9] * w2 + g1,
+            bd[8] * w0 + bd[9] * w1 + bd[6] * w2 + g2,
+            bd[0] * u0 - k0, bd[0] * u1 - k1, bd[0] * u2 - k2)
+
+
 @numba.njit(cache=True, fastmath=FAST)
 def _law(lw, rot, z, x, xd, qdot, phi, phij, h, tau, y, yjk, jt, omega, sgn):
     # pragma: no cover (compiled)
@@ -452,19 +463,9 @@ def _dynamics(ch, p, rot, pos, z, w, qdot, u, qddot, body, force, comp, mm):
             a0 += (y0 + s0) * qd
             a1 += (y1 + s1) * qd
             a2 += (y2 + s2) * qd
-        # f = I a + v x* (I v), with I (om, v) = (I_O om + h x v, m v - h x om).
-        g0, g1, g2 = _cross(h0, h1, h2, v0, v1, v2)
-        n0 = ixx * om0 + ixy * om1 + ixz * om2 + g0
-        n1 = ixy * om0 + iyy * om1 + iyz * om2 + g1
-        n2 = ixz * om0 + iyz * om1 + izz * om2 + g2
-        g0, g1, g2 = _cross(h0, h1, h2, om0, om1, om2)
-        l0, l1, l2 = m * v0 - g0, m * v1 - g1, m * v2 - g2
-        g0, g1, g2 = _cross(h0, h1, h2, a0, a1, a2)
-        fn0 = ixx * al0 + ixy * al1 + ixz * al2 + g0
-        fn1 = ixy * al0 + iyy * al1 + iyz * al2 + g1
-        fn2 = ixz * al0 + iyz * al1 + izz * al2 + g2
-        g0, g1, g2 = _cross(h0, h1, h2, al0, al1, al2)
-        ff0, ff1, ff2 = m * a0 - g0, m * a1 - g1, m * a2 - g2
+        # f = I a + v x* (I v).
+        n0, n1, n2, l0, l1, l2 = _inertia_times(bd, om0, om1, om2, v0, v1, v2)
+        fn0, fn1, fn2, ff0, ff1, ff2 = _inertia_times(bd, al0, al1, al2, a0, a1, a2)
         g0, g1, g2 = _cross(om0, om1, om2, n0, n1, n2)
         fn0 += g0
         fn1 += g1
@@ -476,9 +477,11 @@ def _dynamics(ch, p, rot, pos, z, w, qdot, u, qddot, body, force, comp, mm):
         g0, g1, g2 = _cross(om0, om1, om2, l0, l1, l2)
         fo = force[f]
         fo[0], fo[1], fo[2], fo[3], fo[4], fo[5] = fn0, fn1, fn2, ff0 + g0, ff1 + g1, ff2 + g2
-    # Backward: the subtree's force and composite inertia at each joint.
+    # Backward: the subtree's force and composite inertia at each joint.  The
+    # composite sums into row 0, the fixed base's, which the forward pass leaves unused.
     fn0 = fn1 = fn2 = ff0 = ff1 = ff2 = 0.0
-    m = h0 = h1 = h2 = ixx = iyy = izz = ixy = ixz = iyz = 0.0
+    composite = body[0]
+    composite[:] = 0.0
     for f in range(n_c, 0, -1):
         fo, bd = force[f], body[f]
         fn0 += fo[0]
@@ -487,28 +490,16 @@ def _dynamics(ch, p, rot, pos, z, w, qdot, u, qddot, body, force, comp, mm):
         ff0 += fo[3]
         ff1 += fo[4]
         ff2 += fo[5]
-        m += bd[0]
-        h0 += bd[1]
-        h1 += bd[2]
-        h2 += bd[3]
-        ixx += bd[4]
-        iyy += bd[5]
-        izz += bd[6]
-        ixy += bd[7]
-        ixz += bd[8]
-        iyz += bd[9]
+        for k in range(10):
+            composite[k] += bd[k]
         i = ch.joint[f - 1]
         if i >= 0:
             zz0, zz1, zz2, ww0, ww1, ww2 = z[i, 0], z[i, 1], z[i, 2], w[i, 0], w[i, 1], w[i, 2]
             qddot[i] = u[i] - (zz0 * fn0 + zz1 * fn1 + zz2 * fn2 + ww0 * ff0 + ww1 * ff1
                                + ww2 * ff2)
-            g0, g1, g2 = _cross(h0, h1, h2, ww0, ww1, ww2)
             cp = comp[i]
-            cp[0] = ixx * zz0 + ixy * zz1 + ixz * zz2 + g0
-            cp[1] = ixy * zz0 + iyy * zz1 + iyz * zz2 + g1
-            cp[2] = ixz * zz0 + iyz * zz1 + izz * zz2 + g2
-            g0, g1, g2 = _cross(h0, h1, h2, zz0, zz1, zz2)
-            cp[3], cp[4], cp[5] = m * ww0 - g0, m * ww1 - g1, m * ww2 - g2
+            cp[0], cp[1], cp[2], cp[3], cp[4], cp[5] = _inertia_times(
+                composite, zz0, zz1, zz2, ww0, ww1, ww2)
     for i in range(n):              # the lower triangle, M[r, i] = S_i . I_c,r S_r for r >= i
         for r in range(i, n):
             cp = comp[r]
