@@ -36,7 +36,6 @@ import tempfile
 
 import numpy as np
 import pybullet
-from sim_bridge.pybullet_arm import PyBulletArm
 
 from ..lib import arm_setup
 from ..lib.scenario import load_scenario
@@ -77,22 +76,11 @@ def _check_args(args):
                           f'{args.time_step}')
 
 
-def _robot(path):
-    import yourdfpy     # here: it pulls in trimesh and scipy
-    if not os.path.isfile(path):
-        raise ConfigError('urdf', f"no file '{path}'")
-    try:
-        return yourdfpy.URDF.load(path, load_meshes=False, build_scene_graph=False,
-                                  load_collision_meshes=False).robot
-    except Exception as err:       # yourdfpy raises what its XML parser raises
-        raise ConfigError('urdf', f"cannot read '{path}': {err}") from None
-
-
 def build(args):
     """Return (ArmSetup, Chain, base link, friction box top, warning or '') for ``args``."""
     _check_args(args)
     path = urdf_file(args.urdf)
-    robot = _robot(path)
+    robot = arm_setup.read_robot(path)
     chain = arm_setup.chain_masses(robot, args.base, args.tip)
     base = args.base or chain.root
     model = arm_setup.load_model(path, base, args.tip, args.tool, args.gravity, False)
@@ -106,23 +94,12 @@ def build(args):
         raise ConfigError('urdf', f"joint '{unlimited[0]}' has no <limit effort>: the a-priori "
                           "bound is checked against the drives' limits; add them to the URDF")
 
-    def plant(q0):
-        arm = PyBulletArm(path, args.tip, args.tool, [0.0, 0.0, -args.gravity],
-                          arm_setup.plant_friction(model), q0, np.zeros(model.n),
-                          args.time_step)
-        if arm.joint_names != list(model.joint_names):
-            arm.close()
-            raise ConfigError('--base', f"joints between the URDF's root and '{base}' move "
-                              f'({arm.joint_names} against {list(model.joint_names)}); the '
-                              "plant fixes the root: give the root's name")
-        return arm
-
-    arm = plant(np.zeros(model.n))
+    arm = arm_setup.plant_arm(model, np.zeros(model.n), args.time_step, '--base')
     try:
         setup = arm_setup.ArmSetup(model, robot, arm, args.time_step, args.seed)
     finally:
         arm.close()
-    arm = plant(setup.q0)
+    arm = arm_setup.plant_arm(model, setup.q0, args.time_step, '--base')
     try:
         failed = arm_setup.passive_run(arm, args.time_step)
     finally:

@@ -23,6 +23,7 @@ arm at the time step; ``config_text`` renders the commented YAML.
 """
 
 from collections import defaultdict
+import os
 from typing import NamedTuple
 
 import numpy as np
@@ -132,23 +133,49 @@ def smallest_inertias(arm, poses):
     return np.min([np.diag(arm.mass_matrix(q)) for q in poses], axis=0)
 
 
+def read_robot(path):
+    """Return yourdfpy's robot of the URDF at ``path``; ConfigError('urdf') if it cannot."""
+    import yourdfpy     # here: it pulls in trimesh and scipy
+    if not os.path.isfile(path):
+        raise ConfigError('urdf', f"no file '{path}'")
+    try:
+        return yourdfpy.URDF.load(path, load_meshes=False, build_scene_graph=False,
+                                  load_collision_meshes=False).robot
+    except Exception as err:       # yourdfpy raises what its XML parser raises
+        raise ConfigError('urdf', f"cannot read '{path}': {err}") from None
+
+
+def plant_arm(model, q0, dt, base_parameter='base_link'):
+    """
+    Return the PyBulletArm of ``model``'s URDF at q0, at rest: the plant the sim node builds.
+
+    The plant fixes the URDF's root, so joints that move between the root and the
+    model's base_link are refused (ConfigError naming ``base_parameter``).  Its
+    friction is the URDF's <dynamics friction>, as the sim section new_config writes.
+    """
+    from sim_bridge.pybullet_arm import PyBulletArm
+    arm = PyBulletArm(model.urdf_path, model.link_names[-1], [0.0, 0.0, 0.0],
+                      [0.0, 0.0, -model.gravity],
+                      JointFriction(model.coulomb.copy(), np.zeros(model.n)), q0,
+                      np.zeros(model.n), dt)
+    if arm.joint_names != list(model.joint_names):
+        arm.close()
+        raise ConfigError(base_parameter, "joints between the URDF's root and "
+                          f"'{model.base_link}' move ({arm.joint_names} against "
+                          f'{list(model.joint_names)}); the plant fixes the root: give the '
+                          "root's name")
+    return arm
+
+
 def damping_ratios(model, kv, dt, seed=0):
     """
     Return (M_ii, kv_i dt / M_ii) of a URDF model, M_ii the smallest over seeded poses.
 
     The sampled damping chatters as kv_i dt / M_ii nears 2 (docs/urdf_arms.md).
     """
-    import yourdfpy     # here: it pulls in trimesh and scipy
-    from sim_bridge.pybullet_arm import PyBulletArm
-    robot = yourdfpy.URDF.load(model.urdf_path, load_meshes=False, build_scene_graph=False,
-                               load_collision_meshes=False).robot
-    arm = PyBulletArm(model.urdf_path, model.link_names[-1], [0.0, 0.0, 0.0],
-                      [0.0, 0.0, -model.gravity], plant_friction(model), np.zeros(model.n),
-                      np.zeros(model.n), dt)
+    robot = read_robot(model.urdf_path)
+    arm = plant_arm(model, np.zeros(model.n), dt)
     try:
-        if arm.joint_names != list(model.joint_names):
-            raise ConfigError('base_link', 'joints between the URDF root and base_link move; '
-                              'M(q) of the chain alone is not known')
         inertias = smallest_inertias(arm, draw_poses(robot, model, np.random.default_rng(seed)))
     finally:
         arm.close()
@@ -246,11 +273,6 @@ def load_model(urdf_path, base_link, tip_link, tool, gravity, friction):
     """Return the controller's UrdfArm (all uncertain lengths) for these choices."""
     return UrdfArm(urdf_path=urdf_path, base_link=base_link, tip_link=tip_link,
                    tool_offset=tool, gravity=gravity, friction=friction)
-
-
-def plant_friction(model):
-    """Return the JointFriction of the URDF's <dynamics friction> (what the sim is given)."""
-    return JointFriction(model.coulomb.copy(), np.zeros(model.n))
 
 
 def _list(values):
