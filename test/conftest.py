@@ -45,8 +45,9 @@ def five_joint_urdf(kinds=('revolute',) * 5, branch=False, effort=True):
     Return the URDF of a 5-joint spatial arm no config ships: yaw, two pitches, roll, pitch.
 
     Rods of their own lengths and masses, and a fixed 'flange' without <inertial>
-    (massless by the URDF specification).  ``kinds`` the joint types, ``branch`` a
-    0.3 kg camera on link l2, ``effort`` False leaves out joint j3's <limit effort>.
+    (massless by the URDF specification).  ``kinds`` the joint types, ``branch`` the
+    joint type of a 0.3 kg camera on link l2 (False: none), ``effort`` False leaves out
+    joint j3's <limit effort>.
     """
     lengths, masses = (0.32, 0.45, 0.38, 0.12, 0.08), (3.2, 2.6, 1.9, 0.8, 0.4)
     axes, limits = ('0 0 1', '0 1 0', '0 1 0', '0 0 1', '0 1 0'), (120, 120, 60, 15, 15)
@@ -68,8 +69,9 @@ def five_joint_urdf(kinds=('revolute',) * 5, branch=False, effort=True):
     if branch:
         parts.append('<link name="camera"><inertial><mass value="0.3"/><inertia ixx="0.001" '
                      'iyy="0.001" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>'
-                     '<joint name="camera_mount" type="fixed"><parent link="l2"/>'
-                     '<child link="camera"/><origin xyz="0.05 0 0.2"/></joint>')
+                     f'<joint name="camera_mount" type="{branch}"><parent link="l2"/>'
+                     '<child link="camera"/><origin xyz="0.05 0 0.2"/><axis xyz="0 0 1"/>'
+                     '<limit effort="1" lower="-1" upper="1" velocity="1"/></joint>')
     return '\n'.join(parts + ['</robot>'])
 
 

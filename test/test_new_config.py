@@ -95,8 +95,9 @@ REFUSED = {
     'a prismatic joint': ({'kinds': ('revolute', 'revolute', 'prismatic', 'revolute',
                                      'revolute')},
                           "urdf_path: joint 'j3' is prismatic"),
-    'a side branch': ({'branch': True}, "--tip: link 'l2' between the base and the tip "
-                      "carries a branch ('camera': 0.3 kg)"),
+    'a movable side branch': ({'branch': 'revolute'}, "--tip: link 'l2' between the base "
+                              "and the tip carries a branch ('camera': 0.3 kg, movable "
+                              'joints camera_mount)'),
     'no effort limit': ({'effort': False}, "urdf: joint 'j3' has no <limit effort>"),
 }
 

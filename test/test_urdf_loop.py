@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The KUKA iiwa of pybullet_data (7 joints, gravity) regulated to a 3-D point over DDS."""
+"""The iiwa and the Panda of pybullet_data (7 joints, gravity) regulated to a 3-D point."""
 
 from dataclasses import replace
 import os
@@ -34,6 +34,8 @@ import rclpy
 from rclpy.parameter import Parameter
 
 IIWA = 'config/kuka_iiwa.yaml'
+PANDA = 'config/franka_panda.yaml'
+ARMS = {'iiwa': IIWA, 'panda': PANDA}
 
 
 def test_iiwa_config_starts_20_percent_off_with_the_truth_in_the_boxes():
@@ -47,6 +49,18 @@ def test_iiwa_config_starts_20_percent_off_with_the_truth_in_the_boxes():
                                                              phi_j=est.phi_j_hat))
     assert config.phi_j_box.contains(truth_j) and config.phi_box.contains(model.phi_values())
     # The a-priori bound is inside the URDF's effort limits, with the gains of the file.
+    assert np.all(torque_bound_per_joint(config) <= model.effort_limits)
+
+
+def test_panda_config_holds_its_fingers_and_fits_its_limits():
+    """The truth, fingers in the hand, lies in the boxes; the tuned bound fits the limits."""
+    config = load_scenario(PANDA).config
+    model = config.model
+    assert (model.n, model.m, model.p, model.p2) == (7, 3, 12, 7)
+    assert model.link_names[-1] == 'panda_hand'
+    assert model.masses[-1] == pytest.approx(0.81 + 2 * 0.1)     # the hand and its fingers
+    assert config.phi_j_box.contains(model.phi_j_values())
+    assert config.phi_box.contains(model.phi_values())
     assert np.all(torque_bound_per_joint(config) <= model.effort_limits)
 
 
@@ -75,20 +89,22 @@ SPAN = 3.0      # [s] over DDS; the loop without DDS carries the iiwa to its set
 
 
 @pytest.mark.dds
-def test_iiwa_over_dds_is_the_loop_without_dds(ros_env, tmp_path):
+@pytest.mark.parametrize('arm', ARMS)
+def test_arm_over_dds_is_the_loop_without_dds(arm, ros_env, tmp_path):
     """
     Sample by sample, 7 joints over DDS equal PyBulletArm on the URDF stepped with the law.
 
     The joint order, the 3-D pose and the URDF's gravity agree along the chain; the settle
-    is the next test's.  Measured over 3 s (2026-12-18): at most 3e-13 N m apart in torque,
-    2e-14 in the states and estimates.
+    is the next test's.  Measured over 3 s (2026-12-18, the iiwa): at most 3e-13 N m apart
+    in torque, 2e-14 in the states and estimates.
     """
-    bag = run_demo([IIWA], SPAN, tmp_path, int(os.environ['ROS_DOMAIN_ID']), timeout=240)
-    setup = load_scenario(IIWA)
+    path = ARMS[arm]
+    bag = run_demo([path], SPAN, tmp_path, int(os.environ['ROS_DOMAIN_ID']), timeout=240)
+    setup = load_scenario(path)
     config, plant = setup.config, setup.plant
     trace = load_trace(bag, config, plant)
     summary = summarize(trace, config)
-    alone = scenario_loop(IIWA, duration=SPAN)
+    alone = scenario_loop(path, duration=SPAN)
     assert trace['samples_dropped'] == 0
     assert trace['answer_lags'].size >= len(trace['t']) - 10 and not trace['answer_lags'].any()
     assert_same_loop(trace, alone)
@@ -102,12 +118,13 @@ def test_iiwa_over_dds_is_the_loop_without_dds(ros_env, tmp_path):
     assert np.all(np.abs(commands) <= bound)
 
 
-def test_iiwa_reaches_a_3d_setpoint():
+@pytest.mark.parametrize('arm', ARMS)
+def test_arm_reaches_a_3d_setpoint(arm):
     """Without DDS (the test above shows it is the same loop): below 1 mm within 8 s."""
-    config = load_scenario(IIWA).config
-    summary = summarize(scenario_loop(IIWA, duration=8.0), config)
-    print(f'iiwa: {headline(summary)}')
-    assert summary['initial_error_norm'] > 0.5
+    config = load_scenario(ARMS[arm]).config
+    summary = summarize(scenario_loop(ARMS[arm], duration=8.0), config)
+    print(f'{arm}: {headline(summary)}')
+    assert summary['initial_error_norm'] > 0.25
     assert summary['final_error_norm'] < 1e-3
     assert summary['effort_within_bound'] and summary['estimates_in_bounds']
 

@@ -21,13 +21,16 @@ from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.models import PlanarArm
 from adaptive_regulator.core.regulator import RegulatorConfig, step
 from adaptive_regulator.core.urdf_model import UrdfArm
+from conftest import five_joint_urdf
 import numpy as np
 import pybullet
 import pybullet_data
 import pytest
 from sim_bridge.arm_urdf import planar_arm_urdf
+from sim_bridge.pybullet_arm import massless_links
 
 IIWA = pybullet_data.getDataPath() + '/kuka_iiwa/model.urdf'
+PANDA = pybullet_data.getDataPath() + '/franka_panda/panda.urdf'
 TOOL = (0.01, -0.02, 0.1)
 
 
@@ -221,6 +224,40 @@ def test_gravity_matches_pybullet(arm_and_urdf):
                                        gravity + coulomb * np.tanh(qdot / 0.5), atol=1e-8)
 
 
+@pytest.mark.parametrize('name', ['panda', 'camera'])
+def test_links_off_the_chain_ride_with_the_link_they_hang_from(name, tmp_path):
+    """
+    Y(q, 0) phi = G(q) of PyBullet with the off-chain joints at 0.
+
+    The Panda's fingers hang from the tip on prismatic joints; the camera is fixed to
+    link l2 of the five-joint arm, mid-chain.
+    """
+    if name == 'panda':
+        path, base, tip = PANDA, 'panda_link0', 'panda_hand'
+    else:
+        path, base, tip = tmp_path / 'arm.urdf', 'base', 'flange'
+        path.write_text(five_joint_urdf(branch='fixed'))
+    arm = UrdfArm(urdf_path=path, base_link=base, tip_link=tip)
+    rng = np.random.default_rng(4)
+    with bullet(str(path)) as (client, body, _):
+        infos = [pybullet.getJointInfo(body, j, physicsClientId=client)
+                 for j in range(pybullet.getNumJoints(body, physicsClientId=client))]
+        moving = [info[1].decode() for info in infos if info[2] != pybullet.JOINT_FIXED]
+        chain = [moving.index(joint) for joint in arm.joint_names]
+        assert len(moving) > arm.n or name == 'camera'
+        for j, info in enumerate(infos):        # as PyBulletArm: no <inertial>, no mass
+            if info[12].decode() in massless_links(str(path)):
+                pybullet.changeDynamics(body, j, mass=0.0, localInertiaDiagonal=[0, 0, 0],
+                                        physicsClientId=client)
+        for _ in range(5):
+            q = np.zeros(len(moving))
+            q[chain] = rng.uniform(-np.pi, np.pi, arm.n)
+            gravity = np.array(pybullet.calculateInverseDynamics(
+                body, list(q), [0.0] * q.size, [0.0] * q.size, physicsClientId=client))
+            np.testing.assert_allclose(arm.Y(q[chain], np.zeros(arm.n)) @ arm.phi_values(),
+                                       gravity[chain], rtol=1e-9, atol=1e-9)
+
+
 def test_base_parameters_are_exact_and_identifiable(arm_and_urdf):
     """Y_full phi_full = Y phi_base for any masses and lengths; Y has full column rank."""
     arm, _, _ = arm_and_urdf
@@ -262,6 +299,31 @@ def test_bounds_hold_and_are_tight(uncertain):
     reach = arm.max_reach(1.5 * np.abs(phi_j))
     sampled = rng.uniform(-1.5, 1.5, (4000, arm.p2)) * phi_j
     assert np.linalg.norm(arm.forward_kinematics(q, sampled), axis=-1).max() <= reach
+
+
+@pytest.mark.parametrize('name', ['iiwa', 'panda', 'odd'])
+def test_gravity_bound_holds_and_is_no_looser_than_y_bound(name, odd_urdf):
+    """|G_i(q; phi)| <= gravity_bound(|phi| box) for phi in a box; <= the Y_bound sum."""
+    arm = {'iiwa': lambda: iiwa(friction=True), 'odd': lambda: odd(odd_urdf, friction=True),
+           'panda': lambda: UrdfArm(urdf_path=PANDA, base_link='panda_link0',
+                                    tip_link='panda_hand', tool_offset=TOOL,
+                                    camera_rotation=CAMERA, friction=True)}[name]()
+    rng = np.random.default_rng(11)
+    phi = arm.phi_values()
+    lower, upper = phi - 0.3 * np.abs(phi) - 0.01, phi + 0.3 * np.abs(phi) + 0.01
+    phi_abs = np.maximum(np.abs(lower), np.abs(upper))
+    bound = arm.gravity_bound(phi_abs)
+    q = rng.uniform(-np.pi, np.pi, (3000, arm.n))
+    gravity = arm.Y(q, np.zeros_like(q))
+    for corner in rng.integers(0, 2, (64, arm.p)).astype(bool):
+        sampled = np.where(corner, upper, lower)
+        sampled[-arm.n:] = 0.0                                    # the Fs entries
+        assert np.all(np.abs(gravity @ sampled) <= bound + 1e-9)
+    is_gravity = np.arange(arm.p) < arm.p - arm.n
+    triangle = arm.Y_bound()[:, is_gravity] @ phi_abs[is_gravity]
+    assert np.all(bound <= triangle + 1e-12)
+    if name == 'panda':          # its links' mass moments have two components per frame
+        assert bound[1] < 0.95 * triangle[1]
 
 
 def test_reach_is_attained_by_the_stretched_iiwa():

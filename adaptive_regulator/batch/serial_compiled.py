@@ -59,6 +59,7 @@ from .convergence import TOLERANCE
 from .draws import BatchResult
 from ..core.errors import ConfigError
 from ..core.regulator import Estimates
+from ..core.urdf_bodies import inertial, merge, riders, transform
 
 FAST = {'contract', 'nsz', 'arcp'}      # compiled.py's fastmath: no 'nnan'/'ninf', no 'reassoc'
 PIECE = 64              # plants per piece handed to a worker, at most (simulate.py)
@@ -94,55 +95,6 @@ class Chain(NamedTuple):
     offset: np.ndarray
 
 
-def _transform(origin):
-    return np.eye(4) if origin is None else np.asarray(origin, dtype=float)
-
-
-def _inertial(link):
-    """Return (mass, com, inertia about the com in the link's axes) of a yourdfpy link."""
-    inertial = link.inertial
-    if inertial is None:
-        return 0.0, np.zeros(3), np.zeros((3, 3))
-    origin = _transform(inertial.origin)
-    tensor = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia)
-    return float(inertial.mass), origin[:3, 3], origin[:3, :3] @ tensor @ origin[:3, :3].T
-
-
-def _merge(bodies):
-    """Return the (mass, com, inertia about the com) of rigidly joined bodies in one frame."""
-    mass = sum(m for m, _, _ in bodies)
-    if mass <= 0:
-        return 0.0, np.zeros(3), sum(i for _, _, i in bodies)
-    com = sum(m * c for m, c, _ in bodies) / mass
-    inertia = np.zeros((3, 3))
-    for m, c, i in bodies:
-        d = c - com
-        inertia += i + m * (d @ d * np.eye(3) - np.outer(d, d))
-    return mass, com, inertia
-
-
-def _riders(robot, link, chain_links):
-    """
-    Return the bodies of the links hanging from ``link`` off the chain, in ``link``'s frame.
-
-    Their joints at 0: fixed ones are rigid, and PyBullet's default velocity motors
-    (PyBulletArm releases only the chain's) hold the others at their start, 0.
-    """
-    links = {item.name: item for item in robot.links}
-    out, stack = [], [(link, np.eye(4))]
-    while stack:
-        parent, pose = stack.pop()
-        for joint in robot.joints:
-            if joint.parent != parent or joint.child in chain_links:
-                continue
-            child_pose = pose @ _transform(joint.origin)
-            m, c, i = _inertial(links[joint.child])
-            rot = child_pose[:3, :3]
-            out.append((m, child_pose[:3, :3] @ c + child_pose[:3, 3], rot @ i @ rot.T))
-            stack.append((joint.child, child_pose))
-    return out
-
-
 def _root_pose(robot, base_link):
     """Return the pose of base_link in the URDF root's frame (PyBullet's world)."""
     parent_joint = {joint.child: joint for joint in robot.joints}
@@ -152,7 +104,7 @@ def _root_pose(robot, base_link):
         if joint.type != 'fixed':
             raise ConfigError('base_link', f"joint '{joint.name}' between the URDF's root and "
                               f"base_link '{base_link}' moves; the engine needs a fixed base")
-        pose = _transform(joint.origin) @ pose
+        pose = transform(joint.origin) @ pose
         link = joint.parent
     return pose
 
@@ -194,12 +146,12 @@ def chain_arrays(model, plants):
     chain_links = set(model.link_names) | {model.base_link}
     scale = dict(zip(plants.links, plants.mass_scale.T))
     for f, name in enumerate(model.link_names, start=1):
-        m, c, i = _inertial(links[name])
-        riders = _riders(robot, name, chain_links)
+        m, c, i = inertial(links[name])
+        riding = riders(robot, name, chain_links)
         factor = scale.get(name, np.ones(count))
         for p in range(count):
-            mass[p, f], com[p, f], inertia[p, f] = _merge([(m * factor[p], c, i * factor[p]),
-                                                           *riders])
+            mass[p, f], com[p, f], inertia[p, f] = merge([(m * factor[p], c, i * factor[p]),
+                                                          *riding])
     root = _root_pose(robot, model.base_link)
     rc = model.camera_rotation
     gravity = root[:3, :3].T @ np.array([0.0, 0.0, -plants.gravity])

@@ -70,8 +70,8 @@ class BoundBreakdown:
         columns = model.Y_bound() * config.phi_box.abs_max
         is_friction = np.array([name.startswith('Fs') for name in model.phi_names], dtype=bool)
         self.friction = columns[:, is_friction].sum(axis=1)
-        self.gravity = columns[:, ~is_friction].sum(axis=1)
-        self.dynamic = columns.sum(axis=1)
+        self.gravity = model.gravity_bound(config.phi_box.abs_max)
+        self.dynamic = self.gravity + self.friction
         self.kinematic_per_kp = model.Y_J_bound() @ config.phi_j_box.abs_max
         self.kp_norm = float(np.linalg.norm(self.kp))
         self.kinematic = self.kp_norm * self.kinematic_per_kp

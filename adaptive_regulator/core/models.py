@@ -76,6 +76,16 @@ class RobotModel(ABC):
     def Y_bound(self):  # noqa: N802
         """Entry-wise bound on |Y_ij(q, qdot)| over all q and qdot, shape (n, p)."""
 
+    def gravity_bound(self, phi_abs):
+        """
+        Return a bound (n,) on the gravity torque over all q and all |phi| <= phi_abs.
+
+        The triangle inequality on Y_bound: sum_j Y_bound_ij phi_abs_j over the columns
+        not named 'Fs..' (docs/design.md, "The bound's parts").
+        """
+        gravity = np.array([not name.startswith('Fs') for name in self.phi_names], dtype=bool)
+        return self.Y_bound()[:, gravity] @ np.asarray(phi_abs, dtype=float)[gravity]
+
     @abstractmethod
     def Y_J_bound(self):  # noqa: N802
         """

@@ -31,14 +31,15 @@ Both regressors are built from the columns R_f(q) e_j, one per component
 "f.j": Y_J[i, fj] = (R_c^T xi x z_i) . R_f e_j and Y[i, fj] = g (e_z x z_i) . R_f e_j
 for the joints i that move frame f (z_i the axis of joint i in the base frame).
 Entries that vanish at every sampled q are structural zeros, kept exactly 0.
-Only links on the base-tip path carry mass: links hanging off it (fingers
-beyond tip_link, say) are ignored.
+Links hanging off the base-tip path (a hand, fingers beyond tip_link) count as
+part of the chain link they hang from, their joints at 0 (core/urdf_bodies.py).
 """
 
 import numpy as np
 
 from .errors import ConfigError, vector
 from .models import RobotModel, signum
+from .urdf_bodies import chain_body
 
 _AXES = 'xyz'
 _TOL = 1e-9     # |column entry| below this over all samples: structurally zero
@@ -227,14 +228,10 @@ class UrdfArm(RobotModel):
 
     def _build_gravity(self, robot, rot):
         """Regroup the products m_l t_fj, m_l c_lj into base parameters (Gautier-Khalil)."""
-        links = {link.name: link for link in robot.links}
         self.masses, coms = np.zeros(len(self.link_names)), np.zeros((len(self.link_names), 3))
+        chain_links = set(self.link_names) | {self.base_link}
         for a, name in enumerate(self.link_names):
-            inertial = links[name].inertial
-            if inertial is not None:
-                self.masses[a] = inertial.mass
-                if inertial.origin is not None:
-                    coms[a] = np.asarray(inertial.origin)[:3, 3]
+            self.masses[a], coms[a], _ = chain_body(robot, name, chain_links)
         self.coms = coms
         # Full products, ordered by the column fj they multiply: m_a t_fj for link
         # frames a > f, and m_f c_fj; only frames f that some joint moves.
@@ -341,6 +338,22 @@ class UrdfArm(RobotModel):
         """Return g where Y_ij is not structurally zero (|Y_ij| <= ||g x z_i||), 1 on sgn."""
         bound = self.gravity * self._g_mask
         return np.hstack([bound, np.eye(self.n)]) if self.friction else bound
+
+    def gravity_bound(self, phi_abs):
+        """
+        Return g sum_f ||(phi_abs_fj)_j||_2 per joint, the fj the row's gravity columns (n,).
+
+        Row i of G is sum_f g (e_z x z_i) . R_f v_f with v_f = sum_j phi_fj e_j, and
+        |w . R_f v| <= ||w|| ||v|| with ||e_z x z_i|| <= 1: one Euclidean norm per frame,
+        not the sum of |phi_fj| that Y_bound gives (docs/design.md, "The bound's parts").
+        """
+        phi_abs = np.asarray(phi_abs, dtype=float)[:self._g_used.size]
+        frames = self._g_used // 3
+        out = np.zeros(self.n)
+        for f in np.unique(frames):
+            in_frame = self._g_mask & (frames == f)                     # (n, base)
+            out += np.sqrt((in_frame * phi_abs ** 2).sum(axis=1))
+        return self.gravity * out
 
     def Y_J_bound(self):  # noqa: N802
         """

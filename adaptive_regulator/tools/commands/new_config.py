@@ -157,7 +157,8 @@ def main(argv=None):
           f'gravity and friction take at most {100 * setup.dynamic_share(config):.0f} % of a '
           "joint's effort limit")
     if chain.beyond_tip > 0:
-        print(f'note: {chain.beyond_tip:g} kg below {args.tip} are not in the model')
+        print(f'note: {chain.beyond_tip:g} kg below {args.tip} count as part of it, their '
+              'joints held at 0')
     print(f'kp {config.kp.tolist()} N, kv {config.kv.tolist()} N m; a-priori bound '
           f'{np.round(setup.breakdown.total, 2).tolist()} N m within effort_limits '
           f'{config.effort_limits.tolist()} N m')

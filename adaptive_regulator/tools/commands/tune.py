@@ -53,6 +53,7 @@ from ..lib.gain_search import (adaptation_kept, budget_parser, check_budget, eva
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario, load_sections
 from ...batch import families, two_link, urdf_plants
+from ...batch.simulate import check_engine
 from ...batch.workers import pool
 from ...core.bounds import bound_breakdown
 from ...core.errors import ConfigError
@@ -130,6 +131,18 @@ def plot(path, before, after, history):
 CASES = {'on': (True,), 'off': (False,), 'both': (True, False)}     # --friction: drawn cases
 
 
+class Budget(NamedTuple):
+    """The default --plants and --trials of one kind of arm (docs/tuning.md)."""
+
+    plants: int
+    trials: int
+
+
+# {urdf arm?: Budget}: a URDF plant-second costs about 40 two-link ones, so a URDF arm's
+# search is sized to finish within 10 minutes on 2 cores (docs/tuning.md#urdf-arms).
+BUDGETS = {False: Budget(500, TRIALS), True: Budget(64, 100)}
+
+
 def per_case(plants, cases):
     """Return the search plants of each friction case: --friction both splits them (rounded up)."""
     return -(-plants // len(cases))
@@ -141,9 +154,12 @@ def _kind(friction):
 
 def parser():
     """Return the command's argument parser."""
-    out = budget_parser('tune', __doc__.split('\n\n')[0], 500, 20.0, TRIALS,
-                        'plants of the search draw; with --friction both, half of them '
-                        '(rounded up) with friction and half without')
+    out = budget_parser('tune', __doc__.split('\n\n')[0], None, 20.0, None,
+                        f'plants of the search draw (default: {BUDGETS[False].plants}; '
+                        f'{BUDGETS[True].plants} for a urdf arm); with --friction both, half '
+                        'of them (rounded up) with friction and half without',
+                        f'trials (default: {BUDGETS[False].trials}; {BUDGETS[True].trials} '
+                        'for a urdf arm)')
     out.add_argument('--setpoint', type=float, nargs=2, default=two_link.SETPOINT,
                      help='x_d of the drawn two-link plants [m] (default: %(default)s; '
                      "a urdf arm keeps the YAML's)")
@@ -236,7 +252,10 @@ def build(args):
     if setup.config.effort_limits is None:
         raise ConfigError('effort_limits', 'tune needs the limits the bound must fit: set '
                           "effort_limits in the regulator's section")
-    return (urdf_task if setup.mass_scale is not None else two_link_task)(args, setup, paths)
+    urdf = setup.mass_scale is not None
+    args.plants = BUDGETS[urdf].plants if args.plants is None else args.plants
+    args.trials = BUDGETS[urdf].trials if args.trials is None else args.trials
+    return (urdf_task if urdf else two_link_task)(args, setup, paths)
 
 
 def held_out(task, gains, duration, executor):
@@ -260,6 +279,12 @@ def run_search(args, task, folder, executor):
     print(f'{args.trials} trials on {args.plants} plants x {args.duration:g} s '
           f'({" + ".join(map(_kind, task.cases))}), on '
           f'{args.scheduler or "local worker processes"}', file=sys.stderr, flush=True)
+    engine = check_engine(None, task.search_draws[0].plants)
+    if engine == 'pybullet':
+        print("note: the 'stiction' friction model runs in the pybullet engine, hundreds of "
+              'times slower than the serial one: the time left shows after the first trial; '
+              "to search faster, override the sim's friction_model with 'sign' "
+              '(docs/tuning.md#what-a-urdf-search-costs)', file=sys.stderr, flush=True)
     history = []
     with open(folder / 'trials.jsonl', 'w', encoding='utf-8') as trials_file:
         def log(record):

@@ -50,9 +50,9 @@ START_GAINS = {'epsilon': 10.0, 'gamma_kinematic': 0.01, 'gamma_gravity': 50.0,
 
 
 class Chain(NamedTuple):
-    """Mass that hangs off the chain: the model carries only the chain's links."""
+    """Mass that hangs off the chain below the tip: the model counts it as the tip's."""
 
-    beyond_tip: float           # kg below tip_link (a gripper: not in the model)
+    beyond_tip: float           # kg below tip_link (a gripper, its joints at 0)
     root: str                   # the URDF's root link, the default base_link
 
 
@@ -73,9 +73,9 @@ def chain_masses(robot, base_link, tip_link):
     """
     Return the Chain of base_link..tip_link; ConfigError for a branch the model cannot hold.
 
-    A link between the base and the tip that carries a massive or movable side
-    branch would move mass the model does not know, so it is refused; what hangs
-    below the tip is reported.
+    A link between the base and the tip that carries a side branch with a movable
+    joint is refused (a pan-tilt camera, say: the model would hold it rigid); a
+    fixed branch rides with its link, and what hangs below the tip is reported.
     """
     links = {link.name: link for link in robot.links}
     children = defaultdict(list)
@@ -98,12 +98,12 @@ def chain_masses(robot, base_link, tip_link):
             if joint.child in on_path:
                 continue
             mass, movable = _subtree(children, links, joint)
-            if mass > 0 or movable:
-                moving = f", movable joints {', '.join(movable)}" if movable else ''
+            if movable:
                 raise ConfigError('--tip', f"link '{link}' between the base and the tip "
-                                  f"carries a branch ('{joint.child}': {mass:g} kg{moving}) "
-                                  'that the model cannot hold; choose a tip on a chain '
-                                  'without side branches')
+                                  f"carries a branch ('{joint.child}': {mass:g} kg, movable "
+                                  f"joints {', '.join(movable)}) that the model would hold "
+                                  'rigid; fix those joints in the URDF, or choose a tip on '
+                                  'a chain without movable side branches')
     beyond = sum(_subtree(children, links, j)[0] for j in children[tip_link])
     return Chain(beyond, root)
 
@@ -298,8 +298,8 @@ def config_text(s, urdf_arg, base_link, tip_link, tool, gravity, fs_upper, chain
     bound = '' if s.breakdown is None else \
         f'  The a-priori bound is {_list(s.breakdown.total)} N m.'
     beyond = (f'\n# {chain.beyond_tip:g} kg hang below {tip_link} (a gripper?): the model '
-              'leaves them out, so the gravity\n# estimates must absorb them '
-              '(docs/urdf_arms.md).' if chain.beyond_tip > 0 else '')
+              f'counts them as part of\n# {tip_link}, their joints held at 0 '
+              '(docs/urdf_arms.md#gravity).' if chain.beyond_tip > 0 else '')
     friction = (f'    # Static friction Fs [N m], one value for all joints: the box '
                 f'[0, {fs_upper:g}] is adapted\n    # from 0 (eq. 6; docs/urdf_arms.md).  '
                 '[0.0] everywhere turns it off.\n' if m.friction else

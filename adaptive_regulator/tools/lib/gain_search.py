@@ -340,7 +340,7 @@ def evaluate(config, draw, dt, duration, executor=None):
 
 
 def budget_parser(prog, description, plants, duration, trials,
-                  plants_help='plants of the search draw'):
+                  plants_help='plants of the search draw', trials_help='trials (per variant)'):
     """
     Return the parser of the options `tune` and `verdict` share.
 
@@ -353,7 +353,7 @@ def budget_parser(prog, description, plants, duration, trials,
     parser.add_argument('--holdout', type=int, default=1000,
                         help='plants of the held-out draw (per friction case)')
     parser.add_argument('--duration', type=float, default=duration, help='T [s]')
-    parser.add_argument('--trials', type=int, default=trials, help='trials (per variant)')
+    parser.add_argument('--trials', type=int, default=trials, help=trials_help)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--timeout', type=float, default=None, metavar='SECONDS',
                         help='end the search (per variant) after the trial running at '
@@ -367,8 +367,9 @@ def budget_parser(prog, description, plants, duration, trials,
 
 
 def check_budget(parser, args):
-    """Exit with the parser's usage error for a budget below 1 or T <= the hold time."""
-    if min(args.plants, args.holdout, args.trials) < 1 or args.duration <= HOLD \
+    """Exit with the parser's usage error for a budget below 1 (None: unset) or T <= HOLD."""
+    budget = [v for v in (args.plants, args.holdout, args.trials) if v is not None]
+    if min(budget) < 1 or args.duration <= HOLD \
             or (args.workers is not None and args.workers < 1) \
             or (args.timeout is not None and not args.timeout > 0):
         parser.error('--plants, --holdout, --trials, --workers must be >= 1, --duration > 1 s '
