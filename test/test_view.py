@@ -39,7 +39,7 @@ from adaptive_regulator.nodes import topics
 from adaptive_regulator.params.build import urdf_file
 from adaptive_regulator.tools.lib.bag_trace import load_trace
 from adaptive_regulator.tools.lib.dds_run import RECORDED, run_demo, VIEW
-from adaptive_regulator.tools.lib.live_view import BOXES, Frames, SERVED, TF
+from adaptive_regulator.tools.lib.live_view import BOXES, FORWARD_RATE, Frames, SERVED, TF
 from adaptive_regulator.tools.lib.processes import claim_domain, private_env
 from adaptive_regulator.tools.lib.run_figures import summarize
 from adaptive_regulator.tools.lib.scenario import load_scenario
@@ -59,7 +59,7 @@ LAYOUT = Path(__file__).resolve().parents[1] / 'config' / 'foxglove_layout.json'
 # foxglove-sdk 0.30 speaks the protocol's current name only; the app offers both.
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 MESSAGE_DATA = 0x01     # the server's binary opcode of a message
-QUIT_AFTER = 5000       # messages the quitter reads before it drops its connection: mid-run
+QUIT_AFTER = 500        # messages the quitter reads before it drops its connection: mid-run
 SCRIPT_TOPICS = '/studio_script/'   # the outputs of the layout's user scripts
 
 
@@ -238,8 +238,9 @@ def test_the_reader_gets_what_the_bag_holds(runs):
     for topic in set(SERVED) - {TF}:
         for message in got[topic]:
             assert plain(message) in recorded[topic][key(topic, message)], topic
-    # Lockstep, 1 ms steps: most of the states reach the client (best-effort, not all).
-    assert len(got[topics.JOINT_STATES]) > 0.5 * len(recorded[topics.JOINT_STATES])
+    # The newest state at FORWARD_RATE, over the wall time the run's states took.
+    wall = state_spans(runs['viewed'])[1] * 1e-9
+    assert len(got[topics.JOINT_STATES]) > 0.5 * FORWARD_RATE * wall
     assert got[BOXES][0] == {'phi_lower': runs['config'].phi_box.lower.tolist(),
                              'phi_upper': runs['config'].phi_box.upper.tolist(),
                              'phi_j_lower': runs['config'].phi_j_box.lower.tolist(),
@@ -372,8 +373,8 @@ def read_everything(port, nice):
     return out[0]
 
 
-def real_time_factor(bag):
-    """Return the run's lockstep real-time factor: joint-state time over the recorder's clock."""
+def state_spans(bag):
+    """Return (joint-state time, the recorder's receive clock) the run's states span [ns]."""
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     stamps = []
     with open(bag / info['relative_file_paths'][0], 'rb') as stream:
@@ -381,7 +382,13 @@ def real_time_factor(bag):
         for _, _, message, decoded in reader.iter_decoded_messages(topics=[topics.JOINT_STATES]):
             stamps.append((topics.stamp_ns(decoded.header.stamp), message.log_time))
     (sim0, wall0), (sim1, wall1) = stamps[0], stamps[-1]
-    return (sim1 - sim0) / (wall1 - wall0)
+    return sim1 - sim0, wall1 - wall0
+
+
+def real_time_factor(bag):
+    """Return the run's lockstep real-time factor: joint-state time over the recorder's clock."""
+    sim, wall = state_spans(bag)
+    return sim / wall
 
 
 @pytest.mark.stress
@@ -417,5 +424,5 @@ def test_the_view_costs_the_lockstep_loop_under_5_percent(tmp_path):
           'pairs; RTF medians without '
           f'{np.median([r[0] for r in rows]):.3f}, with {np.median([r[1] for r in rows]):.3f}; '
           f'load average {os.getloadavg()}', flush=True)
-    assert all(got > SECONDS * 1000 for *_, got in rows)
+    assert all(got > SECONDS * FORWARD_RATE for *_, got in rows)
     assert np.median(ratios) >= 0.95

@@ -24,7 +24,10 @@ URDF on /robot_description and the joint states give (robot_state_publisher's
 work, on a timer at 30 Hz), and /view/boxes, the estimates' boxes of the loop's
 parameter files.  The loop never waits for it: its readers are best-effort, the
 command runs it niced (NICE there), and the server drops a slow client's oldest
-messages (BACKLOG) instead of holding anything up.
+messages (BACKLOG) instead of holding anything up.  The 1 kHz topics (POLLED) are
+read at FORWARD_RATE, the newest sample each time, by a node no executor spins:
+a Python callback per sample was about 40 % of what the view cost the lockstep loop
+on 2 cores (docs/live_view.md#what-it-costs-the-loop).
 """
 
 import io
@@ -37,6 +40,7 @@ from foxglove.websocket import ServerListener
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -62,6 +66,10 @@ BOX_SCHEMA = {'type': 'object', 'title': 'estimate boxes',
 BOX_PERIOD = 1.0    # [s] between copies of the boxes: a plot draws them as lines
 BACKLOG = 1024      # messages queued per client; the oldest go first (about 0.25 s of the loop)
 NO_LOOP_AFTER = 5.0     # [s] without a /joint_states publisher: say so, once
+POLLED = (topics.JOINT_STATES, topics.POSE, topics.COMMANDS, topics.STATE)   # 1 kHz
+FORWARD_RATE = 100.0    # [Hz] at which the newest sample of each POLLED topic is sent
+NEWEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                        history=HistoryPolicy.KEEP_LAST)
 
 
 def schema(msgtype):
@@ -170,23 +178,39 @@ class ViewNode(Node):
         except RuntimeError as err:
             raise ValueError(f'cannot serve on {host}:{port} ({err}); is another view or '
                              'foxglove_bridge there? Pass --port with a free one') from None
+        # Never spun: its readers hold the newest sample until forward_newest takes it.
+        self.reader = Node('view_reader', context=self.context)
+        self.polled = {topic: self.reader.create_subscription(FORWARDED[topic], topic,
+                                                              lambda raw: None, NEWEST_QOS,
+                                                              raw=True)
+                       for topic in POLLED}
         for topic, msg_type in FORWARDED.items():
+            if topic in POLLED:
+                continue
             qos = topics.DESCRIPTION_QOS if topic == topics.ROBOT_DESCRIPTION \
                 else topics.SENSOR_QOS
             self.create_subscription(msg_type, topic, self._forwarder(topic), qos, raw=True)
+        self.create_timer(1.0 / FORWARD_RATE, self.forward_newest)
         self.create_timer(1.0 / markers.RATE, self.publish_tf)
         self.waiting = self.create_timer(NO_LOOP_AFTER, self.check_loop)
         self.get_logger().info(f'serving {len(self.channels)} channels on ws://{host}:'
                                f'{self.server.port} (Foxglove app: Open connection, Foxglove '
                                'WebSocket; layout: config/foxglove_layout.json)')
 
+    def forward_newest(self):
+        """Send the newest sample of each POLLED topic, if one came since the last call."""
+        for topic, sub in self.polled.items():
+            with sub.handle:            # as rclpy's executors and wait_for_message take
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                continue
+            if topic == topics.JOINT_STATES:
+                self.joint_state = taken[0]
+            self.channels[topic].log(taken[0], log_time=time.time_ns())
+
     def _forwarder(self, topic):
         channel = self.channels[topic]
-        if topic == topics.JOINT_STATES:
-            def forward(raw):
-                self.joint_state = raw
-                channel.log(raw, log_time=time.time_ns())
-        elif topic == topics.ROBOT_DESCRIPTION:
+        if topic == topics.ROBOT_DESCRIPTION:
             def forward(raw):
                 text = topics.TYPESTORE.deserialize_cdr(raw, SERVED[topic]).data
                 try:
@@ -224,6 +248,7 @@ class ViewNode(Node):
                 "with the loop's ROS_DOMAIN_ID (and ROS_AUTOMATIC_DISCOVERY_RANGE)")
 
     def destroy_node(self):
-        """Stop the server (its clients are disconnected), then destroy the node."""
+        """Stop the server (its clients are disconnected), then destroy both nodes."""
         self.server.stop()
+        self.reader.destroy_node()
         super().destroy_node()
