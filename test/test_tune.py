@@ -227,3 +227,16 @@ def test_no_candidate_inside_the_limits_is_one_clear_error(tmp_path, monkeypatch
     assert tune.main([PAPER, str(limits), '--plants', '4', '--holdout', '4',
                       '--duration', '2', '--trials', '3']) == 1
     assert 'error: effort_limits: no candidate fits the limits' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('path, plants, trials', [(PAPER, 500, 500),
+                                                  ('config/kuka_iiwa.yaml', 64, 100)])
+def test_the_default_budget_is_the_arms(path, plants, trials):
+    """A URDF arm's defaults are sized for minutes (docs/tuning.md); given ones win."""
+    args = tune.parser().parse_args([path, '--holdout', '2'])
+    task = tune.build(args)
+    assert (args.plants, args.trials) == (plants, trials)
+    assert len(task.search_draws[0]) == plants
+    args = tune.parser().parse_args([path, '--plants', '3', '--trials', '4', '--holdout', '2'])
+    tune.build(args)
+    assert (args.plants, args.trials) == (3, 4)

@@ -47,6 +47,7 @@ from rclpy.parameter import Parameter
 IIWA = 'config/kuka_iiwa.yaml'
 FRICTION = 'config/kuka_iiwa_friction.yaml'
 FS = np.array([2.0, 2.0, 1.5, 1.5, 0.5, 0.5, 0.2])     # the sim section of FRICTION [N m]
+PANDA, PANDA_FRICTION = 'config/franka_panda.yaml', 'config/franka_panda_friction.yaml'
 
 
 @pytest.fixture(scope='module')
@@ -246,6 +247,24 @@ def test_the_iiwa_with_static_friction_adapts_fs_and_settles(setup):
     assert np.all(np.abs(trace['tau']) <= torque_bound_per_joint(config))
 
 
+def test_the_panda_with_static_friction_adapts_fs_and_settles():
+    """
+    The Panda's stiction file, gains tuned with friction drawn: below 1 mm within 8 s.
+
+    Measured over DDS (2026-12-23, `demo` on both files, 12 s): 0.000 mm at the end,
+    below 1 mm from 3.774 s.
+    """
+    setup = load_scenario(PANDA, PANDA_FRICTION)
+    config = setup.config
+    trace = pybullet_loop(scenario_arm(setup), config, setup.estimates, setup.dt, 8001)
+    summary = summarize(trace, config)
+    assert summary['final_error_norm'] < 1e-3 and summary['estimates_in_bounds']
+    fs_hat = trace['phi_hat'][:, -7:]
+    assert np.all((0.0 <= fs_hat) & (fs_hat <= config.phi_box.upper[-7:]))
+    assert np.abs(fs_hat[-1]).max() > 0.05       # the estimates moved off their start (0)
+    assert np.all(np.abs(trace['tau']) <= torque_bound_per_joint(config))
+
+
 def test_without_the_fs_box_the_iiwa_stops_in_the_dead_band():
     """
     Friction off in the controller, on in the plant: the arm stops short (docs/design.md).
@@ -303,11 +322,14 @@ def test_the_iiwa_with_static_friction_settles_over_dds(ros_env, tmp_path):
     assert np.all(np.abs(commands) <= torque_bound_per_joint(config))
 
 
-def test_tune_runs_the_iiwa_with_friction(tmp_path, monkeypatch):
+def test_tune_runs_the_iiwa_with_friction(tmp_path, monkeypatch, capsys):
     """`tune` on both files: the friction case searched, tuned.yaml keeps the Fs box."""
     monkeypatch.setenv('ADAPTIVE_REGULATOR_RUNS', str(tmp_path))
     assert tune.main([IIWA, FRICTION, '--plants', '1', '--holdout', '1', '--duration', '1.05',
                       '--trials', '2', '--friction', 'both']) == 0
+    # The stiction model puts the search in the slow engine, and tune says so first.
+    assert "note: the 'stiction' friction model runs in the pybullet engine" in \
+        capsys.readouterr().err
     folder = next(p for p in tmp_path.iterdir() if p.is_dir())
     tuned = load_scenario(str(folder / 'tuned.yaml')).config
     assert tuned.model.p == 19 and len(tuned.gamma_dynamic) == 19

@@ -279,8 +279,7 @@ def run_search(args, task, folder, executor):
     print(f'{args.trials} trials on {args.plants} plants x {args.duration:g} s '
           f'({" + ".join(map(_kind, task.cases))}), on '
           f'{args.scheduler or "local worker processes"}', file=sys.stderr, flush=True)
-    engine = check_engine(None, task.search_draws[0].plants)
-    if engine == 'pybullet':
+    if any(check_engine(None, draw.plants) == 'pybullet' for draw in task.search_draws):
         print("note: the 'stiction' friction model runs in the pybullet engine, hundreds of "
               'times slower than the serial one: the time left shows after the first trial; '
               "to search faster, override the sim's friction_model with 'sign' "
