@@ -68,8 +68,7 @@ class BoundBreakdown:
         self.kp = np.asarray(config.kp if kp is None else kp, dtype=float)
         self.kv = np.asarray(config.kv if kv is None else kv, dtype=float)
         columns = model.Y_bound() * config.phi_box.abs_max
-        is_friction = np.array([name.startswith('Fs') for name in model.phi_names], dtype=bool)
-        self.friction = columns[:, is_friction].sum(axis=1)
+        self.friction = columns[:, model.friction_columns].sum(axis=1)
         self.gravity = model.gravity_bound(config.phi_box.abs_max)
         self.dynamic = self.gravity + self.friction
         self.kinematic_per_kp = model.Y_J_bound() @ config.phi_j_box.abs_max

@@ -56,6 +56,11 @@ class RobotModel(ABC):
         return len(self.phi_names)
 
     @property
+    def friction_columns(self):
+        """Return the mask (p,) of phi's static-friction entries, those named 'Fs..' (eq. 6)."""
+        return np.array([name.startswith('Fs') for name in self.phi_names], dtype=bool)
+
+    @property
     def p2(self):
         """Return the number p2 of kinematic parameters phi_J (Property 6)."""
         return len(self.phi_j_names)
@@ -83,7 +88,7 @@ class RobotModel(ABC):
         The triangle inequality on Y_bound: sum_j Y_bound_ij phi_abs_j over the columns
         not named 'Fs..' (docs/design.md, "The bound's parts").
         """
-        gravity = np.array([not name.startswith('Fs') for name in self.phi_names], dtype=bool)
+        gravity = ~self.friction_columns
         return self.Y_bound()[:, gravity] @ np.asarray(phi_abs, dtype=float)[gravity]
 
     @abstractmethod
