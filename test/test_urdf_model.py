@@ -115,7 +115,11 @@ def arm_and_urdf(request, odd_urdf):
 
 @contextlib.contextmanager
 def bullet(path):
-    """Yield (client, body, {link name: index}) of a fixed-base PyBullet arm with gravity."""
+    """
+    Yield (client, body, {link name: index}) of a fixed-base PyBullet arm with gravity.
+
+    A link without <inertial> is massless, as PyBulletArm sets it (PyBullet gives it 1 kg).
+    """
     client = pybullet.connect(pybullet.DIRECT)
     try:
         body = pybullet.loadURDF(path, useFixedBase=True,
@@ -124,6 +128,9 @@ def bullet(path):
         pybullet.setGravity(0, 0, -9.81, physicsClientId=client)
         links = {pybullet.getJointInfo(body, j, physicsClientId=client)[12].decode(): j
                  for j in range(pybullet.getNumJoints(body, physicsClientId=client))}
+        for name in massless_links(path) & set(links):
+            pybullet.changeDynamics(body, links[name], mass=0.0,
+                                    localInertiaDiagonal=[0, 0, 0], physicsClientId=client)
         yield client, body, links
     finally:
         pybullet.disconnect(client)
@@ -245,10 +252,6 @@ def test_links_off_the_chain_ride_with_the_link_they_hang_from(name, tmp_path):
         moving = [info[1].decode() for info in infos if info[2] != pybullet.JOINT_FIXED]
         chain = [moving.index(joint) for joint in arm.joint_names]
         assert len(moving) > arm.n or name == 'camera'
-        for j, info in enumerate(infos):        # as PyBulletArm: no <inertial>, no mass
-            if info[12].decode() in massless_links(str(path)):
-                pybullet.changeDynamics(body, j, mass=0.0, localInertiaDiagonal=[0, 0, 0],
-                                        physicsClientId=client)
         for _ in range(5):
             q = np.zeros(len(moving))
             q[chain] = rng.uniform(-np.pi, np.pi, arm.n)

@@ -64,7 +64,7 @@ def riders(robot, link, chain_links):
             child_pose = pose @ transform(joint.origin)
             m, c, i = inertial(links[joint.child])
             rot = child_pose[:3, :3]
-            out.append((m, child_pose[:3, :3] @ c + child_pose[:3, 3], rot @ i @ rot.T))
+            out.append((m, rot @ c + child_pose[:3, 3], rot @ i @ rot.T))
             stack.append((joint.child, child_pose))
     return out
 
