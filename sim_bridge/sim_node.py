@@ -134,6 +134,9 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, topics.POSE, topics.PUBLISH_QOS)
         self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, topics.PUBLISH_QOS)
+        self.pose_monitor = topics.Monitor(self, PoseStamped, topics.POSE, values['monitor_rate'])
+        self.state_monitor = topics.Monitor(self, JointState, topics.JOINT_STATES,
+                                            values['monitor_rate'])
         topics.subscribe_decoded(self, Float64MultiArray, topics.COMMANDS, self.on_command,
                                  topics.SENSOR_QOS)
         period = self.dt if self.mode == 'realtime' else min(WAIT_PERIOD,
@@ -306,12 +309,15 @@ class SimNode(Node):
         self.poses.append((self.k, position + noise))
 
     def publish(self):
-        """Publish the pose (on its steps), the joint state of step k, then /clock (on its)."""
+        """Publish the pose (on its steps), the joint state of step k, /clock, the monitors."""
         began = time.monotonic()        # an answer to state k is younger than this
-        now = stamp(self.stepping.stamp_ns())
+        now_ns = self.stepping.stamp_ns()
+        now = stamp(now_ns)
+        pose_ns = None
         if self.k % self.pose_every == 0:
             measured_k, (x, y, z) = self.poses[0]  # pose_latency_steps ago (or state 0)
-            self.pose_msg.header.stamp = stamp(self.stepping.stamp_ns(measured_k))
+            pose_ns = self.stepping.stamp_ns(measured_k)
+            self.pose_msg.header.stamp = stamp(pose_ns)
             position = self.pose_msg.pose.position
             position.x, position.y, position.z = x, y, z
             self.pose_pub.publish(self.pose_msg)
@@ -321,10 +327,14 @@ class SimNode(Node):
         self.state_msg.effort = self.effort.tolist()
         self.state_pub.publish(self.state_msg)
         self.stepping.published(time.monotonic(), began)
-        # Last: no node here waits on /clock, and the controller waits on the state.
+        # Last: no node here waits on /clock or the monitors, and the controller on the state.
         if self.k % self.clock_every == 0:
             self.clock_msg.clock = now
             self.clock_pub.publish(self.clock_msg)
+        if pose_ns is not None and self.pose_monitor.due(pose_ns):
+            self.pose_monitor.publish(self.pose_msg)
+        if self.state_monitor.due(now_ns):
+            self.state_monitor.publish(self.state_msg)
         self.longest_publish = max(self.longest_publish, time.monotonic() - began)
 
     def publish_markers(self):

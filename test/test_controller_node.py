@@ -49,7 +49,7 @@ def rig(ros):
     """Yield a controller node and a probe node that feeds it and listens, on one executor."""
     ctrl = RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS])
     probe = rclpy.create_node('probe')
-    received = {'cmd': [], 'label': [], 'state': []}
+    received = {'cmd': [], 'label': [], 'state': [], 'monitor': {}}
 
     def on_command(msg):
         received['cmd'].append(np.array(msg.data))
@@ -58,6 +58,10 @@ def rig(ros):
     probe.create_subscription(Float64MultiArray, '/effort_controller/commands', on_command, 10)
     probe.create_subscription(Float64MultiArray, '/regulator/state',
                               lambda m: received['state'].append(m), 10)
+    for topic in (topics.COMMANDS, topics.STATE):
+        probe.create_subscription(Float64MultiArray, topics.monitor_topic(topic),
+                                  received['monitor'].setdefault(topic, []).append,
+                                  topics.MONITOR_QOS)
     pubs = {'js': probe.create_publisher(JointState, '/joint_states', 10),
             'pose': probe.create_publisher(PoseStamped, '/end_effector/pose', 10)}
     executor = SingleThreadedExecutor()
@@ -150,6 +154,48 @@ def test_state_rate_thins_the_state_records_not_the_commands(rig, rate, records)
     assert [m.data[0] for m in received['state']] == pytest.approx(records)
     assert len(received['cmd']) == len(STAMPS)
     assert received['label'][-1] == topics.ANSWERS + str(round(STAMPS[-1] * 1e9))
+
+
+def test_the_monitor_copies_are_the_first_command_and_record_of_each_10_ms(rig):
+    """monitor_rate 100 Hz: the commands and records of stamps 1.00, 1.01, 1.02 as sent."""
+    ctrl, pubs, received, spin_until = rig
+    assert ctrl.set_parameters([Parameter('state_rate', value=0.0)])[0].successful
+    pubs['pose'].publish(pose([2.39, 0.86], 1.0))
+    spin_until(lambda: ctrl._x is not None)
+    for t in STAMPS:
+        pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.3, -0.2], t))
+        count = len(received['cmd'])
+        spin_until(lambda: len(received['cmd']) > count)
+    copies = received['monitor']
+    spin_until(lambda: len(copies[topics.STATE]) == len(copies[topics.COMMANDS]) == 3,
+               timeout=1.0)
+    assert [m.data[0] for m in copies[topics.STATE]] == pytest.approx([1.0, 1.01, 1.02])
+    assert copies[topics.STATE] == received['state'][::2]
+    assert [m.layout.dim[0].label for m in copies[topics.COMMANDS]] == received['label'][::2]
+    assert [list(m.data) for m in copies[topics.COMMANDS]] == \
+        [list(c) for c in received['cmd'][::2]]
+
+
+class Publishers:
+    """A stand-in node for topics.Monitor: it keeps the topics it was asked to publish on."""
+
+    def __init__(self):
+        self.topics = []
+
+    def create_publisher(self, msg_type, topic, qos):
+        self.topics.append(topic)
+        return topic
+
+
+def test_a_monitor_takes_the_first_stamp_of_each_period_and_one_that_went_back():
+    node = Publishers()
+    monitor = topics.Monitor(node, Float64MultiArray, topics.COMMANDS, 100.0)
+    ms = 10**6
+    assert [monitor.due(t * ms) for t in (0, 5, 9, 10, 19, 25, 21, 3, 4)] == \
+        [True, False, False, True, False, True, False, True, False]
+    off = topics.Monitor(node, Float64MultiArray, topics.STATE, 0.0)
+    assert not any(off.due(t * ms) for t in (0, 10, 20))
+    assert node.topics == ['/monitor/effort_controller/commands']
 
 
 def test_parameter_updates_are_validated_and_recompute_the_bound(rig):

@@ -145,6 +145,31 @@ def test_lockstep_waits_for_commands_and_steps_once_per_command(processes, probe
     assert step_of(probe.poses[-1]) == k + 1  # pose_rate 1000 Hz: a pose every step
 
 
+def test_the_monitor_copies_are_the_first_state_and_pose_of_each_10_ms(processes, probe):
+    """monitor_rate 100 Hz: copies of the states and poses of steps 0, 10, 20, ... as sent."""
+    watched = {topics.JOINT_STATES: [], topics.POSE: []}
+    for topic, kind in ((topics.JOINT_STATES, JointState), (topics.POSE, PoseStamped)):
+        probe.node.create_subscription(kind, topics.monitor_topic(topic), watched[topic].append,
+                                       topics.MONITOR_QOS)
+    start_sim(processes, 'mode:=lockstep', 'lockstep_timeout:=30.0', 'pose_latency_steps:=3')
+    probe.spin_until(lambda: probe.states and probe.node.count_publishers(
+        topics.monitor_topic(topics.POSE)), 30, 'state 0 and the copies offered')
+    probe.spin_for(0.5)     # the plant's side of the match too (state 0's copy may be lost)
+    # The first command may be lost while the sim's subscription still matches ours.
+    probe.spin_until(lambda: probe.send([0.0, 0.0]) or probe.spin_for(0.2)
+                     or step_of(probe.states[-1]) > 0, 10, 'the first step')
+    while step_of(probe.states[-1]) < 35:
+        k = step_of(probe.states[-1])
+        probe.send([0.5, -0.5])
+        probe.spin_until(lambda: step_of(probe.states[-1]) > k, 5, f'the step after {k}')
+    probe.spin_for(0.2)
+    for topic, full in ((topics.JOINT_STATES, probe.states), (topics.POSE, probe.poses)):
+        copies = watched[topic]
+        assert [step_of(m) for m in copies] in ([0, 10, 20, 30], [10, 20, 30]), topic
+        sent = {step_of(m): m for m in full}
+        assert all(m == sent[step_of(m)] for m in copies), topic
+
+
 def test_a_huge_command_is_saturated_like_a_drive_and_the_arm_answers_the_next(processes,
                                                                                probe):
     sim = start_sim(processes, 'mode:=lockstep', 'lockstep_timeout:=30.0')

@@ -37,9 +37,10 @@ import types
 from adaptive_regulator.core.models import build_model
 from adaptive_regulator.nodes import topics
 from adaptive_regulator.params.build import urdf_file
+from adaptive_regulator.params.schema import defaults, PLANT_PARAMS
 from adaptive_regulator.tools.lib.bag_trace import load_trace
 from adaptive_regulator.tools.lib.dds_run import RECORDED, run_demo, VIEW
-from adaptive_regulator.tools.lib.live_view import BOXES, FORWARD_RATE, Frames, SERVED, TF
+from adaptive_regulator.tools.lib.live_view import BOXES, Frames, SERVED, TF
 from adaptive_regulator.tools.lib.processes import claim_domain, private_env
 from adaptive_regulator.tools.lib.run_figures import summarize
 from adaptive_regulator.tools.lib.scenario import load_scenario
@@ -61,6 +62,7 @@ SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 MESSAGE_DATA = 0x01     # the server's binary opcode of a message
 QUIT_AFTER = 500        # messages the quitter reads before it drops its connection: mid-run
 SCRIPT_TOPICS = '/studio_script/'   # the outputs of the layout's user scripts
+MONITOR_RATE = defaults(PLANT_PARAMS)['monitor_rate']    # [Hz of stamps] the view's 1 kHz copies
 
 
 def free_port():
@@ -238,9 +240,10 @@ def test_the_reader_gets_what_the_bag_holds(runs):
     for topic in set(SERVED) - {TF}:
         for message in got[topic]:
             assert plain(message) in recorded[topic][key(topic, message)], topic
-    # The newest state at FORWARD_RATE, over the wall time the run's states took.
-    wall = state_spans(runs['viewed'])[1] * 1e-9
-    assert len(got[topics.JOINT_STATES]) > 0.5 * FORWARD_RATE * wall
+    # The plant's monitor copies: one state per 1 / MONITOR_RATE s of stamps, few lost.
+    stamps = np.array([topics.stamp_ns(m.header.stamp) for m in got[topics.JOINT_STATES]])
+    assert len(stamps) >= 0.9 * DURATION * MONITOR_RATE
+    assert np.all(stamps % round(1e9 / MONITOR_RATE) == 0), stamps
     assert got[BOXES][0] == {'phi_lower': runs['config'].phi_box.lower.tolist(),
                              'phi_upper': runs['config'].phi_box.upper.tolist(),
                              'phi_j_lower': runs['config'].phi_j_box.lower.tolist(),
@@ -352,6 +355,41 @@ def test_a_taken_port_is_one_line_naming_the_fix():
     assert len(lines) == 1 and f'127.0.0.1:{port}' in lines[0] and '--port' in lines[0]
 
 
+def said(proc, text, timeout):
+    """Whether ``proc`` prints a line containing ``text`` within ``timeout`` s (its output)."""
+    lines, found = [], threading.Event()
+
+    def collect():
+        for line in proc.stdout:
+            lines.append(line)
+            if text in line:
+                found.set()
+    threading.Thread(target=collect, daemon=True).start()
+    return found.wait(timeout), lines
+
+
+@pytest.mark.dds
+def test_a_loop_without_copies_is_named_and_full_rate_reads_it(processes):
+    """A plant with monitor_rate 0: the view's one line names why and the fix; --full-rate."""
+    processes.python('-m', 'sim_bridge.sim_node', '--ros-args', '--params-file', BASE,
+                     '-p', 'mode:=lockstep', '-p', 'monitor_rate:=0.0')   # state 0, 10 Hz
+    plain = processes.python('-m', *VIEW, '--port', '0')
+    port = free_port()
+    processes.python('-m', *VIEW, '--port', str(port), '--full-rate')
+    with contextlib.ExitStack() as stack:
+        client = Client(stack, port, time.monotonic() + 60)
+        client.subscribe_all()
+        deadline = time.monotonic() + 30
+        while topics.JOINT_STATES not in {topic for topic, *_ in client.messages}:
+            assert time.monotonic() < deadline, 'no /joint_states through --full-rate'
+            client.read(count=len(client.messages) + 1)
+    ok, lines = said(plain, '/joint_states has a publisher but /monitor/joint_states none',
+                     60)
+    assert ok, ''.join(lines)
+    assert 'set monitor_rate, or start view with --full-rate' in lines[-1]
+    assert processes.stop(plain) == 0
+
+
 PAIRS, SECONDS = 8, 8.0     # interleaved A/B pairs of the bench, simulated seconds each
 # The bench's client niceness (default 0, as an app's): 10 measures the view alone.
 CLIENT_NICE = int(os.environ.get('VIEW_BENCH_CLIENT_NICE', '0'))
@@ -373,8 +411,8 @@ def read_everything(port, nice):
     return out[0]
 
 
-def state_spans(bag):
-    """Return (joint-state time, the recorder's receive clock) the run's states span [ns]."""
+def real_time_factor(bag):
+    """Return the run's lockstep real-time factor: joint-state time over the recorder's clock."""
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     stamps = []
     with open(bag / info['relative_file_paths'][0], 'rb') as stream:
@@ -382,13 +420,31 @@ def state_spans(bag):
         for _, _, message, decoded in reader.iter_decoded_messages(topics=[topics.JOINT_STATES]):
             stamps.append((topics.stamp_ns(decoded.header.stamp), message.log_time))
     (sim0, wall0), (sim1, wall1) = stamps[0], stamps[-1]
-    return sim1 - sim0, wall1 - wall0
+    return (sim1 - sim0) / (wall1 - wall0)
 
 
-def real_time_factor(bag):
-    """Return the run's lockstep real-time factor: joint-state time over the recorder's clock."""
-    sim, wall = state_spans(bag)
-    return sim / wall
+def interleaved_pairs(tmp_path, second, what):
+    """
+    Run PAIRS pairs of demo runs, plain then ``second(run, domain)``; return the RTF ratios.
+
+    Each run's real-time factor is from its bag; each pair is printed with ``what``.
+    """
+    domain, lock = claim_domain()
+    rows = []
+    with lock:
+        for pair in range(PAIRS):
+            plain_rtf = real_time_factor(run_demo([BASE], SECONDS, tmp_path / f'a{pair}', domain,
+                                                  timeout=60 + 10 * SECONDS))
+            other_rtf, note = second(tmp_path / f'b{pair}', domain)
+            rows.append((plain_rtf, other_rtf))
+            print(f'lockstep RTF {plain_rtf:.3f}, {what} {other_rtf:.3f} (ratio '
+                  f'{other_rtf / plain_rtf:.3f}{note})', flush=True)
+    ratios = [b / a for a, b in rows]
+    print(f'{what}: ratio median {np.median(ratios):.3f}, quartiles '
+          f'{np.percentile(ratios, 25):.3f} {np.percentile(ratios, 75):.3f} over {PAIRS} '
+          f'pairs; RTF medians {np.median([r[0] for r in rows]):.3f}, {what} '
+          f'{np.median([r[1] for r in rows]):.3f}; load average {os.getloadavg()}', flush=True)
+    return ratios
 
 
 @pytest.mark.stress
@@ -398,31 +454,19 @@ def test_the_view_costs_the_lockstep_loop_under_5_percent(tmp_path):
     The demo's lockstep real-time factor with the view and a reading client, and without.
 
     Interleaved pairs of demo runs (plant, controller and recorder as processes, as a
-    user runs them), each run's factor from its bag: the median of the pairs' ratios
-    must be 0.95 or more.
+    user runs them): the median of the pairs' ratios must be 0.95 or more.
     """
-    domain, lock = claim_domain()
-    rows = []
-    with lock:
-        for pair in range(PAIRS):
-            without = real_time_factor(run_demo([BASE], SECONDS, tmp_path / f'a{pair}', domain,
-                                                timeout=60 + 10 * SECONDS))
-            port, result = free_port(), {}
-            thread = threading.Thread(target=lambda: result.update(bag=run_demo(
-                [BASE], SECONDS, tmp_path / f'b{pair}', domain, timeout=60 + 10 * SECONDS,
-                view=port)))
-            thread.start()
-            client = read_everything(port, CLIENT_NICE)
-            thread.join()
-            viewed = real_time_factor(result['bag'])
-            rows.append((without, viewed, len(client.messages)))
-            print(f'lockstep RTF without the view {without:.3f}, with it {viewed:.3f} (ratio '
-                  f'{viewed / without:.3f}; the client got {rows[-1][2]} messages)', flush=True)
-    ratios = [viewed / without for without, viewed, _ in rows]
-    print(f'client nice {CLIENT_NICE}; ratio median {np.median(ratios):.3f}, quartiles '
-          f'{np.percentile(ratios, 25):.3f} {np.percentile(ratios, 75):.3f} over {PAIRS} '
-          'pairs; RTF medians without '
-          f'{np.median([r[0] for r in rows]):.3f}, with {np.median([r[1] for r in rows]):.3f}; '
-          f'load average {os.getloadavg()}', flush=True)
-    assert all(got > SECONDS * FORWARD_RATE for *_, got in rows)
+    got = []
+
+    def viewed(run, domain):
+        port, result = free_port(), {}
+        thread = threading.Thread(target=lambda: result.update(bag=run_demo(
+            [BASE], SECONDS, run, domain, timeout=60 + 10 * SECONDS, view=port)))
+        thread.start()
+        got.append(len(read_everything(port, CLIENT_NICE).messages))
+        thread.join()
+        return real_time_factor(result['bag']), f'; the client got {got[-1]} messages'
+
+    ratios = interleaved_pairs(tmp_path, viewed, f'with the view (client nice {CLIENT_NICE})')
+    assert all(n > SECONDS * MONITOR_RATE for n in got)
     assert np.median(ratios) >= 0.95

@@ -90,6 +90,10 @@ class RegulatorNode(LifecycleNode):
         self._state_pub = self.create_publisher(Float64MultiArray, '~/state', topics.PUBLISH_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self._marker_pub = self.create_publisher(MarkerArray, '~/markers', markers.DEPTH)
+        rate = self._values['monitor_rate']
+        self._cmd_monitor = topics.Monitor(self, Float64MultiArray, topics.COMMANDS, rate)
+        self._state_monitor = topics.Monitor(self, Float64MultiArray,
+                                             self._state_pub.topic_name, rate)
         # The pose first: when both are ready, executors take them in creation order,
         # and the plant publishes the pose of step k before its joint state.
         self.pose_subscription = topics.subscribe_decoded(
@@ -233,7 +237,7 @@ class RegulatorNode(LifecycleNode):
         tau, e = self._reg.step(q, qdot, self._x, dt)
         self._q, self._q_stamp = q, msg.header.stamp
         self._publish_command(tau, msg.header.stamp)
-        self._publish_state(t, e, tau)
+        self._publish_state(t, e, tau, msg.header.stamp)
         self._updates += 1
         np.maximum(self._peak, np.abs(tau), out=self._peak)
         if t >= self._next_progress:
@@ -244,19 +248,28 @@ class RegulatorNode(LifecycleNode):
     def _publish_command(self, tau, stamp):
         """Publish ``tau`` as the answer to the joint state stamped ``stamp`` (None: none)."""
         label = '' if stamp is None else topics.ANSWERS + str(topics.stamp_ns(stamp))
-        self._cmd_pub.publish(topics.float64_array_cdr(tau, label))
+        command = topics.float64_array_cdr(tau, label)
+        self._cmd_pub.publish(command)
+        if stamp is not None and self._cmd_monitor.due(topics.stamp_ns(stamp)):
+            self._cmd_monitor.publish(command)
 
-    def _publish_state(self, t, e, tau):
-        """Publish the ~/state record of the update at stamp ``t`` if one is due (state_rate)."""
+    def _publish_state(self, t, e, tau, stamp):
+        """Publish the ~/state record of the update at ``stamp`` (``t`` [s]) if one is due."""
         rate = self._values['state_rate']
         # 1 ns of slack: stamps are sums of float seconds; a stamp that went back starts anew.
-        if rate and self._state_t <= t < self._state_t + 1.0 / rate - 1e-9:
+        due = not rate or not self._state_t <= t < self._state_t + 1.0 / rate - 1e-9
+        monitored = self._state_monitor.due(topics.stamp_ns(stamp))
+        if not (due or monitored):
             return
-        self._state_t = t
         est = self._reg.estimates
-        self._state_pub.publish(topics.float64_array_cdr(
+        record = topics.float64_array_cdr(
             np.concatenate(([t], e, est.phi_hat, est.phi_j_hat, self._bound, tau)),
-            self._state_label))
+            self._state_label)
+        if due:
+            self._state_t = t
+            self._state_pub.publish(record)
+        if monitored:
+            self._state_monitor.publish(record)
 
     # --- run-time changes -------------------------------------------------------------
 

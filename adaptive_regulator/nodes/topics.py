@@ -39,6 +39,10 @@ STATE = '/regulator/state'   # the controller's ~/state under its default name
 MARKERS = '/regulator/markers'      # the controller's ~/markers: what it believes
 PLANT_MARKERS = '/sim/markers'      # the plant's ~/markers: the true arm
 ROBOT_DESCRIPTION = '/robot_description'
+# The 1 kHz topics again at monitor_rate, for live views (Monitor): a reader of the
+# loop's own topics costs the loop each sample's delivery (docs/live_view.md).
+MONITOR = '/monitor'
+MONITORED = (JOINT_STATES, POSE, COMMANDS, STATE)
 
 # Publishers are reliable (ros2_control's forward_command_controller and rosbag2
 # subscribe reliably); subscribers are best-effort, which matches both kinds.
@@ -48,6 +52,8 @@ PUBLISH_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST)
+MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                         history=HistoryPolicy.KEEP_LAST)
 # What robot_state_publisher expects of /robot_description: the last text, kept for late joiners.
 DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              history=HistoryPolicy.KEEP_LAST,
@@ -68,6 +74,42 @@ ANSWERS = 'answers_ns='
 def stamp_ns(stamp):
     """Return a builtin_interfaces/Time in integer nanoseconds."""
     return stamp.sec * 10**9 + stamp.nanosec
+
+
+def monitor_topic(topic):
+    """Return the name of ``topic``'s copy at monitor_rate: '/monitor/joint_states'."""
+    return MONITOR + topic
+
+
+class Monitor:
+    """
+    A 1 kHz topic's copy on monitor_topic(): the first sample of each 1/rate s of stamps.
+
+    Best-effort and depth 1: a live view needs the newest sample, never a backlog.
+    A loop with no view pays the check of each stamp and a publish to no reader per
+    period, about 0.3 % of a lockstep step (docs/nodes.md#monitor).
+    """
+
+    def __init__(self, node, msg_type, topic, rate):
+        """Publish on monitor_topic(``topic``) at ``rate`` [Hz of stamps]; 0: not at all."""
+        self.period_ns = round(1e9 / rate) if rate > 0 else 0
+        self.publisher = node.create_publisher(msg_type, monitor_topic(topic), MONITOR_QOS) \
+            if rate > 0 else None
+        self.slot = None
+
+    def due(self, ns):
+        """Whether the sample stamped ``ns`` [ns] opens a new period; if so, it is taken."""
+        if self.publisher is None:
+            return False
+        slot = ns // self.period_ns     # a stamp that went back opens one too
+        if slot == self.slot:
+            return False
+        self.slot = slot
+        return True
+
+    def publish(self, msg):
+        """Publish ``msg`` (a message or its CDR bytes)."""
+        self.publisher.publish(msg)
 
 
 def answered_stamp(msg):

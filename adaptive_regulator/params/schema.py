@@ -225,6 +225,10 @@ CONTROLLER_PARAMS = (
           'recording for bag analysis needs (demo and the launch file with record:=true set '
           'it). Off the command path: docs/performance.md.', 0.0, 1e6,
           unit='Hz (joint-state time)'),
+    Param('monitor_rate', 100.0, 'Rate of the copies of /effort_controller/commands and '
+          '~/state on /monitor/... that a live view reads instead of the 1 kHz topics; 0: '
+          'none (docs/nodes.md#monitor).', 0.0, 1e6, read_only=True,
+          unit='Hz (joint-state time)'),
     Param('autostart', True, 'Configure and activate at start-up; false: start unconfigured '
           'and wait for the lifecycle transitions (docs/nodes.md#lifecycle).', read_only=True),
 )
@@ -281,6 +285,9 @@ PLANT_PARAMS = tuple(replace(p, read_only=True) for p in (
     Param('clock_rate', 100.0, 'Rate of /clock, at most 1 / time_step: a use_sim_time node '
           'sees its time advance in steps of 1 / clock_rate (docs/nodes.md#sim).', 0.1, 1e6,
           unit='Hz (simulated time)'),
+    Param('monitor_rate', 100.0, 'Rate of the copies of /joint_states and /end_effector/pose '
+          'on /monitor/... that a live view reads instead of the 1 kHz topics; 0: none '
+          '(docs/nodes.md#monitor).', 0.0, 1e6, unit='Hz (simulated time)'),
     Param('pose_noise_std', 0.0, 'Standard deviation of Gaussian noise on the pose.',
           0.0, 1.0, unit='m'),
     Param('pose_latency_steps', 0, 'Latency of the pose measurement, in plant steps.', 0, 10000,

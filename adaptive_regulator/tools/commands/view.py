@@ -15,7 +15,8 @@
 """
 Serve a running loop to the Foxglove app over its WebSocket protocol (docs/live_view.md).
 
-    view [--port PORT] [--host HOST] [--config A.yaml [B.yaml ...]] [--ros-args ...]
+    view [--port PORT] [--host HOST] [--config A.yaml [B.yaml ...]] [--full-rate]
+         [--ros-args ...]
 
 Joins the loop's domain (ROS_DOMAIN_ID) as an ordinary ROS node, the view of
 tools/lib/live_view.py, and serves until SIGINT or SIGTERM.  The parameter files
@@ -49,12 +50,16 @@ def make_parser():
     out.add_argument('--config', nargs='+', metavar='YAML',
                      help="the loop's parameter files: the task frame, the camera's "
                      'rotation and the boxes (default: frame world, no rotation, no boxes)')
+    out.add_argument('--full-rate', action='store_true',
+                     help="read the loop's 1 kHz topics, not their /monitor copies: for "
+                     'nodes that publish none (monitor_rate 0, another plant); it slows a '
+                     'loop on the same cores (docs/live_view.md)')
     return out
 
 
 def build(args):
     """Return ViewNode's keyword arguments; ConfigError for a bad parameter file."""
-    kwargs = {'port': args.port, 'host': args.host}
+    kwargs = {'port': args.port, 'host': args.host, 'full_rate': args.full_rate}
     if args.config:
         paths = [find_config(path) for path in args.config]
         sections = load_sections(*paths)

@@ -138,8 +138,8 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
 
     ``plant_args`` are more ``-p name:=value`` arguments of the plant (after the
     lockstep defaults).  ``view``: a port to serve the live view on (the `view`
-    command, VIEW), started before the loop with ``configs``, a third reader of
-    /joint_states for the plant to wait for (docs/live_view.md).  Raises
+    command, VIEW), started before the loop with ``configs``; it reads the nodes'
+    /monitor copies, so the plant waits for the same readers (docs/live_view.md).  Raises
     RuntimeError if a process exits before its time (with its exit code and last
     log lines; the others are stopped within STOP_GRACE + RECORDER_GRACE seconds)
     or if a step does not happen within its timeout.
@@ -176,7 +176,7 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
                   f'a {topic} publisher')
         sim = Child('sim', ['sim_bridge.sim_node', *ros_args, '-p', f'duration:={duration}',
                             '-p', 'mode:=lockstep',
-                            '-p', f'wait_for_subscribers:={2 if view is None else 3}',
+                            '-p', 'wait_for_subscribers:=2',
                             *plant_args], env)
         others = list(children)
         children.append(sim)

@@ -24,10 +24,11 @@ URDF on /robot_description and the joint states give (robot_state_publisher's
 work, on a timer at 30 Hz), and /view/boxes, the estimates' boxes of the loop's
 parameter files.  The loop never waits for it: its readers are best-effort, the
 command runs it niced (NICE there), and the server drops a slow client's oldest
-messages (BACKLOG) instead of holding anything up.  The 1 kHz topics (POLLED) are
-read at FORWARD_RATE, the newest sample each time, by a node no executor spins:
-a Python callback per sample was about 40 % of what the view cost the lockstep loop
-on 2 cores (docs/live_view.md#what-it-costs-the-loop).
+messages (BACKLOG) instead of holding anything up.  Of the 1 kHz topics it reads
+the nodes' copies at monitor_rate (topics.MONITORED, 100 Hz), and serves them under
+the loop's names: a reader of the 1 kHz topics themselves cost the lockstep loop 17 %
+of its speed on 2 cores (docs/live_view.md#what-it-costs-the-loop).  With
+``full_rate`` it reads those, for a loop whose nodes publish no copies.
 """
 
 import io
@@ -40,7 +41,6 @@ from foxglove.websocket import ServerListener
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -65,11 +65,7 @@ BOX_SCHEMA = {'type': 'object', 'title': 'estimate boxes',
                              for name in BOX_NAMES}}
 BOX_PERIOD = 1.0    # [s] between copies of the boxes: a plot draws them as lines
 BACKLOG = 1024      # messages queued per client; the oldest go first (about 0.25 s of the loop)
-NO_LOOP_AFTER = 5.0     # [s] without a /joint_states publisher: say so, once
-POLLED = (topics.JOINT_STATES, topics.POSE, topics.COMMANDS, topics.STATE)   # 1 kHz
-FORWARD_RATE = 100.0    # [Hz] at which the newest sample of each POLLED topic is sent
-NEWEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
-                        history=HistoryPolicy.KEEP_LAST)
+NO_LOOP_AFTER = 5.0     # [s] without a publisher of the joint states read: say so, once
 
 
 def schema(msgtype):
@@ -157,10 +153,11 @@ class ViewNode(Node):
     """Forward the loop's topics to Foxglove WebSocket clients, with /tf and the boxes."""
 
     def __init__(self, port=PORT, host='127.0.0.1', frame='world', camera_rpy=(0.0, 0.0, 0.0),
-                 config=None, **kwargs):
+                 config=None, full_rate=False, **kwargs):
         """Start the server on ``host``:``port``; ValueError (exit code 2) if it cannot bind."""
         super().__init__('view', **kwargs)
         self.frame, self.rotation = frame, rpy_matrix(camera_rpy)
+        self.full_rate = full_rate
         self.frames, self.joint_state = None, None
         self.channels = {topic: foxglove.Channel(topic, schema=schema(msgtype),
                                                  message_encoding='cdr')
@@ -178,35 +175,23 @@ class ViewNode(Node):
         except RuntimeError as err:
             raise ValueError(f'cannot serve on {host}:{port} ({err}); is another view or '
                              'foxglove_bridge there? Pass --port with a free one') from None
-        # Never spun: its readers hold the newest sample until forward_newest takes it.
-        self.reader = Node('view_reader', context=self.context)
-        self.polled = {topic: self.reader.create_subscription(FORWARDED[topic], topic,
-                                                              lambda raw: None, NEWEST_QOS,
-                                                              raw=True)
-                       for topic in POLLED}
         for topic, msg_type in FORWARDED.items():
-            if topic in POLLED:
-                continue
             qos = topics.DESCRIPTION_QOS if topic == topics.ROBOT_DESCRIPTION \
                 else topics.SENSOR_QOS
-            self.create_subscription(msg_type, topic, self._forwarder(topic), qos, raw=True)
-        self.create_timer(1.0 / FORWARD_RATE, self.forward_newest)
+            self.create_subscription(msg_type, self.source(topic), self._forwarder(topic), qos,
+                                     raw=True)
         self.create_timer(1.0 / markers.RATE, self.publish_tf)
         self.waiting = self.create_timer(NO_LOOP_AFTER, self.check_loop)
+        read = 'the 1 kHz topics' if full_rate else f'their {topics.MONITOR} copies'
         self.get_logger().info(f'serving {len(self.channels)} channels on ws://{host}:'
-                               f'{self.server.port} (Foxglove app: Open connection, Foxglove '
-                               'WebSocket; layout: config/foxglove_layout.json)')
+                               f'{self.server.port}, read from {read} (Foxglove app: Open '
+                               'connection, Foxglove WebSocket; layout: '
+                               'config/foxglove_layout.json)')
 
-    def forward_newest(self):
-        """Send the newest sample of each POLLED topic, if one came since the last call."""
-        for topic, sub in self.polled.items():
-            with sub.handle:            # as rclpy's executors and wait_for_message take
-                taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            if taken is None:
-                continue
-            if topic == topics.JOINT_STATES:
-                self.joint_state = taken[0]
-            self.channels[topic].log(taken[0], log_time=time.time_ns())
+    def source(self, topic):
+        """Return the topic read for ``topic``: its monitor copy, unless full_rate."""
+        monitored = topic in topics.MONITORED and not self.full_rate
+        return topics.monitor_topic(topic) if monitored else topic
 
     def _forwarder(self, topic):
         channel = self.channels[topic]
@@ -218,6 +203,10 @@ class ViewNode(Node):
                 except Exception as err:    # noqa: B902 (whatever the URDF parser raises)
                     self.get_logger().error(f'{topic}: no /tf, the URDF does not parse: {err}')
                 self.latched.keep(topic, raw)
+        elif topic == topics.JOINT_STATES:
+            def forward(raw):
+                self.joint_state = raw
+                channel.log(raw, log_time=time.time_ns())
         else:
             def forward(raw):
                 channel.log(raw, log_time=time.time_ns())
@@ -241,14 +230,21 @@ class ViewNode(Node):
     def check_loop(self):
         """Say once, after NO_LOOP_AFTER s, that no loop publishes on this domain."""
         self.destroy_timer(self.waiting)
-        if self.joint_state is None and not self.count_publishers(topics.JOINT_STATES):
+        source = self.source(topics.JOINT_STATES)
+        if self.joint_state is not None or self.count_publishers(source):
+            return
+        if source != topics.JOINT_STATES and self.count_publishers(topics.JOINT_STATES):
             self.get_logger().warning(
-                f'no loop here: nothing publishes {topics.JOINT_STATES} on this ROS_DOMAIN_ID '
-                f'after {NO_LOOP_AFTER:g} s; start the loop (demo, launch), or start view '
-                "with the loop's ROS_DOMAIN_ID (and ROS_AUTOMATIC_DISCOVERY_RANGE)")
+                f'{topics.JOINT_STATES} has a publisher but {source} none after '
+                f"{NO_LOOP_AFTER:g} s: the plant's monitor_rate is 0, or it is not this "
+                "suite's sim; set monitor_rate, or start view with --full-rate")
+            return
+        self.get_logger().warning(
+            f'no loop here: nothing publishes {source} on this ROS_DOMAIN_ID '
+            f'after {NO_LOOP_AFTER:g} s; start the loop (demo, launch), or start view '
+            "with the loop's ROS_DOMAIN_ID (and ROS_AUTOMATIC_DISCOVERY_RANGE)")
 
     def destroy_node(self):
-        """Stop the server (its clients are disconnected), then destroy both nodes."""
+        """Stop the server (its clients are disconnected), then destroy the node."""
         self.server.stop()
-        self.reader.destroy_node()
         super().destroy_node()
