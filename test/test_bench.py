@@ -22,6 +22,10 @@ from adaptive_regulator.tools.dev import bench
 from adaptive_regulator.tools.dev.bench_profile import py_spy, self_time, UNREADABLE
 import numpy as np
 import pytest
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.task import Future
+from std_msgs.msg import String
 
 # The keys bench.json must hold (dotted: nested).
 REQUIRED = ('echo.rtt_p50_us', 'echo.rtt_p99_us', 'loop.rtt_p50_us', 'loop.rtt_p99_us',
@@ -116,6 +120,62 @@ FOLDED = '\n'.join([
     ' (LICENSE-2.0',
     ':-1237538389) 1',
     ''])
+
+
+@pytest.fixture
+def probe_node(ros_env):
+    """Yield (a node, a publisher to its own subscription, the messages it took)."""
+    rclpy.init()
+    node = rclpy.create_node('probe')
+    taken = []
+    node.create_subscription(String, '/probe', lambda m: taken.append(m.data), 10)
+    yield node, node.create_publisher(String, '/probe', 10), taken
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def send_and_spin(publisher, executor, data, seconds=0.3):
+    """Publish ``data`` (None: nothing), then spin ``executor`` for ``seconds``."""
+    if data is not None:
+        publisher.publish(String(data=data))
+    executor.spin_until_future_complete(Future(), timeout_sec=seconds)
+
+
+def test_a_node_moved_to_a_new_events_executor_takes_each_message_one_event_late(probe_node):
+    """
+    The cause of the bench's stalls (docs/performance.md, "A message taken one event late").
+
+    rclpy 7.1's EventsExecutor and rmw_fastrtps: a message that comes while a node is
+    between two executors gets no event in the second, and each later message's
+    event takes the one before.  If this fails, the middleware changed: see the doc.
+    """
+    node, publisher, taken = probe_node
+    first = EventsExecutor()
+    first.add_node(node)
+    send_and_spin(publisher, first, 'a')
+    first.remove_node(node)
+    publisher.publish(String(data='b'))      # between the two executors
+    second = EventsExecutor()
+    second.add_node(node)
+    send_and_spin(publisher, second, None)
+    assert taken == ['a']
+    send_and_spin(publisher, second, 'c')
+    send_and_spin(publisher, second, 'd')
+    assert taken == ['a', 'b', 'c']
+
+
+def test_the_bench_spins_a_node_on_one_executor_so_nothing_comes_late(probe_node):
+    """A message between two of bench.spin_for's spins is taken at once in the second."""
+    node, publisher, taken = probe_node
+    executor = EventsExecutor()
+    executor.add_node(node)
+    bench.spin_for(executor, node, 0.3, until=lambda: taken)
+    publisher.publish(String(data='a'))
+    bench.spin_for(executor, node, 0.3, until=lambda: taken)
+    publisher.publish(String(data='b'))      # between the two spins
+    bench.spin_for(executor, node, 0.3, until=lambda: len(taken) > 1)
+    assert taken == ['a', 'b']
+    executor.shutdown()
 
 
 def test_self_time_groups_samples_by_function():

@@ -105,10 +105,15 @@ def timed_sim(**overrides):
                     parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
 
 
-def spin_for(node, seconds, until=None):
-    """Spin ``node`` as spin_node does, for ``seconds`` or until ``until()`` (polled at 100 Hz)."""
-    executor = EventsExecutor()
-    executor.add_node(node)
+def spin_for(executor, node, seconds, until=None):
+    """
+    Spin ``executor`` (``node``'s, as spin_node spins it) for ``seconds`` or until ``until()``.
+
+    ``until`` is polled at 100 Hz.  A stage keeps one executor for all its spins:
+    a node moved to a new EventsExecutor can lose the event of a message that
+    arrives meanwhile, and every later message is then taken one event late
+    (docs/performance.md, "A message taken one event late").
+    """
     done = Future()
 
     def check_until():
@@ -118,7 +123,19 @@ def spin_for(node, seconds, until=None):
     check = node.create_timer(0.01, check_until)
     executor.spin_until_future_complete(done, timeout_sec=seconds)
     node.destroy_timer(check)
-    executor.remove_node(node)
+
+
+@contextmanager
+def stage_node(**overrides):
+    """Yield (a TimedSim with ``overrides``, its one EventsExecutor); destroy both after."""
+    node = timed_sim(**overrides)
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
 
 
 @contextmanager
@@ -169,13 +186,12 @@ def pair_answers(sent, arrived):
 
 def round_trips(peer, seconds, env, rate):
     """Run the plant in real time at ``rate`` [Hz] against a peer process; see pair_answers."""
-    with peer_process(peer, env):
-        node = timed_sim(mode='realtime', time_step=1.0 / rate, pose_rate=float(rate))
-        spin_for(node, 30.0, until=lambda: len(node.arrived) > 100)
+    with peer_process(peer, env), stage_node(mode='realtime', time_step=1.0 / rate,
+                                             pose_rate=float(rate)) as (node, executor):
+        spin_for(executor, node, 30.0, until=lambda: len(node.arrived) > 100)
         sent0, arrived0 = len(node.sent), len(node.arrived)
-        spin_for(node, seconds)
+        spin_for(executor, node, seconds)
         sent, arrived = node.sent[sent0:], node.arrived[arrived0:]
-        node.destroy_node()
     return pair_answers(sent, arrived)
 
 
@@ -248,13 +264,14 @@ def lockstep(peer, seconds, env):
     The CPU time of each process over the run, per step, shows how the wall time
     of a step divides: the plant and its peer take turns.
     """
-    with peer_process(peer, env) as process:
-        node = timed_sim(mode='lockstep', duration=seconds + 1.0)
-        spin_for(node, 30.0, until=lambda: node.k > 0)
+    with peer_process(peer, env) as process, \
+            stage_node(mode='lockstep', duration=seconds + 1.0) as (node, executor):
+        spin_for(executor, node, 30.0, until=lambda: node.k > 0)
         k0, timeouts0, t0 = node.k, node.stepping.lockstep_timeouts, time.monotonic()
         cpu0 = time.process_time(), cpu_seconds(process.pid)
         # Bounded: a peer that stalls (lockstep_timeout on every step) ends with its figures.
-        spin_for(node, 3 * seconds + 30.0, until=lambda: node.k - k0 >= round(seconds / node.dt))
+        spin_for(executor, node, 3 * seconds + 30.0,
+                 until=lambda: node.k - k0 >= round(seconds / node.dt))
         wall, steps = time.monotonic() - t0, node.k - k0
         plant_cpu = time.process_time() - cpu0[0]
         peer_cpu = cpu_seconds(process.pid) - cpu0[1]
@@ -263,7 +280,6 @@ def lockstep(peer, seconds, env):
                    'wall_us_per_step': wall / steps * 1e6,
                    'plant_cpu_us_per_step': plant_cpu / steps * 1e6,
                    'peer_cpu_us_per_step': peer_cpu / steps * 1e6}
-        node.destroy_node()
     return figures
 
 
