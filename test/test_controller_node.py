@@ -139,17 +139,23 @@ def test_adaptation_integrates_over_the_stamp_difference(rig):
 STAMPS = [1.0 + 0.005 * i for i in range(5)]       # 200 Hz of joint states
 
 
-@pytest.mark.parametrize('rate, records', [(100.0, [1.0, 1.01, 1.02]), (0.0, STAMPS)])
-def test_state_rate_thins_the_state_records_not_the_commands(rig, rate, records):
-    """state_rate 100 Hz: one record per 10 ms of stamps; 0: one per update."""
+def feed_stamps(rig, state_rate):
+    """Set ``state_rate``, then send a pose and a joint state at each of STAMPS, answered."""
     ctrl, pubs, received, spin_until = rig
-    assert ctrl.set_parameters([Parameter('state_rate', value=rate)])[0].successful
+    assert ctrl.set_parameters([Parameter('state_rate', value=state_rate)])[0].successful
     pubs['pose'].publish(pose([2.39, 0.86], 1.0))
     spin_until(lambda: ctrl._x is not None)
     for t in STAMPS:
         pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.3, -0.2], t))
         count = len(received['cmd'])
         spin_until(lambda: len(received['cmd']) > count)
+
+
+@pytest.mark.parametrize('rate, records', [(100.0, [1.0, 1.01, 1.02]), (0.0, STAMPS)])
+def test_state_rate_thins_the_state_records_not_the_commands(rig, rate, records):
+    """state_rate 100 Hz: one record per 10 ms of stamps; 0: one per update."""
+    _, _, received, spin_until = rig
+    feed_stamps(rig, rate)
     spin_until(lambda: len(received['state']) >= len(records), timeout=1.0)
     assert [m.data[0] for m in received['state']] == pytest.approx(records)
     assert len(received['cmd']) == len(STAMPS)
@@ -158,14 +164,8 @@ def test_state_rate_thins_the_state_records_not_the_commands(rig, rate, records)
 
 def test_the_monitor_copies_are_the_first_command_and_record_of_each_10_ms(rig):
     """monitor_rate 100 Hz: the commands and records of stamps 1.00, 1.01, 1.02 as sent."""
-    ctrl, pubs, received, spin_until = rig
-    assert ctrl.set_parameters([Parameter('state_rate', value=0.0)])[0].successful
-    pubs['pose'].publish(pose([2.39, 0.86], 1.0))
-    spin_until(lambda: ctrl._x is not None)
-    for t in STAMPS:
-        pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.3, -0.2], t))
-        count = len(received['cmd'])
-        spin_until(lambda: len(received['cmd']) > count)
+    _, _, received, spin_until = rig
+    feed_stamps(rig, 0.0)
     copies = received['monitor']
     spin_until(lambda: len(copies[topics.STATE]) == len(copies[topics.COMMANDS]) == 3,
                timeout=1.0)
