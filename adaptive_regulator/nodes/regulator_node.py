@@ -247,10 +247,10 @@ class RegulatorNode(LifecycleNode):
 
     def _publish_command(self, tau, stamp):
         """Publish ``tau`` as the answer to the joint state stamped ``stamp`` (None: none)."""
-        label = '' if stamp is None else topics.ANSWERS + str(topics.stamp_ns(stamp))
-        command = topics.float64_array_cdr(tau, label)
+        ns = None if stamp is None else topics.stamp_ns(stamp)
+        command = topics.float64_array_cdr(tau, '' if ns is None else topics.ANSWERS + str(ns))
         self._cmd_pub.publish(command)
-        if stamp is not None and self._cmd_monitor.due(topics.stamp_ns(stamp)):
+        if ns is not None and self._cmd_monitor.due(ns):
             self._cmd_monitor.publish(command)
 
     def _publish_state(self, t, e, tau, stamp):
