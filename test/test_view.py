@@ -423,30 +423,6 @@ def real_time_factor(bag):
     return (sim1 - sim0) / (wall1 - wall0)
 
 
-def interleaved_pairs(tmp_path, second, what):
-    """
-    Run PAIRS pairs of demo runs, plain then ``second(run, domain)``; return the RTF ratios.
-
-    Each run's real-time factor is from its bag; each pair is printed with ``what``.
-    """
-    domain, lock = claim_domain()
-    rows = []
-    with lock:
-        for pair in range(PAIRS):
-            plain_rtf = real_time_factor(run_demo([BASE], SECONDS, tmp_path / f'a{pair}', domain,
-                                                  timeout=60 + 10 * SECONDS))
-            other_rtf, note = second(tmp_path / f'b{pair}', domain)
-            rows.append((plain_rtf, other_rtf))
-            print(f'lockstep RTF {plain_rtf:.3f}, {what} {other_rtf:.3f} (ratio '
-                  f'{other_rtf / plain_rtf:.3f}{note})', flush=True)
-    ratios = [b / a for a, b in rows]
-    print(f'{what}: ratio median {np.median(ratios):.3f}, quartiles '
-          f'{np.percentile(ratios, 25):.3f} {np.percentile(ratios, 75):.3f} over {PAIRS} '
-          f'pairs; RTF medians {np.median([r[0] for r in rows]):.3f}, {what} '
-          f'{np.median([r[1] for r in rows]):.3f}; load average {os.getloadavg()}', flush=True)
-    return ratios
-
-
 @pytest.mark.stress
 @pytest.mark.dds
 def test_the_view_costs_the_lockstep_loop_under_5_percent(tmp_path):
@@ -454,19 +430,31 @@ def test_the_view_costs_the_lockstep_loop_under_5_percent(tmp_path):
     The demo's lockstep real-time factor with the view and a reading client, and without.
 
     Interleaved pairs of demo runs (plant, controller and recorder as processes, as a
-    user runs them): the median of the pairs' ratios must be 0.95 or more.
+    user runs them), each run's factor from its bag: the median of the pairs' ratios
+    must be 0.95 or more.
     """
-    got = []
-
-    def viewed(run, domain):
-        port, result = free_port(), {}
-        thread = threading.Thread(target=lambda: result.update(bag=run_demo(
-            [BASE], SECONDS, run, domain, timeout=60 + 10 * SECONDS, view=port)))
-        thread.start()
-        got.append(len(read_everything(port, CLIENT_NICE).messages))
-        thread.join()
-        return real_time_factor(result['bag']), f'; the client got {got[-1]} messages'
-
-    ratios = interleaved_pairs(tmp_path, viewed, f'with the view (client nice {CLIENT_NICE})')
-    assert all(n > SECONDS * MONITOR_RATE for n in got)
+    domain, lock = claim_domain()
+    rows = []
+    with lock:
+        for pair in range(PAIRS):
+            without = real_time_factor(run_demo([BASE], SECONDS, tmp_path / f'a{pair}', domain,
+                                                timeout=60 + 10 * SECONDS))
+            port, result = free_port(), {}
+            thread = threading.Thread(target=lambda: result.update(bag=run_demo(
+                [BASE], SECONDS, tmp_path / f'b{pair}', domain, timeout=60 + 10 * SECONDS,
+                view=port)))
+            thread.start()
+            client = read_everything(port, CLIENT_NICE)
+            thread.join()
+            viewed = real_time_factor(result['bag'])
+            rows.append((without, viewed, len(client.messages)))
+            print(f'lockstep RTF without the view {without:.3f}, with it {viewed:.3f} (ratio '
+                  f'{viewed / without:.3f}; the client got {rows[-1][2]} messages)', flush=True)
+    ratios = [viewed / without for without, viewed, _ in rows]
+    print(f'client nice {CLIENT_NICE}; ratio median {np.median(ratios):.3f}, quartiles '
+          f'{np.percentile(ratios, 25):.3f} {np.percentile(ratios, 75):.3f} over {PAIRS} '
+          'pairs; RTF medians without '
+          f'{np.median([r[0] for r in rows]):.3f}, with {np.median([r[1] for r in rows]):.3f}; '
+          f'load average {os.getloadavg()}', flush=True)
+    assert all(got > SECONDS * MONITOR_RATE for *_, got in rows)
     assert np.median(ratios) >= 0.95
