@@ -23,8 +23,8 @@ import time
 from adaptive_regulator.batch.loop import closed_loop, reference_trace
 from adaptive_regulator.batch.urdf_plants import PyBulletStepper
 from adaptive_regulator.core.regulator import DixonRegulator, Estimates
-from adaptive_regulator.nodes.spin import use_profiles
-from adaptive_regulator.tools.lib.processes import claim_domain
+from adaptive_regulator.nodes.spin import UDP_PROFILES
+from adaptive_regulator.tools.lib.processes import claim_domain, private_env
 from adaptive_regulator.tools.lib.run_figures import summarize
 from adaptive_regulator.tools.lib.scenario import load_scenario
 import numpy as np
@@ -34,10 +34,11 @@ from sim_bridge.pybullet_arm import PyBulletArm
 PAPER = 'config/paper_two_link.yaml'
 LOOP_KEYS = ('q', 'qdot', 'x', 'e', 'tau', 'phi_hat', 'phi_j_hat')    # pybullet_loop's arrays
 
-# The test process's own nodes get the Fast DDS profiles of the project's nodes (before
-# any participant exists here): with the default 3 s heartbeat, a sender's samples
-# were acknowledged up to 19 s after a stalled reader resumed (docs/testing.md).
-use_profiles()
+# The test process's own nodes get the profile of the processes the tests start (UDPv4 on
+# 127.0.0.1, processes.private_env), before any participant exists here: Fast DDS reads
+# the file once per process.  With the default 3 s heartbeat, a sender's samples were
+# acknowledged up to 19 s after a stalled reader resumed (docs/testing.md).
+os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = UDP_PROFILES
 
 
 def five_joint_urdf(kinds=('revolute',) * 5, branch=False, effort=True):
@@ -142,13 +143,15 @@ def ros_env(monkeypatch):
     """
     Set a private ROS_DOMAIN_ID and localhost-only discovery; return the environment.
 
-    The domain is claimed for the test's duration (processes.claim_domain), so neither
-    concurrent test runs nor a demo or bench on the machine cross-talk with it.
+    The environment of processes.private_env, as demo gives its nodes (UDPv4 on
+    127.0.0.1).  The domain is claimed for the test's duration
+    (processes.claim_domain), so neither concurrent test runs nor a demo or bench on
+    the machine cross-talk with it.
     """
     domain, lock = claim_domain()
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    monkeypatch.setenv('PYTHONUNBUFFERED', '1')
+    for name, value in private_env(domain).items():
+        if os.environ.get(name) != value:
+            monkeypatch.setenv(name, value)
     yield dict(os.environ)
     lock.close()
 

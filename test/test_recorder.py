@@ -28,7 +28,6 @@ from adaptive_regulator.nodes.recorder import DEPTH
 from adaptive_regulator.tools.commands import analyze, bag_recover
 from adaptive_regulator.tools.lib.bag_trace import load_trace
 from adaptive_regulator.tools.lib.plotting import plot_run
-from adaptive_regulator.tools.lib.processes import private_env
 from adaptive_regulator.tools.lib.run_figures import summarize
 from adaptive_regulator.tools.lib.scenario import load_scenario
 from conftest import wait_for
@@ -330,20 +329,15 @@ def test_load_trace_of_a_hand_made_bag(tmp_path):
 
 
 @pytest.mark.dds
-def test_a_stalled_recorder_says_exactly_what_it_lost_per_topic(processes, tmp_path,
-                                                                monkeypatch):
+def test_a_stalled_recorder_says_exactly_what_it_lost_per_topic(processes, tmp_path):
     """
     SIGSTOP for about 3 s while 3000 samples a topic go out from writers that keep 300.
 
-    Over UDP (processes.private_env's 'udp'): over shared memory, Fast DDS left the
-    writers' last samples unacknowledged by the resumed recorder for 19 s to more than
-    30 s in 3 of 13 runs (2026-12-23), the shared-memory fault of docs/nodes.md, "A
-    publish that blocks"; over UDP 0 of 8.  What this test checks is the recorder's count.
+    Over UDP, as every DDS test (processes.private_env): over shared memory, Fast DDS
+    left the writers' last samples unacknowledged by the resumed recorder for 19 s to
+    more than 30 s in 3 of 13 runs (2026-12-23), the shared-memory fault of docs/nodes.md,
+    "A publish that blocks"; over UDP 0 of 8.  What this test checks is the recorder's count.
     """
-    udp = private_env(int(os.environ['ROS_DOMAIN_ID']), 'udp')
-    for name in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE'):
-        monkeypatch.setenv(name, udp[name])
-    processes.env.update(udp)
     bag = tmp_path / 'bag'
     recorder, out = start_recorder(processes, bag)
     with sender(out) as pubs:
@@ -397,6 +391,7 @@ print(len(got), int(got[0]), int(got[-1]))
 def test_the_recorders_readers_hold_their_depth_not_fast_dds_5000(processes):
     """A burst of DEPTH + 2000 in one process: the newest DEPTH are kept; 5000 without."""
     env = {k: v for k, v in processes.env.items() if k != 'FASTRTPS_DEFAULT_PROFILES_FILE'}
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # without the UDP profile's whitelist
     sent = DEPTH + 2000
     out = {}
     for mode in ('limits', 'default'):

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The opt-in UDP profile: no shared memory, still localhost discovery, and kill_ab runs."""
+"""The UDP profile of the tests and tools: no shared memory, localhost discovery; kill_ab."""
 
 import os
 import sys
@@ -53,7 +53,7 @@ def test_the_udp_profile_maps_no_shared_memory_and_still_talks(processes, transp
     from rclpy.context import Context
     from std_msgs.msg import String
     context = Context()
-    rclpy.init(context=context)         # this process: LOCALHOST, shared memory and UDPv4
+    rclpy.init(context=context)         # this process: UDPv4 on 127.0.0.1 (conftest)
     try:
         node = rclpy.create_node('listener', context=context)
         got = []

@@ -34,6 +34,7 @@ import sys
 import threading
 import time
 
+from adaptive_regulator.nodes.spin import PROFILES
 from conftest import wait_for
 import pytest
 
@@ -210,9 +211,10 @@ def cut_and_restore(link, processes, ros_env, cycles):
     # namespace.  UDPv4 only: both namespaces see the same /dev/shm; with shared memory
     # allowed, whether a sample crosses the link would depend on how Fast DDS decides that
     # a peer is on the same host.  No update crosses during the cut (asserted below): the
-    # loop really runs over UDP on the veth.
+    # loop really runs over UDP on the veth.  The project's profile, not the tests' UDP one:
+    # that one whitelists 127.0.0.1.
     env = dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET',
-               FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
+               FASTDDS_BUILTIN_TRANSPORTS='UDPv4', FASTRTPS_DEFAULT_PROFILES_FILE=PROFILES)
 
     def start(ns, *args):
         return processes.start(['ip', 'netns', 'exec', ns, sys.executable, *args], env=env)

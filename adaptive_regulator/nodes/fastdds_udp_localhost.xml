@@ -1,11 +1,11 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
   fastdds_profiles.xml with one change: UDPv4 on 127.0.0.1 is the only transport (no shared
-  memory).  Opt-in, for a loop on one host: set FASTRTPS_DEFAULT_PROFILES_FILE to this file
-  and ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT (under LOCALHOST rmw_fastrtps sets shared
-  memory and UDPv4 itself, whatever a profile says).  Shared memory blocked the plant's
-  publish for 0.33-2.4 s in 12 of 100 controller SIGKILLs, this file in none beyond 104 ms
-  (docs/nodes.md, "A publish that blocks").  Tools: private_env(domain, 'udp').
+  memory).  The profile of the processes that demo, bench and the tests start
+  (processes.private_env), with ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT: under
+  LOCALHOST rmw_fastrtps sets shared memory and UDPv4 itself, whatever a profile says.
+  Shared memory blocked the plant's publish for 0.33-2.4 s in 12 of 100 controller
+  SIGKILLs, this file in none beyond 104 ms (docs/nodes.md, "A publish that blocks").
 
   The Fast DDS 2.x profiles of every node here, loaded through FASTRTPS_DEFAULT_PROFILES_FILE
   (nodes/spin.py); rmw_fastrtps applies the QoS of the code (depth, reliability, durability)

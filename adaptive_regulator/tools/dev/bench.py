@@ -69,7 +69,6 @@ from ...batch.workers import pool
 from ...core.regulator import DixonRegulator
 from ...nodes import topics
 from ...nodes.regulator_node import RegulatorNode
-from ...nodes.spin import use_profiles
 
 PARAMS = find_config('config/paper_two_link.yaml')
 PERCENTILES = (50, 90, 99, 99.9)
@@ -294,16 +293,15 @@ def reference_rate(seconds=5.0, repeats=5):
     return float(np.median(rates))
 
 
-def run(seconds, domain, controller=CONTROLLER, transport='shm+udp'):
+def run(seconds, domain, controller=CONTROLLER, transport=TRANSPORTS[0]):
     """
     Run all five benchmarks on ROS_DOMAIN_ID ``domain``; return the bench.json dictionary.
 
     ``controller`` is the peer of the loop and lockstep figures, as ``python -m`` arguments;
     ``transport`` the DDS transport of every process (processes.private_env).
     """
-    use_profiles()                  # the in-process plant is configured as the plant process
     env = private_env(domain, transport)
-    os.environ.update(env)          # the in-process plant too
+    os.environ.update(env)          # the in-process plant is configured as the plant process
     rclpy.init()
     try:
         realtime = {}
@@ -457,9 +455,9 @@ def main(argv=None):
                         help='the controller of the loop and lockstep figures, run as '
                         '"python -m MODULE --ros-args --params-file ..." (default: %(default)s)')
     parser.add_argument('--transport', choices=TRANSPORTS, default=TRANSPORTS[0],
-                        help="DDS transport: rmw_fastrtps's shared memory and UDPv4 on "
-                        'localhost (%(default)s), or UDPv4 on 127.0.0.1 alone (docs/nodes.md, '
-                        '"A publish that blocks")')
+                        help='DDS transport: UDPv4 on 127.0.0.1 alone (%(default)s, as demo '
+                        "runs), or rmw_fastrtps's shared memory and UDPv4 on localhost "
+                        '(docs/nodes.md, "A publish that blocks")')
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument('--core', action='store_true',
                       help='only the figures without DDS, in seconds: core_compute_p50_us, '

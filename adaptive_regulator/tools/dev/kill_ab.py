@@ -16,14 +16,15 @@
 Controller kills against a real-time plant, per Fast DDS transport; prints the figures.
 
     python -m adaptive_regulator.tools.dev.kill_ab [--blocks B] [--kills K]
-        [--transports shm+udp udp] [--config PARAMS.yaml]
+        [--transports udp shm+udp] [--config PARAMS.yaml]
 
 Each block starts a real-time plant and a controller on a private domain, with
-one of two transport settings: 'shm+udp', what ships (the project's profile and
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, under which rmw_fastrtps sets shared
-memory and UDPv4 on localhost itself, whatever FASTDDS_BUILTIN_TRANSPORTS or the
-profile say), or 'udp': nodes/fastdds_udp_localhost.xml, UDPv4 on 127.0.0.1 alone,
-with the range SYSTEM_DEFAULT so that rmw_fastrtps keeps it (processes.private_env).
+one of two transport settings (processes.private_env): 'udp', what demo, bench
+and the tests use (nodes/fastdds_udp_localhost.xml, UDPv4 on 127.0.0.1 alone,
+with the range SYSTEM_DEFAULT so that rmw_fastrtps keeps it), or 'shm+udp': the
+project's profile and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, under which
+rmw_fastrtps sets shared memory and UDPv4 on localhost itself, whatever
+FASTDDS_BUILTIN_TRANSPORTS or the profile say (what the launch file gives the nodes).
 Then K times: SIGKILL the controller, restart it, and measure the
 time from the restart to its first command and the plant's longest publish in
 the cycle (its /diagnostics `longest_publish_ms`, docs/nodes.md#sim).  Blocks

@@ -19,7 +19,7 @@ import os
 import random
 import tempfile
 
-from ...nodes.spin import UDP_PROFILES
+from ...nodes.spin import PROFILES, UDP_PROFILES
 
 DOMAINS = range(1, 102)     # the ROS_DOMAIN_IDs that are safe on Linux with default ports
 
@@ -44,22 +44,26 @@ def claim_domain():
     raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAINS} is claimed by another run here')
 
 
-TRANSPORTS = ('shm+udp', 'udp')
+TRANSPORTS = ('udp', 'shm+udp')     # the first is the default
 
 
-def private_env(domain, transport='shm+udp'):
+def private_env(domain, transport=TRANSPORTS[0]):
     """
     Return this process's environment on ROS_DOMAIN_ID ``domain``, discovery on localhost only.
 
-    For the processes a command starts (demo, bench): they see no other ROS
-    user on the machine; PYTHONUNBUFFERED so that their logs arrive line by line.
-    ``transport`` 'shm+udp': rmw_fastrtps's localhost transports (shared memory and
-    UDPv4); 'udp': UDPv4 on 127.0.0.1 alone, from nodes/fastdds_udp_localhost.xml
-    (docs/nodes.md, "A publish that blocks").
+    For the processes a command starts (demo, bench) and the tests: they see no
+    other ROS user on the machine; PYTHONUNBUFFERED so that their logs arrive line
+    by line.  ``transport`` 'udp' (the default): UDPv4 on 127.0.0.1 alone, from
+    nodes/fastdds_udp_localhost.xml, with the range SYSTEM_DEFAULT that keeps it;
+    'shm+udp': the project's profile and the range LOCALHOST, under which
+    rmw_fastrtps sets shared memory and UDPv4 itself (docs/nodes.md, "A publish
+    that blocks", for the A/B that chose UDP).
     """
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
-           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
     if transport == 'udp':
         env.update(FASTRTPS_DEFAULT_PROFILES_FILE=UDP_PROFILES,
                    ROS_AUTOMATIC_DISCOVERY_RANGE='SYSTEM_DEFAULT')
+    else:
+        env.update(FASTRTPS_DEFAULT_PROFILES_FILE=PROFILES,
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     return env
