@@ -30,7 +30,8 @@ bench: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest test
 
-# Long repeated runs (30 lockstep starts with random delays), not part of make test.
+# Long repeated runs, not part of make test: 30 lockstep starts with random delays, the
+# counted proofs of the loop's faults (test/test_counted_proofs.py, about 70 min), the view's cost.
 stress: $(STAMP)
 	$(PY) -m pytest test -m stress
 
