@@ -28,8 +28,7 @@ import os
 
 from adaptive_regulator.tools.dev import bench, kill_ab
 from adaptive_regulator.tools.lib.bag_trace import load_trace
-from adaptive_regulator.tools.lib.dds_run import plant_diagnostics, run_demo
-from adaptive_regulator.tools.lib.processes import private_env
+from adaptive_regulator.tools.lib.dds_run import mode_args, plant_diagnostics, run_demo
 from adaptive_regulator.tools.lib.run_figures import headline, summarize
 from adaptive_regulator.tools.lib.scenario import load_scenario
 import numpy as np
@@ -57,8 +56,16 @@ pytestmark = pytest.mark.stress
 def plant_context(ros_env):
     """Init rclpy in this process for the bench's in-process plant; yield the peers' env."""
     rclpy.init()
-    yield private_env(int(ros_env['ROS_DOMAIN_ID']))
+    yield ros_env
     rclpy.try_shutdown()
+
+
+def demo_summary(ros_env, run, mode, rate=None):
+    """Run `demo --mode MODE [--rate RATE]`'s loop (run_demo, 40 s); return (bag, summary)."""
+    setup = load_scenario(PAPER)
+    bag = run_demo([PAPER], 40.0, run, int(ros_env['ROS_DOMAIN_ID']), timeout=900,
+                   plant_args=mode_args(mode, rate))
+    return bag, summarize(load_trace(bag, setup.config, setup.plant), setup.config)
 
 
 def test_lockstep_bench_stages_against_the_controller_never_time_out(plant_context):
@@ -97,13 +104,9 @@ def test_real_time_demos_answer_most_states_within_their_period(ros_env, tmp_pat
     At 250 Hz this host keeps up (the bench's loop missed a median 0.6 % of its
     periods); a peer one period late would answer every state a step late.
     """
-    setup = load_scenario(PAPER)
     late = []
     for i in range(REALTIME_DEMO_RUNS):
-        bag = run_demo([PAPER], 40.0, tmp_path / str(i), int(ros_env['ROS_DOMAIN_ID']),
-                       timeout=900, plant_args=['-p', 'mode:=realtime', '-p',
-                                                'time_step:=0.004', '-p', 'pose_rate:=250.0'])
-        summary = summarize(load_trace(bag, setup.config, setup.plant), setup.config)
+        bag, summary = demo_summary(ros_env, tmp_path / str(i), 'realtime', 250.0)
         share = summary['answer_lag_steps_nonzero'] / max(1, summary['answer_lags_checked'])
         print(f'real-time demo {i + 1}/{REALTIME_DEMO_RUNS}: {share:.1%} of '
               f'{summary["answer_lags_checked"]} answers a step or more late, '
@@ -134,13 +137,10 @@ def test_controller_kills_neither_block_the_plant_nor_keep_control_away(capsys):
 
 def test_demos_never_wait_out_the_lockstep_timeout(ros_env, tmp_path):
     """`make demo`'s run (run_demo, 40 s of the paper scenario), DEMO_RUNS times."""
-    setup = load_scenario(PAPER)
     failed = []
     for i in range(DEMO_RUNS):
-        bag = run_demo([PAPER], 40.0, tmp_path / str(i), int(ros_env['ROS_DOMAIN_ID']),
-                       timeout=900)
+        bag, summary = demo_summary(ros_env, tmp_path / str(i), 'lockstep')
         timeouts = plant_diagnostics(bag)['lockstep_timeouts']
-        summary = summarize(load_trace(bag, setup.config, setup.plant), setup.config)
         print(f'demo {i + 1}/{DEMO_RUNS}: {timeouts:.0f} lockstep timeouts, '
               f'{summary["answer_lag_steps_nonzero"]} of {summary["answer_lags_checked"]} '
               f'answers late; {headline(summary)}', flush=True)

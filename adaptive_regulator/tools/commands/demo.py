@@ -35,7 +35,7 @@ import sys
 import time
 
 from ..lib.bag_trace import load_trace
-from ..lib.dds_run import plant_diagnostics, run_demo
+from ..lib.dds_run import mode_args, plant_diagnostics, run_demo
 from ..lib.live_view import PORT
 from ..lib.processes import claim_domain
 from ..lib.run_figures import headline, summarize, write_outputs
@@ -79,11 +79,9 @@ def main(argv=None):
     print(f'domain {args.domain_id}, localhost only; {args.duration} s simulated', flush=True)
     start = time.perf_counter()
     try:
-        plant_args = ['-p', f'mode:={args.mode}']
-        if args.rate:
-            plant_args += ['-p', f'time_step:={1.0 / args.rate}', '-p', f'pose_rate:={args.rate}']
         bag = run_demo(args.config, args.duration, run, args.domain_id, args.storage,
-                       timeout=60 + 20 * args.duration, plant_args=plant_args, view=args.view)
+                       timeout=60 + 20 * args.duration, plant_args=mode_args(args.mode, args.rate),
+                       view=args.view)
     except (RuntimeError, subprocess.TimeoutExpired) as err:
         print(f'error: {err}', file=sys.stderr)
         return 1

@@ -131,6 +131,14 @@ def _wait_or_kill(child, seconds):
         child.proc.wait()
 
 
+def mode_args(mode, rate=None):
+    """Return the plant's ``-p`` arguments of demo's --mode and --rate [Hz] (None: the YAML's)."""
+    args = ['-p', f'mode:={mode}']
+    if rate:
+        args += ['-p', f'time_step:={1.0 / rate}', '-p', f'pose_rate:={rate}']
+    return args
+
+
 def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, plant_args=(),
              view=None):
     """
