@@ -32,7 +32,7 @@ CORE = ('errors', 'models', 'urdf_model', 'regulator', 'bounds', 'plant')
 
 
 def test_layer_contract_of_setup_cfg():
-    """Layers tools > batch > sim_bridge > nodes > params > core; commands apart; a pure core."""
+    """Layers tools > batch > sim_bridge > nodes > compiled > params > core; a pure core."""
     assert lint_imports(config_filename=str(ROOT / 'setup.cfg'), no_cache=True) == 0
 
 
@@ -41,6 +41,8 @@ def test_layer_contract_of_setup_cfg():
     ('adaptive_regulator/batch/loop.py', 'from ..tools.lib import runs', 'tools > batch'),
     ('adaptive_regulator/tools/lib/runs.py', 'from ..commands import bound', 'commands | dev'),
     ('adaptive_regulator/core/models.py', 'import pybullet', 'the core imports neither'),
+    ('adaptive_regulator/compiled/law.py', 'from ..nodes import topics', 'nodes > compiled'),
+    ('adaptive_regulator/compiled/law.py', 'import rclpy', 'the core imports neither'),
 ])
 def test_the_contract_breaks_on_a_forbidden_import(tmp_path, module, line, broken):
     """A copy of the tree with one forbidden import added fails the contract it breaks."""

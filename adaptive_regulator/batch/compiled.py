@@ -39,7 +39,7 @@ TwoLinkBatch.step:
 
 Plants run in parallel (numba prange over plants, all steps of a plant in
 registers).  sin and cos of q are carried from step to step and turned by the
-step's angle dt qdot (``_turn``), with libm every RESYNC steps.  The JIT
+step's angle dt qdot (``scalar.turn``), with libm every RESYNC steps.  The JIT
 compile is paid once per process (``warm_up``), and the compiled code is
 cached on disk (numba cache=True), so later processes only load it;
 test_engine checks the engine against the regulator.step path.
@@ -52,18 +52,15 @@ import numpy as np
 
 from .convergence import TOLERANCE
 from .draws import BatchResult
+from ..compiled.scalar import clip, FASTMATH, peak, RESYNC, tanh, turn
 from ..core.regulator import Estimates
 
 
 BLOCK = 8               # plants stepped in lockstep per thread: independent chains overlap
-RESYNC = 256            # steps between libm sin/cos of q; in between, the angles are turned
 PIECE = 64              # plants per piece handed to a worker, at most (simulate.py)
 
 
-# fastmath without 'nnan'/'ninf' (a NaN must stay visible) and without 'reassoc' (the sums
-# keep regulator.step's order): FMA contraction, x / y as x * (1 / y), the sign of zero.
-@numba.njit(parallel=True, cache=True, error_model='numpy',
-            fastmath={'contract', 'nsz', 'arcp'})
+@numba.njit(parallel=True, cache=True, error_model='numpy', fastmath=FASTMATH)
 def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
             lo, hi, loj, hij, v_s, dt, steps, tol, rotated):   # pragma: no cover (compiled)
     """
@@ -75,7 +72,7 @@ def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
     n = kin.shape[0]
     final = np.empty(n)
     last_above = np.full(n, -1, dtype=np.int64)
-    peak = np.zeros((n, 2))
+    peak_abs = np.zeros((n, 2))
     finite = np.ones(n, dtype=np.bool_)
     phi_out = np.empty((n, 2))
     phij_out = np.empty((n, 4))
@@ -111,10 +108,10 @@ def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
                 if rotated:
                     e1 -= kin[i, 2] * s1 + kin[i, 3] * s12
                     e2 += kin[i, 2] * co1 + kin[i, 3] * co12
-                t1, t2 = _tanh(e1), _tanh(e2)
+                t1, t2 = tanh(e1), tanh(e2)
                 sgn1, sgn2 = np.sign(w1), np.sign(w2)
                 if v_s > 0.0:
-                    sg1, sg2 = _tanh(w1 / v_s), _tanh(w2 / v_s)
+                    sg1, sg2 = tanh(w1 / v_s), tanh(w2 / v_s)
                 else:
                     sg1, sg2 = sgn1, sgn2
                 a_t = co1 * t2 - s1 * t1
@@ -138,21 +135,21 @@ def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
                 o2 = -g0[1] * (sg2 * (w2 + eps * j2))
                 r1 = g1[0] * (a_k * w1)
                 r2 = g1[1] * (b_k * w1 + b_k * w2)
-                f1 = _clip(f1 + h * o1, lo[0], hi[0])
-                f2 = _clip(f2 + h * o2, lo[1], hi[1])
-                h1 = _clip(h1 + h * r1, loj[0], hij[0])
-                h2 = _clip(h2 + h * r2, loj[1], hij[1])
+                f1 = clip(f1 + h * o1, lo[0], hi[0])
+                f2 = clip(f2 + h * o2, lo[1], hi[1])
+                h1 = clip(h1 + h * r1, loj[0], hij[0])
+                h2 = clip(h2 + h * r2, loj[1], hij[1])
                 # Eq. (11).
-                tau1 = sg1 * f1 - (a_k * h1 + b_k * h2) - kv[0] * _tanh(w1)
-                tau2 = sg2 * f2 - b_k * h2 - kv[1] * _tanh(w2)
+                tau1 = sg1 * f1 - (a_k * h1 + b_k * h2) - kv[0] * tanh(w1)
+                tau2 = sg2 * f2 - b_k * h2 - kv[1] * tanh(w2)
                 if rotated:
-                    hb1 = _clip(hb1 + h * (g1[2] * (c_k * w1)), loj[2], hij[2])
-                    hb2 = _clip(hb2 + h * (g1[3] * (d_k * w1 + d_k * w2)), loj[3], hij[3])
+                    hb1 = clip(hb1 + h * (g1[2] * (c_k * w1)), loj[2], hij[2])
+                    hb2 = clip(hb2 + h * (g1[3] * (d_k * w1 + d_k * w2)), loj[3], hij[3])
                     tau1 -= c_k * hb1 + d_k * hb2
                     tau2 -= d_k * hb2
                     st[j, 11], st[j, 12] = hb1, hb2
-                st[j, 8] = _peak(st[j, 8], abs(tau1))
-                st[j, 9] = _peak(st[j, 9], abs(tau2))
+                st[j, 8] = peak(st[j, 8], abs(tau1))
+                st[j, 9] = peak(st[j, 9], abs(tau2))
                 err2 = e1 * e1 + e2 * e2        # |e|^2 >= tol^2: |e| >= 1 mm, no hypot call
                 st[j, 10] = err2
                 if err2 >= tol2:
@@ -176,8 +173,8 @@ def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
                 if k % RESYNC == RESYNC - 1 or not (abs(d1) < 0.1 and abs(d2) < 0.1):
                     s1, co1, sin2, cos2 = np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2)
                 else:       # turned by the step's small angles: no libm call
-                    s1, co1 = _turn(s1, co1, d1)
-                    sin2, cos2 = _turn(sin2, cos2, d2)
+                    s1, co1 = turn(s1, co1, d1)
+                    sin2, cos2 = turn(sin2, cos2, d2)
                 st[j, 13], st[j, 14], st[j, 15], st[j, 16] = s1, co1, sin2, cos2
                 st[j, 0], st[j, 1] = q1, q2
                 st[j, 2], st[j, 3] = w1, w2
@@ -186,7 +183,7 @@ def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
             i = first + j
             final[i] = np.sqrt(st[j, 10])
             last_above[i] = last[j]
-            peak[i, 0], peak[i, 1] = st[j, 8], st[j, 9]
+            peak_abs[i, 0], peak_abs[i, 1] = st[j, 8], st[j, 9]
             fin = ok[j]
             for c in range(17):
                 fin = fin and np.isfinite(st[j, c])
@@ -194,50 +191,7 @@ def _kernel(kin, coef, fs, phi0, phij0, q0, xd, kp, kv, eps, g0, g1,
             phi_out[i, 0], phi_out[i, 1] = st[j, 4], st[j, 5]
             phij_out[i, 0], phij_out[i, 1] = st[j, 6], st[j, 7]
             phij_out[i, 2], phij_out[i, 3] = st[j, 11], st[j, 12]
-    return final, last_above, peak, finite, phi_out, phij_out
-
-
-@numba.njit(inline='always')
-def _turn(s, c, d):   # pragma: no cover (compiled)
-    """
-    Return (sin, cos) of the angle whose (sin, cos) is (s, c), turned by |d| < 0.1 rad.
-
-    sin d and cos d from their Taylor series to d^9 and d^10: the first term left out is
-    below 1e-18.  The kernel resyncs with libm every RESYNC steps, so rounding cannot
-    build up (docs/performance.md, "Compiled Monte-Carlo engine").
-    """
-    d2 = d * d
-    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
-    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (
-        1.0 - d2 / 90.0))))
-    return s * cd + c * sd, c * cd - s * sd
-
-
-@numba.njit(inline='always')
-def _tanh(x):   # pragma: no cover (compiled)
-    """Return tanh(x) as expm1(2x) / (expm1(2x) + 2): one libm call (docs/performance.md)."""
-    if abs(x) > 20.0:       # tanh(20) = 1 to double precision; expm1 would overflow later
-        return 1.0 if x > 0 else -1.0
-    u = np.expm1(2.0 * x)
-    return u / (u + 2.0)
-
-
-@numba.njit(inline='always')
-def _clip(value, lower, upper):   # pragma: no cover (compiled)
-    """np.minimum(np.maximum(v, lower), upper): a NaN stays NaN, as in Box.clip."""
-    if value < lower:
-        value = lower
-    if value > upper:
-        value = upper
-    return value
-
-
-@numba.njit(inline='always')
-def _peak(current, value):   # pragma: no cover (compiled)
-    """np.maximum(current, value): a NaN propagates, as in run_chunk's peak."""
-    if value > current or value != value:
-        return value
-    return current
+    return final, last_above, peak_abs, finite, phi_out, phij_out
 
 
 def run_chunk(config, draw, dt, steps):

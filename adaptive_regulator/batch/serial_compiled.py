@@ -24,14 +24,9 @@ engine does:
 
 - the rotations R_f(q) of the chain frames and the points p_f from the
   plant's true translations t_f (its phi_J), x = R_c p_tool (eq. 3), e = x - x_d;
-- the law with UrdfArm's regressors written out: Y_J(q, xi)[i, k] =
-  sum_fj w_fj,k (R_c^T xi x z_i) . R_f e_j (Property 6) for xi = Tanh(e) and
-  Kp Tanh(e), the gravity columns Y[i, fj] = g (e_z x z_i) . R_f e_j and,
-  with ``friction``, diag sgn(qdot) (eq. 6); Omega_o = -Gamma0 Y^T (qdot +
-  eps Jhat^T Tanh(e)), Omega_1 = Gamma1 Y_J(q, Kp Tanh(e))^T qdot (eq. 15,
-  signs of docs/design.md), one Euler step clipped into the boxes (eq. 14,
-  corrected 16; dt = 0 at k = 0), then tau = Y phi_hat - Y_J(q, Kp Tanh(e))
-  phi_J_hat - Kv Tanh(qdot) (eq. 11, 13);
+- the law, compiled/law.py's ``law`` (the controller node's own), on the plant's
+  frames: the rotations do not depend on phi_J, so the plant's R_f(q) and z_i are the
+  law's;
 - the plant of the sim node's PyBullet arm, eq. (2): tau saturated at the
   URDF's effort limits (as the node does), minus the sim section's friction
   F_s sgn(qdot) + F_v qdot (or F_s tanh(qdot / v_s)) and the URDF's joint
@@ -54,14 +49,14 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .compiled import _clip, _peak, _tanh, _turn, RESYNC
 from .convergence import TOLERANCE
 from .draws import BatchResult
+from ..compiled.law import joint_axes, law, Law, law_arrays, rotations, Work
+from ..compiled.scalar import clip, cross, FASTMATH, peak, RESYNC, tanh, turn
 from ..core.errors import ConfigError
 from ..core.regulator import Estimates
 from ..core.urdf_bodies import inertial, merge, riders, transform
 
-FAST = {'contract', 'nsz', 'arcp'}      # compiled.py's fastmath: no 'nnan'/'ninf', no 'reassoc'
 PIECE = 64              # plants per piece handed to a worker, at most (simulate.py)
 
 
@@ -173,184 +168,39 @@ def chain_arrays(model, plants):
                  f(rc @ root[:3, :3]), f(rc @ root[:3, 3]))
 
 
-class Law(NamedTuple):
-    """
-    The arrays of the law: RegulatorConfig's and UrdfArm's regressors as lists of terms.
-
-    A term (i, f, j, k) of Y_J with weight w adds w (R_c^T xi x z_i) . R_f e_j to
-    Y_J[i, k]; a term (i, f, j, b) of Y adds g (e_z x z_i) . R_f e_j to Y[i, b]
-    (the entries UrdfArm does not hold structurally zero).
-    """
-
-    y_j_terms: np.ndarray       # (T, 4) int: i, f, j, k
-    y_j_weights: np.ndarray     # (T,)
-    y_terms: np.ndarray         # (G, 4) int: i, f, j, b
-    g: float                    # the model's gravity
-    friction: bool              # phi ends with Fs: Y ends with diag sgn(qdot)
-    camera: np.ndarray          # R_c
-    kp: np.ndarray
-    kv: np.ndarray
-    epsilon: float
-    gamma0: np.ndarray
-    gamma1: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    lower_j: np.ndarray
-    upper_j: np.ndarray
-    v_s: float
-
-
-def law_arrays(config):
-    """Return the Law of ``config`` (its model a UrdfArm)."""
-    model, layout = config.model, config.model.layout()
-    j_used, weights, g_used = layout['j_used'], layout['j_weights'], layout['g_used']
-    y_j = [(i, j_used[u] // 3, j_used[u] % 3, k, weights[u, k])
-           for i, u in zip(*np.nonzero(layout['j_mask'])) for k in np.flatnonzero(weights[u])]
-    y = [(i, g_used[b] // 3, g_used[b] % 3, b) for i, b in zip(*np.nonzero(layout['g_mask']))]
-    f = np.ascontiguousarray
-    return Law(np.array([t[:4] for t in y_j], dtype=np.int64).reshape(-1, 4),
-               np.array([t[4] for t in y_j], dtype=float), np.array(y, dtype=np.int64)
-               .reshape(-1, 4), float(model.gravity), bool(model.friction),
-               f(model.camera_rotation), f(config.kp), f(config.kv), float(config.epsilon),
-               f(config.gamma_dynamic), f(config.gamma_kinematic), f(config.phi_box.lower),
-               f(config.phi_box.upper), f(config.phi_j_box.lower), f(config.phi_j_box.upper),
-               float(config.sign_smoothing))
-
-
 # -- the compiled pieces (each on arrays its caller allocated) --------------------------
 
-@numba.njit(cache=True, fastmath=FAST)
-def _kinematics(ch, p, sin, cos, rot, pos):   # pragma: no cover (compiled)
-    """R_f (rot[f]) and p_f (pos[f]) of frames 0..N, and the tool point pos[N + 1] (eq. 3)."""
-    joint, trans, o, k1, k2 = ch.joint, ch.trans, ch.origin_rot, ch.origin_k1, ch.origin_k2
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-    p0 = p1 = p2 = 0.0
-    n_c = joint.shape[0]
-    for c in range(n_c + 1):
+@numba.njit(cache=True, fastmath=FASTMATH)
+def _kinematics(ch, p, sin, cos, rot, pos, z, w):   # pragma: no cover (compiled)
+    """
+    R_f (rot[f]) and p_f (pos[f]) of frames 0..N, the tool point pos[N + 1] (eq. 3), and
+    the motion S_i = (z_i, w_i = p_child x z_i) of each joint.
+    """
+    rotations(ch, sin, cos, rot)
+    trans = ch.trans
+    for c in range(ch.joint.shape[0] + 1):      # p_c+1 = p_c + R_c t_c
+        r = rot[c]
         t0, t1, t2 = trans[p, c, 0], trans[p, c, 1], trans[p, c, 2]
-        p0 += r00 * t0 + r01 * t1 + r02 * t2
-        p1 += r10 * t0 + r11 * t1 + r12 * t2
-        p2 += r20 * t0 + r21 * t1 + r22 * t2
-        pos[c + 1, 0], pos[c + 1, 1], pos[c + 1, 2] = p0, p1, p2
-        if c == n_c:
-            break
-        i = joint[c]
-        s, v = (sin[i], 1.0 - cos[i]) if i >= 0 else (0.0, 0.0)
-        l00 = o[c, 0, 0] + s * k1[c, 0, 0] + v * k2[c, 0, 0]
-        l01 = o[c, 0, 1] + s * k1[c, 0, 1] + v * k2[c, 0, 1]
-        l02 = o[c, 0, 2] + s * k1[c, 0, 2] + v * k2[c, 0, 2]
-        l10 = o[c, 1, 0] + s * k1[c, 1, 0] + v * k2[c, 1, 0]
-        l11 = o[c, 1, 1] + s * k1[c, 1, 1] + v * k2[c, 1, 1]
-        l12 = o[c, 1, 2] + s * k1[c, 1, 2] + v * k2[c, 1, 2]
-        l20 = o[c, 2, 0] + s * k1[c, 2, 0] + v * k2[c, 2, 0]
-        l21 = o[c, 2, 1] + s * k1[c, 2, 1] + v * k2[c, 2, 1]
-        l22 = o[c, 2, 2] + s * k1[c, 2, 2] + v * k2[c, 2, 2]
-        r00, r01, r02 = (r00 * l00 + r01 * l10 + r02 * l20, r00 * l01 + r01 * l11 + r02 * l21,
-                         r00 * l02 + r01 * l12 + r02 * l22)
-        r10, r11, r12 = (r10 * l00 + r11 * l10 + r12 * l20, r10 * l01 + r11 * l11 + r12 * l21,
-                         r10 * l02 + r11 * l12 + r12 * l22)
-        r20, r21, r22 = (r20 * l00 + r21 * l10 + r22 * l20, r20 * l01 + r21 * l11 + r22 * l21,
-                         r20 * l02 + r21 * l12 + r22 * l22)
-        rc = rot[c + 1]
-        rc[0, 0], rc[0, 1], rc[0, 2] = r00, r01, r02
-        rc[1, 0], rc[1, 1], rc[1, 2] = r10, r11, r12
-        rc[2, 0], rc[2, 1], rc[2, 2] = r20, r21, r22
-
-
-@numba.njit(cache=True, fastmath=FAST)
-def _axes(ch, rot, pos, z, w):   # pragma: no cover (compiled)
-    """z_i = R_child a_i and w_i = p_child x z_i: the motion of joint i, S_i = (z_i, w_i)."""
-    for i in range(ch.axes.shape[0]):
-        f = ch.child[i]
         for a in range(3):
-            z[i, a] = rot[f, a, 0] * ch.axes[i, 0] + rot[f, a, 1] * ch.axes[i, 1] \
-                + rot[f, a, 2] * ch.axes[i, 2]
-        o = pos[f]
-        w[i, 0] = o[1] * z[i, 2] - o[2] * z[i, 1]
-        w[i, 1] = o[2] * z[i, 0] - o[0] * z[i, 2]
-        w[i, 2] = o[0] * z[i, 1] - o[1] * z[i, 0]
-
-
-@numba.njit(inline='always')
-def _cross(a0, a1, a2, b0, b1, b2):   # pragma: no cover (compiled)
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+            pos[c + 1, a] = pos[c, a] + (r[a, 0] * t0 + r[a, 1] * t1 + r[a, 2] * t2)
+    joint_axes(ch, rot, z)
+    for i in range(z.shape[0]):
+        o = pos[ch.child[i]]
+        w[i, 0], w[i, 1], w[i, 2] = cross(o[0], o[1], o[2], z[i, 0], z[i, 1], z[i, 2])
 
 
 @numba.njit(inline='always')
 def _inertia_times(bd, w0, w1, w2, u0, u1, u2):    # pragma: no cover (compiled)
     """Return I (w, u) = (I_O w + h x u, m u - h x w), bd = (m, h, I_O) as in _dynamics."""
-    g0, g1, g2 = _cross(bd[1], bd[2], bd[3], u0, u1, u2)
-    k0, k1, k2 = _cross(bd[1], bd[2], bd[3], w0, w1, w2)
+    g0, g1, g2 = cross(bd[1], bd[2], bd[3], u0, u1, u2)
+    k0, k1, k2 = cross(bd[1], bd[2], bd[3], w0, w1, w2)
     return (bd[4] * w0 + bd[7] * w1 + bd[8] * w2 + g0,
             bd[7] * w0 + bd[5] * w1 + bd[9] * w2 + g1,
             bd[8] * w0 + bd[9] * w1 + bd[6] * w2 + g2,
             bd[0] * u0 - k0, bd[0] * u1 - k1, bd[0] * u2 - k2)
 
 
-@numba.njit(cache=True, fastmath=FAST)
-def _law(lw, rot, z, x, xd, qdot, phi, phij, h, tau, y, yjk, jt, omega, sgn):
-    # pragma: no cover (compiled)
-    """
-    Adapt over h (eq. 14-16) and return |e|^2; tau gets eq. (11) at the new estimates.
-
-    Scratch (the most of its 15 arguments, allocated once per plant so that a step
-    allocates nothing): y (G,) the values of Y's terms, yjk (n, p2) Y_J(q, Kp Tanh(e)),
-    jt (n) Jhat^T Tanh(e) = Y_J(q, Tanh(e)) phi_J_hat, omega (p) and sgn (n).
-    """
-    n, p, p2 = z.shape[0], phi.shape[0], phij.shape[0]
-    e0, e1, e2 = x[0] - xd[0], x[1] - xd[1], x[2] - xd[2]
-    t0, t1, t2 = _tanh(e0), _tanh(e1), _tanh(e2)
-    k0, k1, k2 = lw.kp[0] * t0, lw.kp[1] * t1, lw.kp[2] * t2
-    rc = lw.camera                  # xi @ R_c = R_c^T xi
-    tb0 = t0 * rc[0, 0] + t1 * rc[1, 0] + t2 * rc[2, 0]
-    tb1 = t0 * rc[0, 1] + t1 * rc[1, 1] + t2 * rc[2, 1]
-    tb2 = t0 * rc[0, 2] + t1 * rc[1, 2] + t2 * rc[2, 2]
-    kb0 = k0 * rc[0, 0] + k1 * rc[1, 0] + k2 * rc[2, 0]
-    kb1 = k0 * rc[0, 1] + k1 * rc[1, 1] + k2 * rc[2, 1]
-    kb2 = k0 * rc[0, 2] + k1 * rc[1, 2] + k2 * rc[2, 2]
-    jt[:] = 0.0
-    yjk[:, :] = 0.0
-    terms, weights = lw.y_j_terms, lw.y_j_weights
-    for t in range(terms.shape[0]):     # Y_J: (xi' x z_i) . R_f e_j = xi' . (z_i x R_f e_j)
-        i, f, j, k = terms[t, 0], terms[t, 1], terms[t, 2], terms[t, 3]
-        c0, c1, c2 = _cross(z[i, 0], z[i, 1], z[i, 2], rot[f, 0, j], rot[f, 1, j], rot[f, 2, j])
-        wt = weights[t]
-        jt[i] += (wt * phij[k]) * (tb0 * c0 + tb1 * c1 + tb2 * c2)
-        yjk[i, k] += wt * (kb0 * c0 + kb1 * c1 + kb2 * c2)
-    terms = lw.y_terms
-    for t in range(terms.shape[0]):     # Y: g (e_z x z_i) . R_f e_j
-        i, f, j = terms[t, 0], terms[t, 1], terms[t, 2]
-        y[t] = lw.g * (z[i, 0] * rot[f, 1, j] - z[i, 1] * rot[f, 0, j])
-    # Eq. (15) at the current estimates, with s = qdot + eps Jhat^T Tanh(e).
-    omega[:] = 0.0
-    for t in range(terms.shape[0]):
-        i = terms[t, 0]
-        omega[terms[t, 3]] += y[t] * (qdot[i] + lw.epsilon * jt[i])
-    n_g = p - n if lw.friction else p
-    if lw.friction:
-        for i in range(n):
-            sgn[i] = _tanh(qdot[i] / lw.v_s) if lw.v_s > 0.0 else np.sign(qdot[i])
-            omega[n_g + i] = sgn[i] * (qdot[i] + lw.epsilon * jt[i])
-    for b in range(p):
-        phi[b] = _clip(phi[b] + h * (-lw.gamma0[b] * omega[b]), lw.lower[b], lw.upper[b])
-    for k in range(p2):
-        acc = 0.0
-        for i in range(n):
-            acc += yjk[i, k] * qdot[i]
-        phij[k] = _clip(phij[k] + h * (lw.gamma1[k] * acc), lw.lower_j[k], lw.upper_j[k])
-    for i in range(n):              # eq. (11)
-        acc = 0.0
-        for k in range(p2):
-            acc += yjk[i, k] * phij[k]
-        tau[i] = -acc - lw.kv[i] * _tanh(qdot[i])
-        if lw.friction:
-            tau[i] += sgn[i] * phi[n_g + i]
-    for t in range(terms.shape[0]):
-        tau[terms[t, 0]] += y[t] * phi[terms[t, 3]]
-    return e0 * e0 + e1 * e1 + e2 * e2
-
-
-@numba.njit(cache=True, fastmath=FAST)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _dynamics(ch, p, rot, pos, z, w, qdot, u, qddot, body, force, comp, mm):
     # pragma: no cover (compiled)
     """
@@ -406,9 +256,9 @@ def _dynamics(ch, p, rot, pos, z, w, qdot, u, qddot, body, force, comp, mm):
             v0 += w[i, 0] * qd
             v1 += w[i, 1] * qd
             v2 += w[i, 2] * qd
-            x0, x1, x2 = _cross(om0, om1, om2, z[i, 0], z[i, 1], z[i, 2])
-            y0, y1, y2 = _cross(om0, om1, om2, w[i, 0], w[i, 1], w[i, 2])
-            s0, s1, s2 = _cross(v0, v1, v2, z[i, 0], z[i, 1], z[i, 2])
+            x0, x1, x2 = cross(om0, om1, om2, z[i, 0], z[i, 1], z[i, 2])
+            y0, y1, y2 = cross(om0, om1, om2, w[i, 0], w[i, 1], w[i, 2])
+            s0, s1, s2 = cross(v0, v1, v2, z[i, 0], z[i, 1], z[i, 2])
             al0 += x0 * qd
             al1 += x1 * qd
             al2 += x2 * qd
@@ -418,15 +268,15 @@ def _dynamics(ch, p, rot, pos, z, w, qdot, u, qddot, body, force, comp, mm):
         # f = I a + v x* (I v).
         n0, n1, n2, l0, l1, l2 = _inertia_times(bd, om0, om1, om2, v0, v1, v2)
         fn0, fn1, fn2, ff0, ff1, ff2 = _inertia_times(bd, al0, al1, al2, a0, a1, a2)
-        g0, g1, g2 = _cross(om0, om1, om2, n0, n1, n2)
+        g0, g1, g2 = cross(om0, om1, om2, n0, n1, n2)
         fn0 += g0
         fn1 += g1
         fn2 += g2
-        g0, g1, g2 = _cross(v0, v1, v2, l0, l1, l2)
+        g0, g1, g2 = cross(v0, v1, v2, l0, l1, l2)
         fn0 += g0
         fn1 += g1
         fn2 += g2
-        g0, g1, g2 = _cross(om0, om1, om2, l0, l1, l2)
+        g0, g1, g2 = cross(om0, om1, om2, l0, l1, l2)
         fo = force[f]
         fo[0], fo[1], fo[2], fo[3], fo[4], fo[5] = fn0, fn1, fn2, ff0 + g0, ff1 + g1, ff2 + g2
     # Backward: the subtree's force and composite inertia at each joint.  The
@@ -481,17 +331,17 @@ def _dynamics(ch, p, rot, pos, z, w, qdot, u, qddot, body, force, comp, mm):
         qddot[r] = s / mm[r, r]
 
 
-@numba.njit(cache=True, fastmath=FAST)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _applied(ch, p, tau, qdot, u):   # pragma: no cover (compiled)
     """Set u to tau saturated at the effort limits, minus F_s sgn(qdot) + F_v qdot + d qdot."""
     for i in range(tau.shape[0]):
         lim = ch.limits[i]
-        sgn = _tanh(qdot[i] / ch.smoothing) if ch.smoothing > 0.0 else np.sign(qdot[i])
-        u[i] = (_clip(tau[i], -lim, lim) - (ch.coulomb[p, i] * sgn + ch.viscous[i] * qdot[i])) \
+        sgn = tanh(qdot[i] / ch.smoothing) if ch.smoothing > 0.0 else np.sign(qdot[i])
+        u[i] = (clip(tau[i], -lim, lim) - (ch.coulomb[p, i] * sgn + ch.viscous[i] * qdot[i])) \
             - ch.damping[i] * qdot[i]
 
 
-@numba.njit(cache=True, fastmath=FAST)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _advance(q, qdot, qddot, sin, cos, dt, k):   # pragma: no cover (compiled)
     """Take PyBullet's semi-implicit Euler step; sin q and cos q turned along (engine._turn)."""
     for i in range(q.shape[0]):
@@ -501,10 +351,10 @@ def _advance(q, qdot, qddot, sin, cos, dt, k):   # pragma: no cover (compiled)
         if k % RESYNC == RESYNC - 1 or not abs(d) < 0.1:
             sin[i], cos[i] = np.sin(q[i]), np.cos(q[i])
         else:
-            sin[i], cos[i] = _turn(sin[i], cos[i], d)
+            sin[i], cos[i] = turn(sin[i], cos[i], d)
 
 
-@numba.njit(cache=True, fastmath=FAST)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _finite(values):   # pragma: no cover (compiled)
     for v in values:
         if not np.isfinite(v):
@@ -534,7 +384,7 @@ def _scratch(n_c, n):   # pragma: no cover (compiled)
                     np.zeros((n, 6)), np.zeros((n, n)), np.zeros(n), np.zeros(n))
 
 
-@numba.njit(parallel=True, cache=True, error_model='numpy', fastmath=FAST)
+@numba.njit(parallel=True, cache=True, error_model='numpy', fastmath=FASTMATH)
 def _kernel(ch, lw, xd, q0, phi0, phij0, dt, steps, tol):   # pragma: no cover (compiled)
     """
     Run each plant's closed loop (the module); return the arrays of a BatchResult.
@@ -545,7 +395,7 @@ def _kernel(ch, lw, xd, q0, phi0, phij0, dt, steps, tol):   # pragma: no cover (
     p, p2, n_c = phi0.shape[1], phij0.shape[1], ch.joint.shape[0]
     final = np.empty(count)
     last_above = np.full(count, -1, dtype=np.int64)
-    peak = np.zeros((count, n))
+    peak_abs = np.zeros((count, n))
     finite = np.ones(count, dtype=np.bool_)
     phi_out, phij_out = phi0.copy(), phij0.copy()
     tol2 = tol * tol
@@ -554,23 +404,22 @@ def _kernel(ch, lw, xd, q0, phi0, phij0, dt, steps, tol):   # pragma: no cover (
         q, qdot, tau = q0[pl].copy(), np.zeros(n), np.zeros(n)
         sin, cos = np.sin(q), np.cos(q)
         phi, phij = phi_out[pl], phij_out[pl]
-        y, yjk, jt = np.zeros(lw.y_terms.shape[0]), np.zeros((n, p2)), np.zeros(n)
-        omega, sgn = np.zeros(p), np.zeros(n)
-        x = np.zeros(3)
+        # The law's scratch shares the plant's R_f and z_i: the law needs no frames of its own.
+        wk = Work(np.zeros(lw.y_terms.shape[0]), np.zeros((n, p2)), np.zeros(n), np.zeros(p),
+                  np.zeros(n), sc.rot, sc.z, sin, cos, np.zeros(3), np.zeros(3))
+        x = wk.x
         err2, last, ok = np.inf, -1, True
         for k in range(steps):
-            _kinematics(ch, pl, sin, cos, sc.rot, sc.pos)
-            _axes(ch, sc.rot, sc.pos, sc.z, sc.w)
+            _kinematics(ch, pl, sin, cos, sc.rot, sc.pos, sc.z, sc.w)
             tip = sc.pos[n_c + 1]
             for a in range(3):
                 x[a] = ch.measure[a, 0] * tip[0] + ch.measure[a, 1] * tip[1] \
                     + ch.measure[a, 2] * tip[2] + ch.offset[a]
-            err2 = _law(lw, sc.rot, sc.z, x, xd[pl], qdot, phi, phij, 0.0 if k == 0 else dt,
-                        tau, y, yjk, jt, omega, sgn)
+            err2 = law(lw, wk, xd[pl], qdot, phi, phij, 0.0 if k == 0 else dt, tau)
             if err2 >= tol2:
                 last = k
             for i in range(n):
-                peak[pl, i] = _peak(peak[pl, i], abs(tau[i]))
+                peak_abs[pl, i] = peak(peak_abs[pl, i], abs(tau[i]))
             if not (np.isfinite(err2) and _finite(tau)):
                 ok = False
                 break
@@ -584,10 +433,10 @@ def _kernel(ch, lw, xd, q0, phi0, phij0, dt, steps, tol):   # pragma: no cover (
         final[pl] = np.sqrt(err2)
         last_above[pl] = last
         finite[pl] = ok
-    return final, last_above, peak, finite, phi_out, phij_out
+    return final, last_above, peak_abs, finite, phi_out, phij_out
 
 
-@numba.njit(parallel=True, cache=True, error_model='numpy', fastmath=FAST)
+@numba.njit(parallel=True, cache=True, error_model='numpy', fastmath=FASTMATH)
 def _plant_kernel(ch, q0, qdot0, torques, dt):   # pragma: no cover (compiled)
     count, steps, n = torques.shape
     n_c = ch.joint.shape[0]
@@ -598,8 +447,7 @@ def _plant_kernel(ch, q0, qdot0, torques, dt):   # pragma: no cover (compiled)
         sin, cos = np.sin(q), np.cos(q)
         q_out[pl, 0], qdot_out[pl, 0] = q, qdot
         for k in range(steps):
-            _kinematics(ch, pl, sin, cos, sc.rot, sc.pos)
-            _axes(ch, sc.rot, sc.pos, sc.z, sc.w)
+            _kinematics(ch, pl, sin, cos, sc.rot, sc.pos, sc.z, sc.w)
             _applied(ch, pl, torques[pl, k], qdot, sc.u)
             _dynamics(ch, pl, sc.rot, sc.pos, sc.z, sc.w, qdot, sc.u, sc.qddot, sc.body,
                       sc.force, sc.comp, sc.mm)
@@ -654,7 +502,8 @@ def _tiny():
                np.array([0.0, -9.81, 0.0]), one[None], one, one, 0.0, one * np.inf, np.eye(3),
                np.zeros(3))
     terms = np.array([[0, 1, 0, 0]])
-    lw = Law(terms, one.copy(), terms.copy(), 9.81, True, np.eye(3), np.ones(3), one.copy(), 1.0,
+    lw = Law(terms, one.copy(), terms.copy(), 9.81, np.array([0.0, 0.0, 1.0]), True, np.eye(3),
+             np.ones(3), one.copy(), 1.0,
              np.ones(2), one.copy(), -np.ones(2), np.ones(2), one * 0.5, one * 2.0, 0.0)
     return ch, lw
 

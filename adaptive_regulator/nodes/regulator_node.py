@@ -38,13 +38,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
-from . import estimates_file, markers, topics
+from . import cdr, estimates_file, markers, topics
 from .input_guard import InputGuard
 from .parameters import declare_table, plain
 from .spin import spin_node
+from ..compiled.law import Regulator
 from ..core.bounds import check_effort_limits, torque_bound_per_joint
 from ..core.errors import ConfigError
-from ..core.regulator import DixonRegulator
 from ..params.build import regulator_from_params
 from ..params.schema import CONTROLLER_NODE, CONTROLLER_PARAMS, resolve
 
@@ -53,7 +53,28 @@ WATCH_PERIOD = 0.05   # [s, wall clock] between checks that joint states still c
 
 
 def _stamp(msg):
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    return msg.sec + 1e-9 * msg.nanosec
+
+
+class SkippedStates:
+    """
+    Count the joint states the controller never saw: the gaps between the stamps it answers.
+
+    The plant's period is the smallest step between successive stamps seen so far; a gap
+    of k periods skipped k - 1 states (the newest-only subscription, topics.NEWEST_QOS,
+    dropped them while the controller was busy).  A stamp that goes back starts anew.
+    """
+
+    def __init__(self):
+        self.count, self.period, self.last = 0, math.inf, None
+
+    def see(self, t):
+        """Take the stamp ``t`` [s] of the joint state about to be answered."""
+        if self.last is not None and t > self.last:
+            step = t - self.last
+            self.period = min(self.period, step)
+            self.count += max(0, round(step / self.period) - 1)
+        self.last = t
 
 
 class RegulatorNode(LifecycleNode):
@@ -75,7 +96,7 @@ class RegulatorNode(LifecycleNode):
         self._joints = list(self._values['joints'])
         self._index_cache = {}
         self._x = self._x_stamp = None
-        self._q = self._q_stamp = None          # the last joint state acted on, for the markers
+        self._q = self._q_ns = None             # the last joint state acted on, for the markers
         self._safe = np.zeros(len(self._joints))
         self._guard = self._new_guard()
         self._state_time = time.monotonic()     # wall-clock arrival of the last joint state
@@ -84,6 +105,7 @@ class RegulatorNode(LifecycleNode):
         self._state_t = -math.inf               # stamp of the last ~/state record
         self._state_label = ''                  # its component names (on configure)
         self._updates = 0
+        self._skipped = SkippedStates()
 
         self._cmd_pub = self.create_publisher(Float64MultiArray, topics.COMMANDS,
                                               topics.PUBLISH_QOS)
@@ -97,9 +119,10 @@ class RegulatorNode(LifecycleNode):
         # The pose first: when both are ready, executors take them in creation order,
         # and the plant publishes the pose of step k before its joint state.
         self.pose_subscription = topics.subscribe_decoded(
-            self, PoseStamped, topics.POSE, self._on_pose, topics.SENSOR_QOS)
+            self, PoseStamped, topics.POSE, self._on_pose, topics.NEWEST_QOS, cdr.read_pose)
         self.joint_state_subscription = topics.subscribe_decoded(
-            self, JointState, topics.JOINT_STATES, self._on_joint_state, topics.SENSOR_QOS)
+            self, JointState, topics.JOINT_STATES, self._on_joint_state, topics.NEWEST_QOS,
+            cdr.JointStateReader())
         self.create_subscription(PointStamped, '~/setpoint', self._on_setpoint, 10)
         # Validate a whole update without side effects, then apply what was accepted (the
         # set/post-set split of rclpy), so that a rejected update leaves the node as it was.
@@ -140,7 +163,9 @@ class RegulatorNode(LifecycleNode):
             self.get_logger().info(f'estimates loaded from {self._estimates_file}: phi_hat '
                                    f'{saved.phi_hat.tolist()}, '
                                    f'phi_j_hat {saved.phi_j_hat.tolist()}')
-        self._reg, self._bound, self._refusal = DixonRegulator(config, estimates), bound, None
+        # The compiled law, equal to core/regulator.py's (test_compiled_law); the first start
+        # in a fresh clone compiles it, later ones load numba's cache (docs/performance.md).
+        self._reg, self._bound, self._refusal = Regulator(config, estimates), bound, None
         model = config.model
         self._state_label = ','.join(topics.state_labels(model.m, model.p, model.p2, model.n))
         self.get_logger().info(
@@ -163,7 +188,7 @@ class RegulatorNode(LifecycleNode):
         self._active = False
         # It names the last state answered: a lockstep plant, already a state further, drops it
         # and steps on its watchdog's zero effort (docs/nodes.md, "Lifecycle").
-        self._publish_command(self._safe, self._q_stamp)
+        self._publish_command(self._safe, self._q_ns)
         self.get_logger().info('inactive: safe command (zero effort) sent once; estimates kept')
         return TransitionCallbackReturn.SUCCESS
 
@@ -187,13 +212,12 @@ class RegulatorNode(LifecycleNode):
     # --- measurements -----------------------------------------------------------------
 
     def _on_pose(self, msg):
-        if msg.header.frame_id != self._values['task_frame']:
-            self.get_logger().warning(f"pose ignored: frame_id '{msg.header.frame_id}' is not "
+        if msg.frame_id != self._values['task_frame']:
+            self.get_logger().warning(f"pose ignored: frame_id '{msg.frame_id}' is not "
                                       f"task_frame '{self._values['task_frame']}'",
                                       throttle_duration_sec=2.0)
             return
-        p = msg.pose.position
-        x = [p.x, p.y, p.z][:len(self._values['setpoint'])]
+        x = msg.position[:len(self._values['setpoint'])]
         if not all(map(math.isfinite, x)):
             self.get_logger().warning('pose ignored: NaN or Inf values', throttle_duration_sec=2.0)
             return
@@ -201,7 +225,7 @@ class RegulatorNode(LifecycleNode):
 
     def _indices(self, msg):
         """Return the indices of the configured joints in ``msg``, or None if they do not map."""
-        key = (tuple(msg.name), len(msg.position), len(msg.velocity))
+        key = (msg.name, len(msg.position), len(msg.velocity))
         if key not in self._index_cache:
             where = {name: i for i, name in enumerate(msg.name)}
             ok = (len(where) == len(msg.name) == len(msg.position) == len(msg.velocity)
@@ -224,20 +248,21 @@ class RegulatorNode(LifecycleNode):
             return
         self._state_time = time.monotonic()
         idx = self._indices(msg)
-        t = _stamp(msg)
+        t, ns = _stamp(msg), msg.sec * 10**9 + msg.nanosec
+        self._skipped.see(t)
         q = qdot = None
         if idx is not None:
             q, qdot = np.asarray(msg.position)[idx], np.asarray(msg.velocity)[idx]
         act, dt = self._guard.check(t, q, qdot, self._x, self._x_stamp)
         if not act:
-            self._publish_command(self._safe, msg.header.stamp)
+            self._publish_command(self._safe, ns)
             self.get_logger().warning(f'safe command (zero effort): {self._guard.reason}',
                                       throttle_duration_sec=1.0)
             return
         tau, e = self._reg.step(q, qdot, self._x, dt)
-        self._q, self._q_stamp = q, msg.header.stamp
-        self._publish_command(tau, msg.header.stamp)
-        self._publish_state(t, e, tau, msg.header.stamp)
+        self._q, self._q_ns = q, ns
+        self._publish_command(tau, ns)
+        self._publish_state(t, e, tau, ns)
         self._updates += 1
         np.maximum(self._peak, np.abs(tau), out=self._peak)
         if t >= self._next_progress:
@@ -245,20 +270,19 @@ class RegulatorNode(LifecycleNode):
             self.get_logger().info(f't = {t:6.1f} s   |e| = {np.linalg.norm(e) * 1e3:9.3f} mm   '
                                    f'peak |tau| = {np.round(self._peak, 2).tolist()} N m')
 
-    def _publish_command(self, tau, stamp):
-        """Publish ``tau`` as the answer to the joint state stamped ``stamp`` (None: none)."""
-        ns = None if stamp is None else topics.stamp_ns(stamp)
+    def _publish_command(self, tau, ns):
+        """Publish ``tau`` as the answer to the joint state stamped ``ns`` [ns] (None: none)."""
         command = topics.float64_array_cdr(tau, '' if ns is None else topics.ANSWERS + str(ns))
         self._cmd_pub.publish(command)
         if ns is not None and self._cmd_monitor.due(ns):
             self._cmd_monitor.publish(command)
 
-    def _publish_state(self, t, e, tau, stamp):
-        """Publish the ~/state record of the update at ``stamp`` (``t`` [s]) if one is due."""
+    def _publish_state(self, t, e, tau, ns):
+        """Publish the ~/state record of the update stamped ``ns`` (``t`` [s]) if one is due."""
         rate = self._values['state_rate']
         # 1 ns of slack: stamps are sums of float seconds; a stamp that went back starts anew.
         due = not rate or not self._state_t <= t < self._state_t + 1.0 / rate - 1e-9
-        monitored = self._state_monitor.due(topics.stamp_ns(stamp))
+        monitored = self._state_monitor.due(ns)
         if not (due or monitored):
             return
         est = self._reg.estimates
@@ -332,7 +356,7 @@ class RegulatorNode(LifecycleNode):
         if self._reg is None or self._q is None:
             return
         config, frame = self._reg.config, self._values['task_frame']
-        stamp = Time(sec=int(self._q_stamp.sec), nanosec=int(self._q_stamp.nanosec))
+        stamp = Time(sec=self._q_ns // 10**9, nanosec=self._q_ns % 10**9)
         believed = config.model.chain_points(self._q, self._reg.estimates.phi_j_hat)
         shown = markers.arm('believed', frame, stamp, believed)
         shown.append(markers.point('setpoint', frame, stamp, config.setpoint))
@@ -356,6 +380,7 @@ class RegulatorNode(LifecycleNode):
                 status.level = DiagnosticStatus.WARN
         bound = [] if self._reg is None else torque_bound_per_joint(self._reg.config)
         status.values = [KeyValue(key='updates', value=str(self._updates)),
+                         KeyValue(key='skipped_states', value=str(self._skipped.count)),
                          KeyValue(key='torque_bound_per_joint',
                                   value=str(np.round(bound, 3).tolist())),
                          KeyValue(key='effort_limits', value=str(self._values['effort_limits'])),

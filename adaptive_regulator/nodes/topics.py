@@ -52,6 +52,10 @@ PUBLISH_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST)
+# The controller's inputs: only the newest sample is kept, so that a controller that fell
+# behind answers the newest state instead of working through a backlog (docs/nodes.md).
+NEWEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                        history=HistoryPolicy.KEEP_LAST)
 MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                          history=HistoryPolicy.KEEP_LAST)
 # What robot_state_publisher expects of /robot_description: the last text, kept for late joiners.
@@ -140,20 +144,22 @@ def float64_array_cdr(values, label=''):
     return head + values.astype('<f8', copy=False).tobytes()
 
 
-def subscribe_decoded(node, msg_type, topic, callback, qos):
+def subscribe_decoded(node, msg_type, topic, callback, qos, decode=None):
     """
     Subscribe ``node`` raw to ``topic``; return the subscription.
 
-    ``callback`` gets each message as rosbags decodes it: the fields of
-    ``msg_type``, with sequences of numbers as NumPy arrays.  A message that does
-    not decode (a foreign publisher's bad CDR) is logged and dropped.
+    ``callback`` gets each message as ``decode`` (CDR bytes to a message) returns it,
+    by default as rosbags decodes it: the fields of ``msg_type``, with sequences of
+    numbers as NumPy arrays.  A message that does not decode (a foreign publisher's
+    bad CDR) is logged and dropped.
     """
     typename = '/'.join(msg_type.__module__.split('.')[:2] + [msg_type.__name__])
+    decode = decode or (lambda raw: TYPESTORE.deserialize_cdr(raw, typename))
 
     def on_raw(raw):
         try:
-            message = TYPESTORE.deserialize_cdr(raw, typename)
-        except SerdeError as err:
+            message = decode(raw)
+        except (SerdeError, ValueError, struct.error) as err:
             node.get_logger().warning(f'{topic}: dropped a message that does not decode: '
                                       f'{err}', throttle_duration_sec=2.0)
             return

@@ -97,7 +97,8 @@ def main(argv=None):
     if diag:
         print(f"plant at its last report (step {diag['step']:.0f}): "
               f"{diag['lockstep_timeouts']:.0f} lockstep timeouts, {diag['missed_periods']:.0f} "
-              f"missed periods, {diag['zero_effort_steps']:.0f} zero-effort steps")
+              f"missed periods, {diag['zero_effort_steps']:.0f} zero-effort steps; "
+              f"{summary['skipped_states']} states the controller skipped")
     print(f'outputs: {run.resolve()}')
     if args.mode == 'lockstep' and (summary['answer_lag_steps_nonzero']
                                     or not summary['answer_lags_checked']):

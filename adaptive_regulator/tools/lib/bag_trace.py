@@ -116,6 +116,19 @@ def answer_lags(stamps, efforts, commands):
     return np.array(lags, dtype=int)
 
 
+def skipped_states(stamps, answered):
+    """
+    Return how many joint states no command answers, between the first and last answered.
+
+    ``answered`` holds the stamp [ns] each command names (None: names none).  States
+    before the controller's first answer (a plant holding the arm until then) and after
+    its last do not count.
+    """
+    named = {a for a in answered if a is not None}
+    inside = [s for s in stamps if named and min(named) <= s <= max(named)]
+    return int(sum(s not in named for s in inside))
+
+
 def load_trace(bag_path, config, plant=None, joints=None):
     """
     Return the trace of a bag as the reference simulation builds it.
@@ -126,7 +139,8 @@ def load_trace(bag_path, config, plant=None, joints=None):
     re-published with the same stamp (the lockstep plant's state 0) counts once,
     as its last copy.
     'samples_dropped' counts the joint states left out for lack of a command,
-    pose or state record; 'answer_lags' holds answer_lags() of every joint state.
+    pose or state record; 'answer_lags' holds answer_lags() of every joint state, and
+    'skipped_states' skipped_states().
     """
     msgs = read_topics(bag_path)
     js = _latest(msgs[JOINT_STATES], lambda r: stamp_ns(r[1].header.stamp))
@@ -166,6 +180,7 @@ def load_trace(bag_path, config, plant=None, joints=None):
         'answer_lags': answer_lags(stamps, [tuple(m.effort) for _, m in js],
                                    [(tuple(m.data), answered_stamp(m)) for _, m in
                                     msgs[COMMANDS]]),
+        'skipped_states': skipped_states(stamps, [answered_stamp(m) for _, m in msgs[COMMANDS]]),
     }
     for key in ('e', 'phi_hat', 'phi_j_hat'):
         trace[key] = np.array([records[i][key] for i in near[keep]], dtype=float)

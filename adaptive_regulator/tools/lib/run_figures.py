@@ -51,6 +51,8 @@ def summarize(trace, config):
         summary['answer_lag_steps_max'] = int(np.abs(lags).max()) if lags.size else None
         summary['answer_lag_steps_nonzero'] = int(np.count_nonzero(lags))
         summary['answer_lags_checked'] = int(lags.size)
+    if 'skipped_states' in trace:   # states the controller never answered (docs/nodes.md)
+        summary['skipped_states'] = trace['skipped_states']
     if 'V' in trace:
         summary['lyapunov_max_increase'] = float(np.diff(trace['V']).max())
         summary['lyapunov_initial'] = float(trace['V'][0])
