@@ -16,12 +16,13 @@
 
 import subprocess
 import sys
+import threading
 import time
 
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.regulator import adapt, control
 from adaptive_regulator.nodes import topics
-from adaptive_regulator.nodes.regulator_node import RegulatorNode
+from adaptive_regulator.nodes.regulator_node import RegulatorNode, SkippedStates
 from adaptive_regulator.tools.lib.scenario import load_scenario
 from conftest import wait_for
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -366,3 +367,68 @@ def test_joint_states_that_stop_make_the_controller_safe(rig):
     pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.0, 0.0], 1.001))
     spin_until(lambda: len(received['cmd']) == 2)
     assert np.any(received['cmd'][1] != 0) and ctrl._guard.reason == ''   # contiguous: on
+
+
+def test_skipped_states_are_the_gaps_between_answered_stamps():
+    """The period is the smallest stamp step seen; a gap of k periods skipped k - 1 states."""
+    skipped = SkippedStates()
+    for t in (1.000, 1.001, 1.002, 1.006, 1.007, 1.010, 0.5, 0.501, 0.503):
+        skipped.see(t)
+    assert skipped.count == 3 + 2 + 1      # 1.003-1.005, 1.008-1.009, then anew: 0.502
+
+
+def test_a_slow_controller_answers_the_newest_state_not_a_backlog(rig):
+    """
+    A controller slower than its states answers the newest one it has each time.
+
+    Three states are answered one by one (the controller learns the period); then states
+    come every 2 ms from a thread and each update takes at least 20 ms.  Kept in a queue
+    (depth 10), each update would answer the oldest of the ten newest states; the
+    newest-only subscription answers the newest sent when the update began, and counts
+    the states in between as skipped.
+    """
+    ctrl, pubs, received, _ = rig
+    period, count, law_step = 0.002, 300, ctrl._reg.step
+    x, sent, newest = np.array([2.39, 0.86]), [-1], []
+
+    def slow_step(*args):       # notes the newest state sent by then; past the third, slow
+        newest.append(sent[-1])
+        if len(newest) > 3:
+            time.sleep(0.02)
+        return law_step(*args)
+
+    ctrl._reg.step = slow_step
+
+    def send(k):
+        t = 1.0 + period * k
+        pubs['pose'].publish(pose(x, t))
+        pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.0, 0.0], t))
+        sent.append(k)
+
+    def spin(done, timeout=30.0):    # spun without pause: the updates are the test
+        deadline = time.monotonic() + timeout
+        while not done() and time.monotonic() < deadline:
+            ctrl.executor.spin_once(timeout_sec=0.01)
+        assert done()
+
+    for k in range(3):
+        send(k)
+        spin(lambda: len(received['label']) == k + 1)
+
+    def feed():
+        for k in range(3, count):
+            send(k)
+            time.sleep(period)
+
+    feeder = threading.Thread(target=feed)
+    feeder.start()
+    spin(lambda: not feeder.is_alive() and newest[-1] == count - 1
+         and len(received['label']) == len(newest))
+    feeder.join()
+    answered = [round((int(label[len(topics.ANSWERS):]) * 1e-9 - 1.0) / period)
+                for label in received['label']]
+    assert answered[:3] == [0, 1, 2]
+    assert answered == sorted(set(answered))            # each answer newer than the last
+    assert len(answered) < count / 5                    # one per update, not one per state
+    assert max(n - a for a, n in zip(answered, newest)) <= 2     # delivery in flight
+    assert ctrl._skipped.count == count - len(answered)
