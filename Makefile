@@ -19,6 +19,8 @@ $(STAMP): requirements.txt setup.py setup.cfg
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements.txt
 	$(PY) -m pip install --quiet --no-deps -e .
+	@# Compile the controller's law into numba's cache now, not at the first controller start.
+	$(PY) -c 'from adaptive_regulator.compiled import law; law.warm_up()'
 	@touch $(STAMP)
 
 demo: $(STAMP)

@@ -24,8 +24,8 @@ setup(
     name=package_name,
     version='0.2.0',
     packages=[package_name] + [f'{package_name}.{layer}' for layer in
-                               ('core', 'params', 'compiled', 'nodes', 'batch', 'tools', 'tools.commands',
-                                'tools.dev', 'tools.lib')] + ['sim_bridge'],
+                               ('core', 'params', 'compiled', 'nodes', 'batch', 'tools',
+                                'tools.commands', 'tools.dev', 'tools.lib')] + ['sim_bridge'],
     package_data={f'{package_name}.nodes': ['fastdds_profiles.xml',
                                             'fastdds_udp_localhost.xml']},
     data_files=[

@@ -32,8 +32,10 @@ def _config(model, rng, friction_columns=True):
     phi_j = rng.uniform(0.3, 0.6, p2)
     config, _ = RegulatorConfig.create(
         model, setpoint=np.full(m, 0.1), kp=rng.uniform(5, 50, m), kv=rng.uniform(1, 10, n),
-        epsilon=0.3, gamma_dynamic=rng.uniform(0.5, 5, p), gamma_kinematic=rng.uniform(0.5, 5, p2),
-        phi_initial=np.zeros(p), phi_lower=-rng.uniform(0.5, 2, p), phi_upper=rng.uniform(0.5, 2, p),
+        epsilon=0.3, gamma_dynamic=rng.uniform(0.5, 5, p),
+        gamma_kinematic=rng.uniform(0.5, 5, p2),
+        phi_initial=np.zeros(p), phi_lower=-rng.uniform(0.5, 2, p),
+        phi_upper=rng.uniform(0.5, 2, p),
         phi_j_initial=phi_j, phi_j_lower=0.5 * phi_j, phi_j_upper=1.5 * phi_j,
         sign_smoothing=0.0 if friction_columns else 0.05)
     return config

@@ -51,7 +51,7 @@ import numpy as np
 
 from .convergence import TOLERANCE
 from .draws import BatchResult
-from ..compiled.law import joint_axes, law, Law, law_arrays, rotations, Work
+from ..compiled.law import joint_axes, Law, law, law_arrays, rotations, Work
 from ..compiled.scalar import clip, cross, FASTMATH, peak, RESYNC, tanh, turn
 from ..core.errors import ConfigError
 from ..core.regulator import Estimates
@@ -173,8 +173,9 @@ def chain_arrays(model, plants):
 @numba.njit(cache=True, fastmath=FASTMATH)
 def _kinematics(ch, p, sin, cos, rot, pos, z, w):   # pragma: no cover (compiled)
     """
-    R_f (rot[f]) and p_f (pos[f]) of frames 0..N, the tool point pos[N + 1] (eq. 3), and
-    the motion S_i = (z_i, w_i = p_child x z_i) of each joint.
+    Set R_f (rot[f]), p_f (pos[f]) and the tool point pos[N + 1] (eq. 3), then z_i and w_i.
+
+    S_i = (z_i, w_i = p_child x z_i) is the motion of joint i.
     """
     rotations(ch, sin, cos, rot)
     trans = ch.trans

@@ -72,7 +72,7 @@ class Law(NamedTuple):
 
 class Frames(NamedTuple):
     """
-    How R_f(q) and z_i follow from q: per chain joint c, R = origin_rot + sin q k1 + (1 - cos q) k2.
+    How R_f(q) and z_i follow from q: R = origin_rot + sin q k1 + (1 - cos q) k2 per joint.
 
     joint (N,) is the revolute joint of chain joint c (-1: fixed); axes (n, 3) and child (n,)
     give each joint's axis in its child frame.
@@ -314,7 +314,7 @@ class Regulator:
 
     @property
     def config(self) -> RegulatorConfig:
-        """The configuration the law runs with."""
+        """Return the configuration the law runs with."""
         return self._config
 
     @config.setter
@@ -327,7 +327,7 @@ class Regulator:
 
     @property
     def estimates(self) -> Estimates:
-        """The current estimates: views of the arrays the law updates in place (copy to keep)."""
+        """Return the current estimates: views of the arrays the law updates (copy to keep)."""
         return Estimates(self._phi, self._phij)
 
     def step(self, q: np.ndarray, qdot: np.ndarray, x: np.ndarray,

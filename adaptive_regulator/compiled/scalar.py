@@ -31,7 +31,7 @@ RESYNC = 256            # steps between libm sin/cos of q; in between, the angle
 @numba.njit(inline='always')
 def turn(s, c, d):   # pragma: no cover (compiled)
     """
-    Return (sin, cos) of the angle whose (sin, cos) is (s, c), turned by |d| < 0.1 rad.
+    Rotate the unit vector (c, s) by a small angle |d| < 0.1 rad; return its (sin, cos).
 
     sin d and cos d from their Taylor series to d^9 and d^10: the first term left out is
     below 1e-18.  Callers resync with libm every RESYNC steps, so rounding cannot build up.
@@ -45,7 +45,7 @@ def turn(s, c, d):   # pragma: no cover (compiled)
 
 @numba.njit(inline='always')
 def tanh(x):   # pragma: no cover (compiled)
-    """Return tanh(x) as expm1(2x) / (expm1(2x) + 2): one libm call (docs/performance.md)."""
+    """Return the hyperbolic tangent as expm1(2x) / (expm1(2x) + 2): one libm call."""
     if abs(x) > 20.0:       # tanh(20) = 1 to double precision; expm1 would overflow later
         return 1.0 if x > 0 else -1.0
     u = np.expm1(2.0 * x)
