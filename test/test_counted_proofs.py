@@ -20,7 +20,7 @@ stage or demo that waits out `lockstep_timeout`, a real-time peer that answers
 every state one period late, a controller kill that blocks the plant's publish
 or keeps the restarted controller from controlling.  The counts default to the
 ones docs/nodes.md quotes; set them through the environment (LOCKSTEP_STAGES,
-REALTIME_RUNS, DEMO_RUNS, REALTIME_DEMO_RUNS, KILLS).  Every run prints one line (pytest -s).
+REALTIME_RUNS, DEMO_RUNS, REALTIME_DEMO_RUNS, ARM_DEMO_RUNS, KILLS).  Every run prints one line (pytest -s).
 """
 
 import json
@@ -40,6 +40,7 @@ LOCKSTEP_STAGES = int(os.environ.get('LOCKSTEP_STAGES', '50'))
 REALTIME_RUNS = int(os.environ.get('REALTIME_RUNS', '20'))
 DEMO_RUNS = int(os.environ.get('DEMO_RUNS', '30'))
 REALTIME_DEMO_RUNS = int(os.environ.get('REALTIME_DEMO_RUNS', '10'))
+ARM_DEMO_RUNS = int(os.environ.get('ARM_DEMO_RUNS', '10'))
 KILLS = int(os.environ.get('KILLS', '100'))
 SECONDS = 2.0           # [s] per bench stage, as `bench --seconds 2`
 # The real-time rates at which the 2-core test machine keeps up with the bare echo; at
@@ -60,12 +61,40 @@ def plant_context(ros_env):
     rclpy.try_shutdown()
 
 
-def demo_summary(ros_env, run, mode, rate=None):
-    """Run `demo --mode MODE [--rate RATE]`'s loop (run_demo, 40 s); return (bag, summary)."""
-    setup = load_scenario(PAPER)
-    bag = run_demo([PAPER], 40.0, run, int(ros_env['ROS_DOMAIN_ID']), timeout=900,
+def demo_summary(ros_env, run, mode, rate=None, config=PAPER, duration=40.0):
+    """Run `demo --mode MODE [--rate RATE]`'s loop (run_demo); return (bag, summary)."""
+    setup = load_scenario(config)
+    bag = run_demo([config], duration, run, int(ros_env['ROS_DOMAIN_ID']), timeout=900,
                    plant_args=mode_args(mode, rate))
     return bag, summarize(load_trace(bag, setup.config, setup.plant), setup.config)
+
+
+@pytest.mark.parametrize('config, rate, slack', [
+    ('config/kuka_iiwa.yaml', 500.0, 1.1), ('config/kuka_iiwa.yaml', 1000.0, 1.25),
+    ('config/franka_panda.yaml', 500.0, 1.1), ('config/franka_panda.yaml', 1000.0, 1.25)])
+def test_real_time_demos_of_the_7_joint_arms_keep_up(ros_env, tmp_path, config, rate, slack):
+    """
+    `demo --mode realtime --rate R --duration 10` of a shipped 7-joint arm, ARM_DEMO_RUNS times.
+
+    Each run settles within ``slack`` times the lockstep demo's settle time at the same
+    rate, with no zero-effort step and no answer more than one step late.
+    """
+    _, lockstep = demo_summary(ros_env, tmp_path / 'lockstep', 'lockstep', rate, config, 10.0)
+    goal = slack * lockstep['settle_time_1mm']
+    print(f'{config} at {rate:.0f} Hz, lockstep: {headline(lockstep)}', flush=True)
+    failed = []
+    for i in range(ARM_DEMO_RUNS):
+        bag, summary = demo_summary(ros_env, tmp_path / str(i), 'realtime', rate, config, 10.0)
+        diag = plant_diagnostics(bag)
+        settle = summary['settle_time_1mm']
+        print(f'real-time {i + 1}/{ARM_DEMO_RUNS}: settle {settle} s (goal {goal:.3f}), '
+              f'{diag["zero_effort_steps"]:.0f} zero-effort steps, answer lag max '
+              f'{summary["answer_lag_steps_max"]}, {diag["missed_periods"]:.0f} missed periods, '
+              f'{summary["skipped_states"]} skipped states; {headline(summary)}', flush=True)
+        if settle is None or settle > goal or diag['zero_effort_steps'] \
+                or summary['answer_lag_steps_max'] > 1:
+            failed.append(i)
+    assert not failed
 
 
 def test_lockstep_bench_stages_against_the_controller_never_time_out(plant_context):
