@@ -33,6 +33,7 @@ import time
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.urdf_model import rpy_matrix
 from adaptive_regulator.nodes import markers, topics
+from adaptive_regulator.nodes.arguments import node_arguments
 from adaptive_regulator.nodes.parameters import declare_table
 from adaptive_regulator.nodes.spin import spin_node
 from adaptive_regulator.params.build import plant_from_params, schedule_from_params, urdf_file
@@ -352,6 +353,10 @@ class SimNode(Node):
 
 def main(args=None):
     """Run the plant until its duration is reached or it is signalled; return the exit code."""
+    code = node_arguments('sim', __doc__.split('\n\n')[0].strip(),
+                          sys.argv if args is None else args)
+    if code is not None:
+        return code
     return spin_node(SimNode, PLANT_NODE, args)
 
 

@@ -35,6 +35,8 @@ Links hanging off the base-tip path (a hand, fingers beyond tip_link) count as
 part of the chain link they hang from, their joints at 0 (core/urdf_bodies.py).
 """
 
+from xml.etree import ElementTree
+
 import numpy as np
 
 from .errors import ConfigError, vector
@@ -65,6 +67,48 @@ def _independent_columns(a, tol):
     return chosen
 
 
+def read_urdf(path, parameter='urdf_path'):
+    """
+    Return yourdfpy's robot of the URDF file at ``path``; ConfigError naming ``parameter``.
+
+    The XML is parsed strictly first: yourdfpy's parser recovers from a syntax error
+    and returns what it read up to it, whose fault then shows as a missing link or
+    joint instead of the file's own.
+    """
+    # Imported here: yourdfpy pulls in trimesh and scipy, most of a node's start-up
+    # time, which the built-in arm does not need (docs/testing.md).
+    import yourdfpy
+    try:
+        ElementTree.parse(path)
+    except ElementTree.ParseError as err:
+        line, column = err.position
+        what = str(err).rsplit(': line ', 1)[0]
+        raise ConfigError(parameter, f"'{path}' is not well-formed XML: {what} at line {line}, "
+                          f'column {column}; fix the file (truncated? an unclosed tag?)') from None
+    except OSError as err:
+        raise ConfigError(parameter, f"cannot read '{path}': {err.strerror}") from None
+    try:
+        return yourdfpy.URDF.load(path, load_meshes=False, build_scene_graph=False,
+                                  load_collision_meshes=False).robot
+    except Exception as err:       # yourdfpy raises what its XML parser raises
+        raise ConfigError(parameter, f"cannot read '{path}': {err}") from None
+
+
+def check_task_space(arm, parameter='tip_link'):
+    """
+    Return ``arm``; ConfigError naming ``parameter`` if its chain has fewer joints than x has axes.
+
+    With n < m the task-space error has directions no joint reaches: a setpoint off
+    the arm's reachable set is never settled, and new_config finds no setpoint to choose.
+    """
+    if arm.n < arm.m:
+        raise ConfigError(parameter, f"{arm.n} movable joint(s) ({', '.join(arm.joint_names)}) "
+                          f"from '{arm.base_link}' to '{arm.link_names[-1]}', fewer than the "
+                          f'{arm.m} axes of the task space: choose a tip link further down the '
+                          'chain (or a base link further up)')
+    return arm
+
+
 def rpy_matrix(rpy):
     """Return the rotation R = Rz(yaw) Ry(pitch) Rx(roll) of URDF's roll-pitch-yaw [rad]."""
     (sr, sp, sy), (cr, cp, cy) = np.sin(rpy), np.cos(rpy)
@@ -93,11 +137,7 @@ class UrdfArm(RobotModel):
     def __init__(self, *, urdf_path, base_link, tip_link, tool_offset=(0.0, 0.0, 0.0),
                  kinematic_parameters=None, camera_rotation=np.eye(3), gravity=9.81,
                  friction=False, samples=128, seed=0):
-        # Imported here: yourdfpy pulls in trimesh and scipy, most of a node's start-up
-        # time, which the built-in arm does not need (docs/testing.md).
-        import yourdfpy
-        robot = yourdfpy.URDF.load(urdf_path, load_meshes=False,
-                                   build_scene_graph=False, load_collision_meshes=False).robot
+        robot = read_urdf(urdf_path)
         self.urdf_path, self.base_link = str(urdf_path), base_link
         self.camera_rotation = np.asarray(camera_rotation, dtype=float)
         rc = self.camera_rotation

@@ -29,7 +29,6 @@ A sqlite3 bag is committed every commit period, so after SIGKILL what was
 committed stays readable through ``bag_recover``; an mcap bag is not.
 """
 
-import argparse
 import importlib
 import json
 import os
@@ -44,6 +43,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
                                 QosTime)
 from rosbags.rosbag2 import StoragePlugin
 
+from .arguments import new_path, PARAMETERS_PAGE, Parser, positive_float
 from .bag_writer import JazzyWriter
 from .spin import spin_node
 from .topics import TYPESTORE
@@ -212,24 +212,21 @@ class Recorder(Node):
 
 def parse_args(argv):
     """Parse the non-ROS command line."""
-    parser = argparse.ArgumentParser(prog='record', description=__doc__.split('\n\n')[0].strip())
+    parser = Parser(prog='record', description=__doc__.split('\n\n')[0].strip(),
+                    epilog="ROS arguments go after --ros-args; the nodes' parameters: "
+                    f'{PARAMETERS_PAGE}.')
     parser.add_argument('topics', nargs='+', metavar='TOPIC',
                         help='topic name, or name:pkg/msg/Type to skip type discovery')
-    parser.add_argument('-o', '--output', help='bag folder to create (default: '
+    parser.add_argument('-o', '--output', type=new_path, help='bag folder to create (default: '
                         'rosbag2_YYYY_MM_DD-HH_MM_SS here, as ros2 bag record names it)')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
-    parser.add_argument('--commit-period', type=float, default=0.5, metavar='S',
+    parser.add_argument('--commit-period', type=positive_float, default=0.5, metavar='S',
                         help='sqlite3: commit every S seconds, so that a killed recorder '
                         'loses at most the last S seconds (default: 0.5)')
-    parser.add_argument('--wait', type=float, metavar='S',
+    parser.add_argument('--wait', type=positive_float, metavar='S',
                         help='exit with an error if a topic has no publisher after S seconds '
                         '(default: wait for ever)')
-    args = parser.parse_args(argv)
-    if not args.commit_period > 0:
-        parser.error('--commit-period must be > 0')
-    if args.output and os.path.exists(args.output):
-        parser.error(f'{args.output} exists already')
-    return args
+    return parser.parse_args(argv)
 
 
 def main(args=None):

@@ -39,6 +39,7 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from . import estimates_file, markers, topics
+from .arguments import node_arguments
 from .input_guard import InputGuard
 from .parameters import declare_table, plain
 from .spin import spin_node
@@ -368,6 +369,10 @@ class RegulatorNode(LifecycleNode):
 
 def main(args=None):
     """Spin the controller until SIGINT/SIGTERM; exit code 2 on a bad configuration."""
+    code = node_arguments('controller', __doc__.split('\n\n')[0].strip(),
+                          sys.argv if args is None else args)
+    if code is not None:
+        return code
     return spin_node(RegulatorNode, CONTROLLER_NODE, args)
 
 

@@ -29,7 +29,7 @@ from ..core.errors import ConfigError, vector
 from ..core.models import build_model
 from ..core.plant import PlanarPlant, UrdfPlant
 from ..core.regulator import check_estimates, RegulatorConfig
-from ..core.urdf_model import rpy_matrix, UrdfArm
+from ..core.urdf_model import check_task_space, rpy_matrix, UrdfArm
 
 
 def urdf_file(path):
@@ -99,11 +99,12 @@ def _model(values, n):
     if not os.path.isfile(path):
         raise ConfigError('urdf_path', f"no URDF file at '{values['urdf_path']}'")
     camera_rpy = vector('camera_rpy', values['camera_rpy'], 3)
-    return UrdfArm(urdf_path=path, base_link=values['base_link'], tip_link=values['tip_link'],
-                   tool_offset=values['tool_offset'],
-                   kinematic_parameters=None if names == ['default'] else names,
-                   camera_rotation=rpy_matrix(camera_rpy), gravity=values['gravity'],
-                   friction=friction_on(values))
+    return check_task_space(UrdfArm(
+        urdf_path=path, base_link=values['base_link'], tip_link=values['tip_link'],
+        tool_offset=values['tool_offset'],
+        kinematic_parameters=None if names == ['default'] else names,
+        camera_rotation=rpy_matrix(camera_rpy), gravity=values['gravity'],
+        friction=friction_on(values)))
 
 
 def friction_on(values):

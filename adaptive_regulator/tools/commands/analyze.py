@@ -23,7 +23,6 @@ as tools/lib/bag_trace.py describes.  Exit status 2: an unreadable bag or a bad
 parameter file.
 """
 
-import argparse
 from pathlib import Path
 import sys
 
@@ -34,17 +33,18 @@ from ..lib.run_figures import headline, summarize, write_outputs
 from ..lib.scenario import load_scenario
 from ..lib.true_plant import inertia_bounds
 from ...core.bounds import gain_conditions
+from ...nodes.arguments import output_path, Parser
 
 
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
-    parser = argparse.ArgumentParser(prog='analyze', description=__doc__.split('\n\n')[0].strip())
+    parser = Parser(prog='analyze', description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('bag', help='rosbag2 folder (mcap or sqlite3)')
     parser.add_argument('params', nargs='+', help='parameter YAML with regulator: and sim: '
                         'sections (the true plant for V); later files override earlier ones')
-    parser.add_argument('--summary', help='JSON summary path')
-    parser.add_argument('--plot', help='PNG plot path')
-    parser.add_argument('--trace', help='CSV trace path')
+    parser.add_argument('--summary', type=output_path, help='JSON summary path')
+    parser.add_argument('--plot', type=output_path, help='PNG plot path')
+    parser.add_argument('--trace', type=output_path, help='CSV trace path')
     args = parser.parse_args(argv)
     try:
         setup = load_scenario(*args.params)

@@ -28,13 +28,13 @@ writer keeps the open chunk (up to 1 MiB) in memory and writes the index and
 footer only at close.
 """
 
-import argparse
 import pathlib
 import sqlite3
 import sys
 
 from rosbags.rosbag2 import Reader, StoragePlugin
 
+from ...nodes.arguments import new_path, Parser
 from ...nodes.bag_writer import JazzyWriter
 
 
@@ -64,9 +64,10 @@ def recover(bag, output=None):
 
 def main(argv=None):
     """Recover BAG_DIR; exit 2 with the reason if it cannot be recovered."""
-    parser = argparse.ArgumentParser(prog='bag_recover', description=__doc__.split('\n\n')[0])
+    parser = Parser(prog='bag_recover', description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', help='bag folder left by a killed recorder')
-    parser.add_argument('-o', '--output', help='bag folder to create (default: BAG_recovered)')
+    parser.add_argument('-o', '--output', type=new_path,
+                        help='bag folder to create (default: BAG_recovered)')
     opts = parser.parse_args(argv)
     try:
         out = recover(opts.bag, opts.output)

@@ -26,7 +26,6 @@ same breakdown the controller's refusal at start-up gives).  Exit status 0
 when the bound fits, 1 when it exceeds a limit, 2 on a bad file.
 """
 
-import argparse
 import sys
 
 import numpy as np
@@ -37,6 +36,7 @@ from ..lib.scenario import load_regulator
 from ...core.bounds import bound_breakdown
 from ...core.errors import ConfigError
 from ...core.urdf_model import UrdfArm
+from ...nodes.arguments import Parser
 
 
 def damping(config, joints, dt):
@@ -84,7 +84,7 @@ def describe(config, joints):
 
 def main(argv=None):
     """Command-line entry point; returns 0, 1 if the bound exceeds the limits, 2 for bad input."""
-    parser = argparse.ArgumentParser(prog='bound', description=__doc__.split('\n\n')[0])
+    parser = Parser(prog='bound', description=__doc__.split('\n\n')[0])
     parser.add_argument('params', nargs='+', help='parameter YAML with a regulator: section; '
                         'later files override earlier ones')
     args = parser.parse_args(argv)

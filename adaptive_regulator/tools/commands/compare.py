@@ -23,7 +23,6 @@ reference simulation.  Writes compare.md (also printed), compare.json and one
 plot per scenario into a new run folder.
 """
 
-import argparse
 from dataclasses import dataclass, fields
 import json
 import pathlib
@@ -40,6 +39,7 @@ from ...core.errors import ConfigError
 from ...core.models import RotatedPlanarArm
 from ...core.plant import PlanarPlant
 from ...core.regulator import DixonRegulator, RegulatorConfig
+from ...nodes.arguments import Parser, positive_float
 
 # The lengths behind Sec. V's own x_d and q_d = [0, -5.7 deg] (docs/design.md, "The Sec. V
 # numbers"): a data-sheet user aims at the paper's q_d; the plant's lengths are [1.80, 0.81] m.
@@ -196,9 +196,9 @@ def plot(scenario, traces, path):
 def main(argv=None):
     """Command-line entry point; returns 0, or 2 for a bad input."""
     names = [s.name for s in SCENARIOS]
-    parser = argparse.ArgumentParser(prog='compare',
-                                     description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=30.0, help='simulated time [s]')
+    parser = Parser(prog='compare',
+                    description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=positive_float, default=30.0, help='simulated time [s]')
     parser.add_argument('--scenarios', nargs='+', choices=names, default=names)
     parser.add_argument('--config-dir', default='config', help='folder of the YAML files')
     args = parser.parse_args(argv)

@@ -29,7 +29,6 @@ for a failed run (a process that died, a timeout, a lockstep pairing that
 slipped); 2 for a bad input.
 """
 
-import argparse
 import subprocess
 import sys
 import time
@@ -43,25 +42,26 @@ from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario
 from ...core.bounds import check_effort_limits
 from ...core.errors import ConfigError
+from ...nodes.arguments import domain_id, Parser, port, positive_float
 
 
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
-    parser = argparse.ArgumentParser(prog='demo',
-                                     description=__doc__.split('\n\n')[0].strip())
+    parser = Parser(prog='demo',
+                    description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--config', nargs='+', default=['config/paper_two_link.yaml'],
                         help='parameter YAML files (later ones override earlier ones)')
-    parser.add_argument('--duration', type=float, default=40.0, help='simulated time [s]')
+    parser.add_argument('--duration', type=positive_float, default=40.0, help='simulated time [s]')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
                         help="the plant's mode: lockstep (reproducible) or realtime (paced to "
                         'the wall clock, as on hardware)')
-    parser.add_argument('--rate', type=float, metavar='HZ',
+    parser.add_argument('--rate', type=positive_float, metavar='HZ',
                         help='plant and pose rate [Hz] (default: the time_step of the YAML)')
-    parser.add_argument('--domain-id', type=int,
+    parser.add_argument('--domain-id', type=domain_id,
                         help='ROS_DOMAIN_ID to use (default: one that no other demo, bench '
                         'or test run here has claimed)')
-    parser.add_argument('--view', type=int, nargs='?', const=PORT, metavar='PORT',
+    parser.add_argument('--view', type=port, nargs='?', const=PORT, metavar='PORT',
                         help=f'serve the run live to the Foxglove app on ws://localhost:PORT '
                         f'(default {PORT}; docs/live_view.md)')
     args = parser.parse_args(argv)

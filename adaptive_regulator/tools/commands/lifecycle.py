@@ -25,13 +25,14 @@ code 1 if the node refuses the transition (its log says why), 2 if the node or
 the transition is not there.
 """
 
-import argparse
 import sys
 
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+
+from ...nodes.arguments import Parser
 
 TIMEOUT = 10.0  # [s] for the node's services to appear and to answer
 
@@ -82,7 +83,7 @@ def run(node, executor, target, command, transition=None):
 
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
-    parser = argparse.ArgumentParser(prog='lifecycle', description=__doc__.split('\n\n')[0])
+    parser = Parser(prog='lifecycle', description=__doc__.split('\n\n')[0])
     parser.add_argument('node', help='the managed node, e.g. /regulator')
     parser.add_argument('command', choices=('get', 'list', 'set'))
     parser.add_argument('transition', nargs='?', help="with 'set': e.g. configure, activate")

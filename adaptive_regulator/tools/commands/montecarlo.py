@@ -37,7 +37,6 @@ makes the command exit with status 1 (docs/comparison.md, "Non-finite traces").
 Exit status 2: a bad input (the message names the parameter).
 """
 
-import argparse
 import contextlib
 import csv
 import json
@@ -56,18 +55,20 @@ from ...batch.simulate import check_engine, simulate
 from ...batch.workers import pool
 from ...core.bounds import torque_bound_per_joint
 from ...core.errors import ConfigError
+from ...nodes.arguments import (finite_float, non_negative_int, Parser, positive_float,
+                                positive_int)
 
 
 def parser():
     """Return the command's argument parser."""
-    out = argparse.ArgumentParser(prog='montecarlo', description=__doc__.split('\n\n')[0])
+    out = Parser(prog='montecarlo', description=__doc__.split('\n\n')[0])
     out.add_argument('params', nargs='*', default=['paper_two_link.yaml'],
                      help='parameter YAML (gains, boxes, dt, nominal masses)')
-    out.add_argument('--plants', type=int, default=10000)
-    out.add_argument('--duration', type=float, default=20.0, help='simulated time [s]')
-    out.add_argument('--seed', type=int, default=0)
-    out.add_argument('--chunk', type=int, default=5000, help='plants simulated at once')
-    out.add_argument('--setpoint', type=float, nargs=2, default=None,
+    out.add_argument('--plants', type=positive_int, default=10000)
+    out.add_argument('--duration', type=positive_float, default=20.0, help='simulated time [s]')
+    out.add_argument('--seed', type=non_negative_int, default=0)
+    out.add_argument('--chunk', type=positive_int, default=5000, help='plants simulated at once')
+    out.add_argument('--setpoint', type=finite_float, nargs=2, default=None,
                      help=f'x_d [m] of the two-link plants (default: {two_link.SETPOINT}; '
                      "a urdf arm keeps the YAML's)")
     out.add_argument('--friction', choices=('on', 'off'), default='on',
@@ -79,7 +80,7 @@ def parser():
                      help='two-link: compiled (the numba kernel, the default) or numpy '
                      '(regulator.step on batched arrays); urdf: serial (the numba kernel, the '
                      'default) or pybullet (PyBullet with regulator.step)')
-    out.add_argument('--workers', type=int, default=None,
+    out.add_argument('--workers', type=positive_int, default=None,
                      help='local worker processes (default: one per core)')
     out.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
                      help='run the plants on this Dask cluster instead')
@@ -160,8 +161,6 @@ def write_plants(path, config, draw, result, settle):
 def main(argv=None):
     """Command-line entry point; returns 0, 1 for a failed run, 2 for a bad input."""
     args = parser().parse_args(argv)
-    if args.plants < 1 or args.chunk < 1 or (args.workers is not None and args.workers < 1):
-        parser().error('--plants, --chunk and --workers must be >= 1')
     try:
         config, draw, dt, acceptance = build(args)
         with contextlib.ExitStack() as stack:

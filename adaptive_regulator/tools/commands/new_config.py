@@ -23,12 +23,13 @@ with a box around the URDF's values, the link-mass box, the static-friction box,
 a start pose away from singular poses, a setpoint the arm reaches, and gains
 that the a-priori bound accepts (tools/lib/arm_setup.py, docs/new_arm.md).  A
 URDF the model cannot hold (a prismatic joint, a side branch between the base
-and the tip, a joint without <limit effort>) is refused with one line; a short
-passive PyBullet run warns when the arm cannot be simulated at the time step.
-Exit status 2: a bad input; the file is then not written.
+and the tip, a joint without <limit effort>, fewer joints than the task space's
+three axes) is refused with one line, and so are effort limits that even the
+narrowest link-mass box leaves too little of (unless --force); a short passive
+PyBullet run warns when the arm cannot be simulated at the time step.  Exit status
+2: a bad input; the file is then not written.
 """
 
-import argparse
 import os
 import shutil
 import sys
@@ -41,36 +42,37 @@ from ..lib import arm_setup
 from ..lib.scenario import load_scenario
 from ...core.bounds import check_effort_limits
 from ...core.errors import ConfigError
+from ...nodes.arguments import (finite_float, non_negative_float, non_negative_int,
+                                output_path, Parser, positive_float)
 from ...params.build import urdf_file
 
 
 def parser():
     """Return the argument parser."""
-    p = argparse.ArgumentParser(prog='new_config', description=__doc__.split('\n\n')[0])
+    p = Parser(prog='new_config', description=__doc__.split('\n\n')[0])
     p.add_argument('urdf', help="the arm's URDF; 'pybullet_data/...' is read inside the "
                    'pybullet_data package')
     p.add_argument('--tip', required=True, help='the link whose frame carries the end effector')
     p.add_argument('--base', default='', help='the link the task space is fixed to (default: '
                    "the URDF's root link)")
-    p.add_argument('--tool', type=float, nargs=3, default=[0.0, 0.0, 0.0],
+    p.add_argument('--tool', type=finite_float, nargs=3, default=[0.0, 0.0, 0.0],
                    metavar=('X', 'Y', 'Z'), help='the end-effector point in the tip frame [m]')
-    p.add_argument('--friction', type=float, default=None, metavar='FS',
+    p.add_argument('--friction', type=non_negative_float, default=None, metavar='FS',
                    help='upper end of the static-friction box [N m], every joint; 0: off '
                    "(default: 1.5x the URDF's largest <dynamics friction>, off without one)")
-    p.add_argument('--gravity', type=float, default=9.81, help='g along -z of the base [m/s^2]')
-    p.add_argument('--time-step', type=float, default=0.001, help="the plant's step [s]")
-    p.add_argument('--seed', type=int, default=0, help='seed of the poses tried')
-    p.add_argument('--output', default='',
+    p.add_argument('--gravity', type=non_negative_float, default=9.81,
+                   help='g along -z of the base [m/s^2]')
+    p.add_argument('--time-step', type=positive_float, default=0.001, help="the plant's step [s]")
+    p.add_argument('--seed', type=non_negative_int, default=0, help='seed of the poses tried')
+    p.add_argument('--output', type=output_path, default='',
                    help="the file to write (default: the URDF's name with .yaml)")
-    p.add_argument('--force', action='store_true', help='overwrite --output if it exists')
+    p.add_argument('--force', action='store_true', help='write the file even if --output '
+                   'exists (it is overwritten) or no link-mass box keeps the rule of '
+                   'docs/new_arm.md (with a warning)')
     return p
 
 
 def _check_args(args):
-    if args.friction is not None and not (np.isfinite(args.friction) and args.friction >= 0):
-        raise ConfigError('--friction', f'expected a value >= 0 N m, got {args.friction}')
-    if not (np.isfinite(args.gravity) and args.gravity >= 0):
-        raise ConfigError('--gravity', f'expected a magnitude >= 0, got {args.gravity}')
     if not 1e-6 <= args.time_step <= 0.1:
         raise ConfigError('--time-step', f'expected a step in [1e-06, 0.1] s, got '
                           f'{args.time_step}')
@@ -128,11 +130,14 @@ def write(args, setup, chain, base, fs_upper, output):
             config = render()
             if setup.dynamic_share(config) <= arm_setup.DYNAMIC_SHARE:
                 break
+        breach = setup.mass_box_breach(config)
+        if breach and not args.force:
+            raise ConfigError('effort_limits', f'{breach}; --force writes the file anyway')
         setup.gains(config)
         config = render()
         check_effort_limits(config)
         shutil.copyfile(draft, output)             # only a file that passed
-    return config
+    return config, breach
 
 
 def main(argv=None):
@@ -144,7 +149,7 @@ def main(argv=None):
         if os.path.exists(output) and not args.force:
             raise ConfigError('--output', f"'{output}' exists; give another --output, or "
                               '--force to overwrite it')
-        config = write(args, setup, chain, base, fs_upper, output)
+        config, breach = write(args, setup, chain, base, fs_upper, output)
     except (ConfigError, pybullet.error) as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
@@ -162,8 +167,9 @@ def main(argv=None):
     print(f'kp {config.kp.tolist()} N, kv {config.kv.tolist()} N m; a-priori bound '
           f'{np.round(setup.breakdown.total, 2).tolist()} N m within effort_limits '
           f'{config.effort_limits.tolist()} N m')
-    if warning:
-        print(f'warning: {warning}', file=sys.stderr)
+    for text in (warning, breach):
+        if text:
+            print(f'warning: {text}', file=sys.stderr)
     print(f'wrote {output}; next: bound {output}; tune {output}; '
           f'demo --config {output} --duration 10')
     return 0

@@ -24,7 +24,6 @@ over dt and compute tau (controller), hold tau for one plant step
 (zero-order hold), as the lockstep DDS loop does.  Exit status 2: a bad input.
 """
 
-import argparse
 import sys
 import time
 
@@ -38,19 +37,20 @@ from ...batch.loop import reference_trace
 from ...core.bounds import check_effort_limits, gain_conditions
 from ...core.errors import ConfigError
 from ...core.plant import PlanarPlant
+from ...nodes.arguments import output_path, Parser, positive_float
 
 
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
-    parser = argparse.ArgumentParser(prog='reference',
-                                     description=__doc__.split('\n\n')[0])
+    parser = Parser(prog='reference',
+                    description=__doc__.split('\n\n')[0])
     parser.add_argument('params', nargs='+',
                         help='parameter YAML with regulator: and sim: sections; later files '
                         'override earlier ones')
-    parser.add_argument('--duration', type=float, default=40.0, help='simulated time [s]')
-    parser.add_argument('--summary', help='JSON summary path')
-    parser.add_argument('--trace', help='CSV trace path')
-    parser.add_argument('--plot', help='PNG plot path')
+    parser.add_argument('--duration', type=positive_float, default=40.0, help='simulated time [s]')
+    parser.add_argument('--summary', type=output_path, help='JSON summary path')
+    parser.add_argument('--trace', type=output_path, help='CSV trace path')
+    parser.add_argument('--plot', type=output_path, help='PNG plot path')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     args = parser.parse_args(argv)
     try:

@@ -57,6 +57,7 @@ from ...batch.simulate import check_engine
 from ...batch.workers import pool
 from ...core.bounds import bound_breakdown
 from ...core.errors import ConfigError
+from ...nodes.arguments import finite_float
 from ...params.files import scalar_value
 
 
@@ -160,7 +161,7 @@ def parser():
                         'of them (rounded up) with friction and half without',
                         f'trials (default: {BUDGETS[False].trials}; {BUDGETS[True].trials} '
                         'for a urdf arm)')
-    out.add_argument('--setpoint', type=float, nargs=2, default=two_link.SETPOINT,
+    out.add_argument('--setpoint', type=finite_float, nargs=2, default=two_link.SETPOINT,
                      help='x_d of the drawn two-link plants [m] (default: %(default)s; '
                      "a urdf arm keeps the YAML's)")
     out.add_argument('--friction', choices=tuple(CASES), default='on',

@@ -57,6 +57,7 @@ from ...batch.workers import pool
 from ...core.bounds import bound_breakdown
 from ...core.errors import ConfigError
 from ...core.regulator import Box, Estimates
+from ...nodes.arguments import existing_file, finite_float
 
 ALPHA = 0.05            # the level at which a paired difference is called significant
 
@@ -367,11 +368,11 @@ def parser():
     out = gain_search.budget_parser('verdict', __doc__.split('\n\n')[0], 250, 30.0, 100)
     out.add_argument('--family', nargs='+', choices=tuple(families.FAMILIES),
                      default=['paper'], help='scenario families (default: %(default)s)')
-    out.add_argument('--setpoint', type=float, nargs=2, default=two_link.SETPOINT,
+    out.add_argument('--setpoint', type=finite_float, nargs=2, default=two_link.SETPOINT,
                      help='x_d [m] of the families with a fixed one (default: %(default)s)')
     out.add_argument('--friction', choices=('on', 'off'), default='on',
                      help='plants drawn with friction, or friction-free (default: %(default)s)')
-    out.add_argument('--candidates', default=None, metavar='SUMMARY.json',
+    out.add_argument('--candidates', type=existing_file, default=None, metavar='SUMMARY.json',
                      help="an earlier verdict run's summary.json: its tuned gains are tried "
                      'first in each search')
     return out

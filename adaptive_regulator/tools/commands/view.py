@@ -24,7 +24,6 @@ give the task frame, the camera's rotation and the estimates' boxes.  Exit
 status: 0; 2 for a bad input (a parameter file, a port that is taken).
 """
 
-import argparse
 import os
 import sys
 
@@ -33,6 +32,7 @@ from rclpy.utilities import remove_ros_args
 from ..lib.live_view import PORT, ViewNode
 from ..lib.scenario import find_config, load_scenario, load_sections
 from ...core.errors import ConfigError
+from ...nodes.arguments import Parser, port_or_any
 from ...nodes.spin import spin_node
 from ...params.schema import CONTROLLER_NODE, CONTROLLER_PARAMS, PLANT_NODE, PLANT_PARAMS, resolve
 
@@ -41,8 +41,8 @@ NICE = 10           # the view's niceness, meant to let the loop go first (docs/
 
 def make_parser():
     """Return the command's argument parser: the options before --ros-args."""
-    out = argparse.ArgumentParser(prog='view', description=__doc__.split('\n\n')[0].strip())
-    out.add_argument('--port', type=int, default=PORT,
+    out = Parser(prog='view', description=__doc__.split('\n\n')[0].strip())
+    out.add_argument('--port', type=port_or_any, default=PORT,
                      help=f'WebSocket port (default: {PORT}; 0: any free one)')
     out.add_argument('--host', default='127.0.0.1',
                      help='address to serve on (default: 127.0.0.1; 0.0.0.0 for the app '

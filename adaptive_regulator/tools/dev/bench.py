@@ -37,7 +37,6 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
    the iiwa's in the serial URDF engine, beside a bare PyBullet loop (bench_urdf.py).
 """
 
-import argparse
 from contextlib import contextmanager
 import json
 import os
@@ -68,6 +67,7 @@ from ...batch.simulate import simulate
 from ...batch.workers import pool
 from ...core.regulator import DixonRegulator
 from ...nodes import topics
+from ...nodes.arguments import domain_id, Parser, positive_float
 from ...nodes.regulator_node import RegulatorNode
 
 PARAMS = find_config('config/paper_two_link.yaml')
@@ -442,13 +442,13 @@ def table(result):
 def main(argv=None):
     """Run the benchmarks; return the exit code."""
     argv = sys.argv[1:] if argv is None else argv
-    parser = argparse.ArgumentParser(prog='bench',
-                                     description=__doc__.split('\n\n')[0].strip())
-    parser.add_argument('--seconds', type=float, default=SECONDS,
+    parser = Parser(prog='bench',
+                    description=__doc__.split('\n\n')[0].strip())
+    parser.add_argument('--seconds', type=positive_float, default=SECONDS,
                         help='length of each latency and lockstep run [s]; the in-process '
                         'stages scale with it (%(default)s: 20 000 timed updates, 5 s per '
                         'reference run, 20 000 Monte-Carlo plants)')
-    parser.add_argument('--domain-id', type=int,
+    parser.add_argument('--domain-id', type=domain_id,
                         help='ROS_DOMAIN_ID to use (default: one that no other demo, bench '
                         'or test run here has claimed)')
     parser.add_argument('--controller', default=CONTROLLER[0], metavar='MODULE',

@@ -28,7 +28,6 @@ commands within the bound, finite values, the watchdog, missed periods per
 second from /diagnostics, and whether it settles.
 """
 
-import argparse
 import json
 import os
 import pathlib
@@ -48,6 +47,7 @@ from ..lib.run_figures import summarize
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario
 from ...nodes import topics
+from ...nodes.arguments import Parser, positive_float
 
 CONFIG = 'config/paper_two_link.yaml'
 TICKS = os.sysconf('SC_CLK_TCK')
@@ -226,15 +226,15 @@ def load_run(rate, seconds):
 
 def main(argv=None):
     """Command-line entry point; prints one JSON object per run, returns the exit code."""
-    parser = argparse.ArgumentParser(prog='soak', description=__doc__.split('\n\n')[0].strip())
-    parser.add_argument('--realtime-seconds', type=float, default=600.0,
+    parser = Parser(prog='soak', description=__doc__.split('\n\n')[0].strip())
+    parser.add_argument('--realtime-seconds', type=positive_float, default=600.0,
                         help='simulated (= wall) time of the 1 kHz real-time soak [s]')
-    parser.add_argument('--lockstep-seconds', type=float, default=300.0,
+    parser.add_argument('--lockstep-seconds', type=positive_float, default=300.0,
                         help='simulated time of the lockstep soak [s]')
     parser.add_argument('--load', action='store_true',
                         help='run the real-time loop under CPU load instead of the soak')
-    parser.add_argument('--load-seconds', type=float, default=40.0)
-    parser.add_argument('--rates', type=float, nargs='+', default=[1000.0, 500.0, 250.0])
+    parser.add_argument('--load-seconds', type=positive_float, default=40.0)
+    parser.add_argument('--rates', type=positive_float, nargs='+', default=[1000.0, 500.0, 250.0])
     args = parser.parse_args(argv)
     print(f'load average at the start: {os.getloadavg()}', flush=True)
     if args.load:

@@ -31,7 +31,7 @@ import numpy as np
 from ...core.bounds import bound_breakdown
 from ...core.errors import ConfigError
 from ...core.plant import JointFriction
-from ...core.urdf_model import UrdfArm
+from ...core.urdf_model import check_task_space, read_urdf, UrdfArm
 
 PHI_J_BOX = (0.75, 1.25)        # the phi_J box, times the URDF's lengths
 PHI_J_START = 1.2               # estimates start 20 % long
@@ -135,14 +135,9 @@ def smallest_inertias(arm, poses):
 
 def read_robot(path):
     """Return yourdfpy's robot of the URDF at ``path``; ConfigError('urdf') if it cannot."""
-    import yourdfpy     # here: it pulls in trimesh and scipy
     if not os.path.isfile(path):
         raise ConfigError('urdf', f"no file '{path}'")
-    try:
-        return yourdfpy.URDF.load(path, load_meshes=False, build_scene_graph=False,
-                                  load_collision_meshes=False).robot
-    except Exception as err:       # yourdfpy raises what its XML parser raises
-        raise ConfigError('urdf', f"cannot read '{path}': {err}") from None
+    return read_urdf(path, 'urdf')
 
 
 def plant_arm(model, q0, dt, base_parameter='base_link'):
@@ -224,8 +219,30 @@ class ArmSetup:
 
     def dynamic_share(self, config):
         """Return the largest share of a limit that the dynamic part of the bound takes."""
+        return float(np.max(self._dynamic_shares(config)))
+
+    def _dynamic_shares(self, config):
         free = bound_breakdown(config, kp=np.ones(3), kv=np.zeros(self.model.n))
-        return float(np.max(free.dynamic / free.limits))
+        return free.dynamic / free.limits
+
+    def mass_box_breach(self, config):
+        """
+        Return what breaks the mass-box rule of docs/new_arm.md in ``config``, or ''.
+
+        The rule: gravity and friction take at most DYNAMIC_SHARE of every limit, so
+        that the task spring keeps a useful kp.  Read at the narrowest box, the last.
+        """
+        shares = self._dynamic_shares(config)
+        worst = int(np.argmax(shares))
+        if shares[worst] <= DYNAMIC_SHARE:
+            return ''
+        return (f'at the narrowest link-mass box, 1 +- {MASS_WIDTHS[-1]:g}, gravity and '
+                f'friction take {100 * shares[worst]:.0f} % of the effort limit of joint '
+                f"'{self.model.joint_names[worst]}' ({self.model.effort_limits[worst]:g} N m), "
+                f'more than the {100 * DYNAMIC_SHARE:.0f} % that leaves the task spring a '
+                "useful kp: raise that joint's <limit effort> if the drive allows it, reduce "
+                'the payload (the masses at and below the tip), or narrow '
+                'mass_scale_lower/upper by hand')
 
     def gains(self, config):
         """
@@ -271,8 +288,9 @@ def passive_run(arm, dt, seconds=PASSIVE_SECONDS):
 
 def load_model(urdf_path, base_link, tip_link, tool, gravity, friction):
     """Return the controller's UrdfArm (all uncertain lengths) for these choices."""
-    return UrdfArm(urdf_path=urdf_path, base_link=base_link, tip_link=tip_link,
-                   tool_offset=tool, gravity=gravity, friction=friction)
+    return check_task_space(UrdfArm(urdf_path=urdf_path, base_link=base_link,
+                                    tip_link=tip_link, tool_offset=tool, gravity=gravity,
+                                    friction=friction), '--tip')
 
 
 def _list(values):

@@ -24,7 +24,6 @@ which a poor trial is pruned; the objective is the smallest settled fraction
 over the draws, then the p95 settle time.
 """
 
-import argparse
 from dataclasses import dataclass, replace
 import sys
 import time
@@ -41,6 +40,7 @@ from ...batch.workers import split
 from ...core.bounds import bound_breakdown
 from ...core.errors import ConfigError
 from ...core.regulator import Estimates
+from ...nodes.arguments import non_negative_int, Parser, positive_float, positive_int
 
 # Log-scale search ranges (docs/tuning.md).  A Gamma at its lower end is adaptation off:
 # over T = 20 s it moves an estimate by far less than its box.
@@ -345,21 +345,21 @@ def budget_parser(prog, description, plants, duration, trials,
     Return the parser of the options `tune` and `verdict` share.
 
     The YAML files, the budget (search and held-out plants, T, trials, seed) and where
-    the plants run; ``check_budget`` rejects a budget below 1.
+    the plants run; the types refuse a count below 1, ``check_budget`` a T <= HOLD.
     """
-    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser = Parser(prog=prog, description=description)
     parser.add_argument('params', nargs='+', help='parameter YAML (regulator: and sim:)')
-    parser.add_argument('--plants', type=int, default=plants, help=plants_help)
-    parser.add_argument('--holdout', type=int, default=1000,
+    parser.add_argument('--plants', type=positive_int, default=plants, help=plants_help)
+    parser.add_argument('--holdout', type=positive_int, default=1000,
                         help='plants of the held-out draw (per friction case)')
-    parser.add_argument('--duration', type=float, default=duration, help='T [s]')
-    parser.add_argument('--trials', type=int, default=trials, help=trials_help)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--timeout', type=float, default=None, metavar='SECONDS',
+    parser.add_argument('--duration', type=positive_float, default=duration, help='T [s]')
+    parser.add_argument('--trials', type=positive_int, default=trials, help=trials_help)
+    parser.add_argument('--seed', type=non_negative_int, default=0)
+    parser.add_argument('--timeout', type=positive_float, default=None, metavar='SECONDS',
                         help='end the search (per variant) after the trial running at '
                         'SECONDS of wall time, even before --trials; the trial count then '
                         'depends on the machine, so the same seed may give another result')
-    parser.add_argument('--workers', type=int, default=None,
+    parser.add_argument('--workers', type=positive_int, default=None,
                         help='local worker processes (default: one per core)')
     parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
                         help='run the plants on this Dask cluster instead of local workers')
@@ -367,10 +367,7 @@ def budget_parser(prog, description, plants, duration, trials,
 
 
 def check_budget(parser, args):
-    """Exit with the parser's usage error for a budget below 1 (None: unset) or T <= HOLD."""
-    budget = [v for v in (args.plants, args.holdout, args.trials) if v is not None]
-    if min(budget) < 1 or args.duration <= HOLD \
-            or (args.workers is not None and args.workers < 1) \
-            or (args.timeout is not None and not args.timeout > 0):
-        parser.error('--plants, --holdout, --trials, --workers must be >= 1, --duration > 1 s '
-                     'and --timeout > 0')
+    """Exit with the parser's one-line usage error for T <= HOLD (nothing settles in it)."""
+    if args.duration <= HOLD:
+        parser.error(f'argument --duration: expected more than the {HOLD:g} s a run must '
+                     f'hold to settle, got {args.duration:g}')
