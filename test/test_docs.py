@@ -22,6 +22,7 @@ The docs agree with the tree and with the commands.
   come from its own `--help`. A command line is a line of a code block, or an inline
   code span, that starts with the command's name (optionally `.venv/bin/`); what
   follows `--ros-args` is ROS's and is not checked.
+- docs/commands.md shows every flag of every command, and only those.
 - Every `python -m MODULE` on a page names a module of the tree.
 """
 
@@ -37,11 +38,10 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAGES = sorted([ROOT / 'README.md', ROOT / 'CHANGELOG.md', *(ROOT / 'docs').rglob('*.md')])
 DIST = 'adaptive_regulator'
-# Node executables: their arguments are ROS's, from --ros-args on. The controller and the
-# plant take no option of their own (running them for --help would start a node).
-NODES_WITHOUT_OPTIONS = ('controller', 'sim')
-# The recorder strips argv[0] as ROS executables do, so its --help needs a program name.
-ROS_ARGV = ('record',)
+COMMANDS_PAGE = ROOT / 'docs' / 'commands.md'
+# The node executables read argv with its program name, as ROS executables do, so their
+# --help needs one.
+ROS_ARGV = ('record', 'controller', 'sim')
 # Options of other programs that the pages name on their own, in inline code.
 OTHER_PROGRAMS = {'--params-file': 'ROS', '--nthreads': 'dask worker', '--native': 'py-spy',
                   '--durations': 'pytest', '--clock': 'ros2 bag play'}
@@ -105,8 +105,8 @@ def link_errors(page, root=ROOT):
     return errors
 
 
-def command_lines(text, names):
-    """Return (command, words) for each command line of a page: code blocks, inline code."""
+def code_lines(text):
+    """Return a page's code-block lines (continuations joined) and its inline code spans."""
     prose, code = split_page(text)
     joined, pending = [], ''
     for line in code:
@@ -115,9 +115,23 @@ def command_lines(text, names):
             continue
         joined.append(pending + line)
         pending = ''
-    candidates = joined + [m.group(2) for line in prose for m in INLINE.finditer(line)]
+    return joined + [m.group(2) for line in prose for m in INLINE.finditer(line)]
+
+
+def shown_flags(text, names):
+    """Return each command's flags on the page's lines that start with its name, whole lines."""
+    shown = {name: set() for name in names}
+    for candidate in code_lines(text):
+        words = candidate.strip().removeprefix('$ ').split()
+        if words and words[0].removeprefix('.venv/bin/') in names:
+            shown[words[0].removeprefix('.venv/bin/')] |= set(FLAG.findall(candidate))
+    return shown
+
+
+def command_lines(text, names):
+    """Return (command, words) for each command line of a page: code blocks, inline code."""
     found = []
-    for candidate in candidates:
+    for candidate in code_lines(text):
         for part in re.split(r'&&|\|\||;|\|', candidate.split(' #')[0]):
             words = part.strip().removeprefix('$ ').split()
             if not words:
@@ -166,9 +180,18 @@ def command_flags():
     scripts = {ep.name: ep for ep in importlib.metadata.entry_points(group='console_scripts')
                if ep.dist is not None and ep.dist.name.replace('-', '_') == DIST}
     assert scripts, 'the package is not installed (make setup)'
-    return {name: ({'--ros-args'} if name in NODES_WITHOUT_OPTIONS
-                   else help_flags(name, ep.load()) | {'--ros-args'})
-            for name, ep in scripts.items()}
+    return {name: help_flags(name, ep.load()) | {'--ros-args'} for name, ep in scripts.items()}
+
+
+def commands_page_errors(text, flags):
+    """Return the flags of a parser that the page lacks, and the page's flags no parser has."""
+    shown = shown_flags(text, flags)
+    errors = []
+    for name in sorted(flags):
+        errors += [f'{name} {f}: not on the page' for f in sorted(
+            flags[name] - shown[name] - {'--help', '--ros-args'} - set(OTHER_PROGRAMS))]
+        errors += [f'{name} {f}: no such flag' for f in sorted(shown[name] - flags[name])]
+    return errors
 
 
 def placeholder(module):
@@ -221,6 +244,18 @@ def test_a_flag_that_does_not_exist_fails(tmp_path):
         'any --no-friction', 'tune --no-friction', 'sim --gui', 'verdict --bogus']
     assert [e.split(': ', 1)[1] for e in link_errors(page, tmp_path)] == [
         '#section-three: no such heading', 'missing.md: no such file']
+
+
+def test_the_commands_page_shows_every_flag_of_every_command():
+    assert commands_page_errors(COMMANDS_PAGE.read_text(), command_flags()) == []
+
+
+def test_a_flag_missing_from_the_commands_page_fails():
+    flags = {'demo': {'--duration', '--rate', '--help', '--ros-args'}, 'bound': {'--help'}}
+    page = ('```bash\ndemo [--duration S] \\\n    [--bogus | --duration S]\n```\n\n'
+            'Then `bound X.yaml`.\n')
+    assert commands_page_errors(page, flags) == ['demo --rate: not on the page',
+                                                 'demo --bogus: no such flag']
 
 
 def test_slug_follows_github():
