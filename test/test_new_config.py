@@ -114,6 +114,50 @@ def test_a_urdf_the_model_cannot_hold_is_one_line_and_no_file(case, tmp_path, ca
     assert not (tmp_path / 'arm.yaml').exists()
 
 
+def weak_urdf(j2_effort):
+    """Return the five-joint arm with joint j2's effort limit set to ``j2_effort`` N m."""
+    head, j2 = five_joint_urdf().split('<joint name="j2"')
+    return f'{head}<joint name="j2"' + j2.replace('effort="120"', f'effort="{j2_effort}"', 1)
+
+
+def test_limits_the_mass_box_rule_cannot_meet_are_refused_unless_forced(tmp_path, capsys):
+    """At 40 N m gravity takes 87 % of j2's limit even at the 1 +- 0.05 box (70 % allowed)."""
+    urdf, output = tmp_path / 'weak.urdf', tmp_path / 'weak.yaml'
+    urdf.write_text(weak_urdf(40))
+    argv = [str(urdf), '--tip', 'flange', '--output', str(output)]
+    assert new_config.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    message = ('at the narrowest link-mass box, 1 +- 0.05, gravity and friction take 87 % of '
+               "the effort limit of joint 'j2' (40 N m), more than the 70 %")
+    assert len(err) == 1 and err[0].startswith(f'error: effort_limits: {message}'), err
+    assert 'raise that joint' in err[0] and err[0].endswith('--force writes the file anyway')
+    assert not output.exists()
+    assert new_config.main([*argv, '--force']) == 0
+    assert f'warning: {message}' in capsys.readouterr().err
+    values = yaml.safe_load(output.read_text())['regulator']['ros__parameters']
+    assert (values['mass_scale_lower'], values['mass_scale_upper']) == (0.95, 1.05)
+    config = load_scenario(str(output)).config
+    assert np.all(torque_bound_per_joint(config) <= config.effort_limits)
+
+
+@pytest.mark.parametrize('text, tip, message', [
+    (five_joint_urdf()[:700], 'flange', "urdf: '{urdf}' is not well-formed XML: "),
+    (five_joint_urdf(), 'l2', "--tip: 2 movable joint(s) (j1, j2) from 'base' to 'l2', "
+     'fewer than the 3 axes of the task space'),
+    (weak_urdf(25), 'flange', 'effort_limits: at the narrowest link-mass box, 1 +- 0.05, '
+     'gravity and friction take 139 %'),
+])
+def test_a_urdf_the_task_cannot_use_is_one_line_and_no_file(text, tip, message, tmp_path,
+                                                           capsys):
+    urdf, output = tmp_path / 'arm.urdf', tmp_path / 'arm.yaml'
+    urdf.write_text(text)
+    assert new_config.main([str(urdf), '--tip', tip, '--output', str(output)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('error: ' + message.format(urdf=urdf)), err
+    assert '--force' not in err[0]      # none of these would be written with it
+    assert not output.exists()
+
+
 def test_an_existing_file_is_kept_without_force(written, capsys):
     before = written[1].read_text()
     assert new_config.main([str(written[0]), '--tip', 'flange', '--output',

@@ -15,12 +15,14 @@
 """UrdfArm against finite differences, PyBullet and PlanarArm; its bounds; bad input."""
 
 import contextlib
+import re
 
 from adaptive_regulator.core.bounds import torque_bound_per_joint
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.models import PlanarArm
 from adaptive_regulator.core.regulator import RegulatorConfig, step
-from adaptive_regulator.core.urdf_model import UrdfArm
+from adaptive_regulator.core.urdf_model import check_task_space, UrdfArm
+from adaptive_regulator.tools.lib.scenario import load_regulator
 from conftest import five_joint_urdf
 import numpy as np
 import pybullet
@@ -463,6 +465,34 @@ def test_prismatic_joint_is_rejected(tmp_path):
     with pytest.raises(ConfigError, match="joint 'slider' is prismatic"):
         UrdfArm(urdf_path=str(path), base_link='a', tip_link='c')
     assert UrdfArm(urdf_path=str(path), base_link='a', tip_link='b').n == 1
+
+
+@pytest.mark.parametrize('text, line', [
+    (PRISMATIC.replace('</joint>', '</jiont>', 1), 4),     # a typo in a closing tag
+    (PRISMATIC[:200], 4),                                   # a truncated copy
+])
+def test_an_xml_syntax_error_is_named_with_its_line(text, line, tmp_path):
+    """yourdfpy's parser would recover and read the file up to the error: not this."""
+    path = tmp_path / 'broken.urdf'
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=f"urdf_path: '{re.escape(str(path))}' is not "
+                       f'well-formed XML: .* at line {line}, column'):
+        UrdfArm(urdf_path=str(path), base_link='a', tip_link='b')
+
+
+def test_a_chain_shorter_than_the_task_space_is_refused(tmp_path):
+    """The config route refuses fewer joints than x has axes; the model alone holds them."""
+    path = tmp_path / 'slide.urdf'
+    path.write_text(PRISMATIC)
+    arm = UrdfArm(urdf_path=str(path), base_link='a', tip_link='b')
+    with pytest.raises(ConfigError, match=r"tip_link: 1 movable joint\(s\) \(hinge\) from 'a' "
+                       "to 'b', fewer than the 3 axes of the task space"):
+        check_task_space(arm)
+    assert check_task_space(iiwa()).n == 7
+    override = tmp_path / 'short.yaml'
+    override.write_text('regulator:\n  ros__parameters:\n    tip_link: lbr_iiwa_link_2\n')
+    with pytest.raises(ConfigError, match=r'tip_link: 2 movable joint\(s\)'):
+        load_regulator('config/kuka_iiwa.yaml', str(override))
 
 
 def test_runs_in_the_regulator():

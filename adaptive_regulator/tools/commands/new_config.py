@@ -131,8 +131,10 @@ def write(args, setup, chain, base, fs_upper, output):
             if setup.dynamic_share(config) <= arm_setup.DYNAMIC_SHARE:
                 break
         breach = setup.mass_box_breach(config)
-        if breach and not args.force:
-            raise ConfigError('effort_limits', f'{breach}; --force writes the file anyway')
+        if breach and not args.force:       # above 100 %, gains() refuses even with --force
+            raise ConfigError('effort_limits', breach + ('; --force writes the file anyway'
+                                                         if setup.dynamic_share(config) < 1
+                                                         else ''))
         setup.gains(config)
         config = render()
         check_effort_limits(config)
