@@ -148,7 +148,7 @@ def test_limits_the_mass_box_rule_cannot_meet_are_refused_unless_forced(tmp_path
      'gravity and friction take 139 %'),
 ])
 def test_a_urdf_the_task_cannot_use_is_one_line_and_no_file(text, tip, message, tmp_path,
-                                                           capsys):
+                                                            capsys):
     urdf, output = tmp_path / 'arm.urdf', tmp_path / 'arm.yaml'
     urdf.write_text(text)
     assert new_config.main([str(urdf), '--tip', tip, '--output', str(output)]) == 2

@@ -472,7 +472,7 @@ def test_prismatic_joint_is_rejected(tmp_path):
     (PRISMATIC[:200], 4),                                   # a truncated copy
 ])
 def test_an_xml_syntax_error_is_named_with_its_line(text, line, tmp_path):
-    """yourdfpy's parser would recover and read the file up to the error: not this."""
+    """The error, not what yourdfpy's parser reads up to it when it recovers."""
     path = tmp_path / 'broken.urdf'
     path.write_text(text)
     with pytest.raises(ConfigError, match=f"urdf_path: '{re.escape(str(path))}' is not "
