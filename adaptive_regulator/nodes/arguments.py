@@ -89,20 +89,6 @@ def domain_id(text: str) -> int:
     return _number(int, text, lambda v: low <= v <= high, f'a ROS_DOMAIN_ID in {low}-{high}')
 
 
-def existing_file(text: str) -> str:
-    """Return the path of a file that exists."""
-    if not os.path.isfile(text):
-        raise argparse.ArgumentTypeError(f"no file '{text}'")
-    return text
-
-
-def existing_folder(text: str) -> str:
-    """Return the path of a folder that exists."""
-    if not os.path.isdir(text):
-        raise argparse.ArgumentTypeError(f"no folder '{text}'")
-    return text
-
-
 def output_path(text: str) -> str:
     """Return the path of a file to write, in a folder that exists."""
     if not os.path.isdir(os.path.dirname(os.path.abspath(text))):

@@ -57,7 +57,7 @@ from ...batch.workers import pool
 from ...core.bounds import bound_breakdown
 from ...core.errors import ConfigError
 from ...core.regulator import Box, Estimates
-from ...nodes.arguments import existing_file, finite_float
+from ...nodes.arguments import finite_float
 
 ALPHA = 0.05            # the level at which a paired difference is called significant
 
@@ -372,7 +372,7 @@ def parser():
                      help='x_d [m] of the families with a fixed one (default: %(default)s)')
     out.add_argument('--friction', choices=('on', 'off'), default='on',
                      help='plants drawn with friction, or friction-free (default: %(default)s)')
-    out.add_argument('--candidates', type=existing_file, default=None, metavar='SUMMARY.json',
+    out.add_argument('--candidates', default=None, metavar='SUMMARY.json',
                      help="an earlier verdict run's summary.json: its tuned gains are tried "
                      'first in each search')
     return out
