@@ -31,7 +31,7 @@ import sys
 import time
 
 from adaptive_regulator.core.errors import ConfigError
-from adaptive_regulator.core.urdf_model import rpy_matrix
+from adaptive_regulator.core.urdf_model import check_xml, rpy_matrix
 from adaptive_regulator.nodes import markers, topics
 from adaptive_regulator.nodes.arguments import node_arguments
 from adaptive_regulator.nodes.parameters import declare_table
@@ -75,6 +75,8 @@ def load_arm(values, plant, q0, qdot0, dt):
                                q0, qdot0, dt, values['gui'])
         arm = PyBulletArm.planar(plant, values['joints'], q0, qdot0, dt, values['gui'])
     except pybullet.error as err:
+        if values['urdf_path']:     # PyBullet says no more than 'Cannot load URDF file.'
+            check_xml(urdf_file(values['urdf_path']))
         raise ConfigError('urdf_path', f"cannot load '{values['urdf_path']}': {err}") from err
     arm.effort_limits = np.asarray(values['effort_limits'], dtype=float)
     return arm

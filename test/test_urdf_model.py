@@ -30,6 +30,7 @@ import pybullet_data
 import pytest
 from sim_bridge.arm_urdf import planar_arm_urdf
 from sim_bridge.pybullet_arm import massless_links
+from sim_bridge.sim_node import load_arm
 
 IIWA = pybullet_data.getDataPath() + '/kuka_iiwa/model.urdf'
 PANDA = pybullet_data.getDataPath() + '/franka_panda/panda.urdf'
@@ -478,6 +479,16 @@ def test_an_xml_syntax_error_is_named_with_its_line(text, line, tmp_path):
     with pytest.raises(ConfigError, match=f"urdf_path: '{re.escape(str(path))}' is not "
                        f'well-formed XML: .* at line {line}, column'):
         UrdfArm(urdf_path=str(path), base_link='a', tip_link='b')
+
+
+def test_the_plant_names_the_xml_syntax_error_too(tmp_path):
+    """The line is named, where PyBullet itself says only 'Cannot load URDF file.'."""
+    path = tmp_path / 'broken.urdf'
+    path.write_text(PRISMATIC[:200])
+    values = {'urdf_path': str(path), 'tip_link': 'b', 'tool_offset': [0.0] * 3,
+              'gravity': 9.81, 'gui': False}
+    with pytest.raises(ConfigError, match='urdf_path: .* is not well-formed XML: .* at line 4'):
+        load_arm(values, None, [0.0], [0.0], 0.001)
 
 
 def test_a_chain_shorter_than_the_task_space_is_refused(tmp_path):

@@ -67,17 +67,8 @@ def _independent_columns(a, tol):
     return chosen
 
 
-def read_urdf(path, parameter='urdf_path'):
-    """
-    Return yourdfpy's robot of the URDF file at ``path``; ConfigError naming ``parameter``.
-
-    The XML is parsed strictly first: yourdfpy's parser recovers from a syntax error
-    and returns what it read up to it, whose fault then shows as a missing link or
-    joint instead of the file's own.
-    """
-    # Imported here: yourdfpy pulls in trimesh and scipy, most of a node's start-up
-    # time, which the built-in arm does not need (docs/testing.md).
-    import yourdfpy
+def check_xml(path, parameter='urdf_path'):
+    """Raise ConfigError naming ``parameter`` if the file at ``path`` is not well-formed XML."""
     try:
         ElementTree.parse(path)
     except ElementTree.ParseError as err:
@@ -87,6 +78,20 @@ def read_urdf(path, parameter='urdf_path'):
                           f'column {column}; fix the file (truncated? an unclosed tag?)') from None
     except OSError as err:
         raise ConfigError(parameter, f"cannot read '{path}': {err.strerror}") from None
+
+
+def read_urdf(path, parameter='urdf_path'):
+    """
+    Return yourdfpy's robot of the URDF file at ``path``; ConfigError naming ``parameter``.
+
+    The XML is checked strictly first: yourdfpy's parser recovers from a syntax error
+    and returns what it read up to it, whose fault then shows as a missing link or
+    joint instead of the file's own.
+    """
+    # Imported here: yourdfpy pulls in trimesh and scipy, most of a node's start-up
+    # time, which the built-in arm does not need (docs/testing.md).
+    import yourdfpy
+    check_xml(path, parameter)
     try:
         return yourdfpy.URDF.load(path, load_meshes=False, build_scene_graph=False,
                                   load_collision_meshes=False).robot
