@@ -64,7 +64,7 @@ def parser():
                    help='g along -z of the base [m/s^2]')
     p.add_argument('--time-step', type=positive_float, default=0.001, help="the plant's step [s]")
     p.add_argument('--seed', type=non_negative_int, default=0, help='seed of the poses tried')
-    p.add_argument('--output', type=output_path, default='',
+    p.add_argument('--output', type=output_path, default=None,
                    help="the file to write (default: the URDF's name with .yaml)")
     p.add_argument('--force', action='store_true', help='write the file even if --output '
                    'exists (it is overwritten) or no link-mass box keeps the rule of '
