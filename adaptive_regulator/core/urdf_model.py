@@ -67,7 +67,7 @@ def _independent_columns(a, tol):
     return chosen
 
 
-def check_xml(path, parameter='urdf_path'):
+def check_xml(path: str, parameter: str = 'urdf_path') -> None:
     """Raise ConfigError naming ``parameter`` if the file at ``path`` is not well-formed XML."""
     try:
         ElementTree.parse(path)
@@ -80,7 +80,7 @@ def check_xml(path, parameter='urdf_path'):
         raise ConfigError(parameter, f"cannot read '{path}': {err.strerror}") from None
 
 
-def read_urdf(path, parameter='urdf_path'):
+def read_urdf(path: str, parameter: str = 'urdf_path'):
     """
     Return yourdfpy's robot of the URDF file at ``path``; ConfigError naming ``parameter``.
 
@@ -99,7 +99,7 @@ def read_urdf(path, parameter='urdf_path'):
         raise ConfigError(parameter, f"cannot read '{path}': {err}") from None
 
 
-def check_task_space(arm, parameter='tip_link'):
+def check_task_space(arm: 'UrdfArm', parameter: str = 'tip_link') -> 'UrdfArm':
     """
     Return ``arm``; ConfigError naming ``parameter`` if its chain has fewer joints than x has axes.
 

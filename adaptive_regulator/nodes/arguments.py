@@ -103,7 +103,7 @@ def new_path(text: str) -> str:
     return text
 
 
-def node_arguments(prog: str, description: str, argv: list):
+def node_arguments(prog: str, description: str, argv: list) -> int | None:
     """
     Check a node executable's own arguments, those before --ros-args (it takes none).
 

@@ -225,7 +225,7 @@ class ArmSetup:
         free = bound_breakdown(config, kp=np.ones(3), kv=np.zeros(self.model.n))
         return free.dynamic / free.limits
 
-    def mass_box_breach(self, config):
+    def mass_box_breach(self, config) -> str:
         """
         Return what breaks the mass-box rule of docs/new_arm.md in ``config``, or ''.
 
