@@ -31,8 +31,9 @@ import sys
 import time
 
 from adaptive_regulator.core.errors import ConfigError
-from adaptive_regulator.core.urdf_model import rpy_matrix
+from adaptive_regulator.core.urdf_model import check_xml, rpy_matrix
 from adaptive_regulator.nodes import markers, topics
+from adaptive_regulator.nodes.arguments import node_arguments
 from adaptive_regulator.nodes.parameters import declare_table
 from adaptive_regulator.nodes.spin import spin_node
 from adaptive_regulator.params.build import plant_from_params, schedule_from_params, urdf_file
@@ -74,6 +75,8 @@ def load_arm(values, plant, q0, qdot0, dt):
                                q0, qdot0, dt, values['gui'])
         arm = PyBulletArm.planar(plant, values['joints'], q0, qdot0, dt, values['gui'])
     except pybullet.error as err:
+        if values['urdf_path']:     # PyBullet says no more than 'Cannot load URDF file.'
+            check_xml(urdf_file(values['urdf_path']))
         raise ConfigError('urdf_path', f"cannot load '{values['urdf_path']}': {err}") from err
     arm.effort_limits = np.asarray(values['effort_limits'], dtype=float)
     return arm
@@ -352,6 +355,10 @@ class SimNode(Node):
 
 def main(args=None):
     """Run the plant until its duration is reached or it is signalled; return the exit code."""
+    code = node_arguments('sim', __doc__.split('\n\n')[0].strip(),
+                          sys.argv if args is None else args)
+    if code is not None:
+        return code
     return spin_node(SimNode, PLANT_NODE, args)
 
 
