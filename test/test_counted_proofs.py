@@ -20,7 +20,8 @@ stage or demo that waits out `lockstep_timeout`, a real-time peer that answers
 every state one period late, a controller kill that blocks the plant's publish
 or keeps the restarted controller from controlling.  The counts default to the
 ones docs/nodes.md quotes; set them through the environment (LOCKSTEP_STAGES,
-REALTIME_RUNS, DEMO_RUNS, REALTIME_DEMO_RUNS, ARM_DEMO_RUNS, KILLS).  Every run prints one line (pytest -s).
+REALTIME_RUNS, DEMO_RUNS, REALTIME_DEMO_RUNS, ARM_DEMO_RUNS, KILLS).  Every run prints
+one line (pytest -s).
 """
 
 import json
