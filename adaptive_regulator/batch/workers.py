@@ -21,14 +21,18 @@ picklable pieces over either (docs/tuning.md, "Scale-out").
 
 import concurrent.futures
 import contextlib
+import ctypes
 import multiprocessing
 import os
+import signal
 
 import numpy as np
 
 from ..core.errors import ConfigError
 
 CONNECT_TIMEOUT = 10.0     # [s] to reach a Dask scheduler
+PR_SET_PDEATHSIG = 1       # prctl(2)
+STOP_GRACE = 2.0           # [s] for a worker to end on SIGTERM before SIGKILL
 
 
 @contextlib.contextmanager
@@ -37,15 +41,22 @@ def pool(scheduler=None, workers=None):
     Yield a concurrent.futures.Executor for the chunk functions.
 
     ``workers`` local processes (default: one per core), or the Dask cluster whose
-    scheduler listens at ``scheduler`` ('tcp://HOST:PORT').
+    scheduler listens at ``scheduler`` ('tcp://HOST:PORT').  A block left by an
+    exception (a signal, tools/lib/signals.py) ends the local workers at once,
+    without waiting for their pieces.
     """
     if scheduler is None:
         count = workers or os.cpu_count() or 1
         # spawn, not fork: a fork of a process whose numba threads (GNU OpenMP) have run
         # is terminated by libgomp.
-        with concurrent.futures.ProcessPoolExecutor(
-                count, mp_context=multiprocessing.get_context('spawn')) as ex:
+        ex = concurrent.futures.ProcessPoolExecutor(
+            count, mp_context=multiprocessing.get_context('spawn'), initializer=_worker_start)
+        try:
             yield ex
+        except BaseException:
+            _end(ex)
+            raise
+        ex.shutdown()
         return
     try:
         from distributed import Client
@@ -56,6 +67,31 @@ def pool(scheduler=None, workers=None):
                           '`dask worker ADDRESS --nthreads 1` (docs/tuning.md)') from None
     with client:
         yield client.get_executor()
+
+
+def _worker_start():
+    """
+    In each worker: end with the parent, even a killed one; leave SIGINT to the parent.
+
+    A terminal's Ctrl-C reaches the whole process group; the parent ends the workers.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != multiprocessing.parent_process().pid:     # it died before the prctl
+        os._exit(1)
+
+
+def _end(ex):
+    """Cancel what waits, SIGTERM the workers, SIGKILL those still there after STOP_GRACE."""
+    procs = multiprocessing.active_children()
+    ex.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        proc.join(STOP_GRACE)
+        if proc.exitcode is None:
+            proc.kill()
+            proc.join()
 
 
 def worker_slices(count, largest):

@@ -15,8 +15,10 @@
 """The one way every node here is run: init, build, spin until done or signalled, shut down."""
 
 import os
+import select
 import signal
 import sys
+import threading
 import time
 
 import rclpy
@@ -34,6 +36,10 @@ ACK_TIMEOUT = 5.0   # [s] at most, at exit, for reliable readers to acknowledge 
 PROFILES = os.path.join(os.path.dirname(__file__), 'fastdds_profiles.xml')
 # The same with UDPv4 on 127.0.0.1 as the only transport (docs/nodes.md, "A publish that blocks").
 UDP_PROFILES = os.path.join(os.path.dirname(__file__), 'fastdds_udp_localhost.xml')
+# Set by the commands that start nodes (tools/lib/processes.py): the pid of the run they
+# belong to.  A node under `ros2 run` or a launch file has none and is not watched.
+RUN_PID = 'ADAPTIVE_REGULATOR_RUN_PID'
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)    # each stops a node cleanly
 
 
 def use_profiles():
@@ -56,6 +62,29 @@ def wait_for_acks(node, timeout):
                                       f'acknowledge every sample within {timeout} s')
 
 
+def watch_run():
+    """
+    Send this process SIGTERM once the process named by RUN_PID has ended (none: no watch).
+
+    So a node whose command was killed, even with SIGKILL, stops commanding and closes
+    what it writes, as if stopped by the command (docs/safety.md).  The watch is a
+    thread waiting on a pidfd of that process: it costs no CPU until then.
+    """
+    pid = os.environ.get(RUN_PID)
+    if not pid:
+        return
+    try:
+        fd = os.pidfd_open(int(pid))
+    except (ProcessLookupError, ValueError):    # already gone, or not a pid
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
+
+    def wait():
+        select.select([fd], [], [])
+        os.kill(os.getpid(), signal.SIGTERM)
+    threading.Thread(target=wait, daemon=True, name='run watch').start()
+
+
 def spin_node(factory, name, args=None, drain=0.0):
     """
     Build the node with ``factory()`` and spin it; return the process exit code.
@@ -66,7 +95,8 @@ def spin_node(factory, name, args=None, drain=0.0):
     that rcl cannot read is logged in one line and gives exit code 2.  The exit
     code is otherwise the node's ``exit_code`` attribute (default 0).  The node
     stops when its optional ``finished`` Future is done,
-    or on SIGINT/SIGTERM; it then keeps handling what has already arrived for
+    or on SIGINT/SIGTERM/SIGHUP, or when the run that started it ends
+    (watch_run); it then keeps handling what has already arrived for
     ``drain`` seconds, waits until reliable readers have acknowledged what it
     published (at most ACK_TIMEOUT: a writer that goes first takes the samples
     still to be resent with it), then destroy_node(), then rclpy.try_shutdown().
@@ -78,8 +108,9 @@ def spin_node(factory, name, args=None, drain=0.0):
     # Handlers first: a signal while the node is being built (a plant publishes state 0
     # from its constructor) still ends the process cleanly.
     stop = Future()
-    for signum in (signal.SIGINT, signal.SIGTERM):
+    for signum in SIGNALS:
         signal.signal(signum, lambda *_: stop.done() or stop.set_result(False))
+    watch_run()
     use_profiles()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

@@ -41,10 +41,12 @@ from ..lib.processes import claim_domain
 from ..lib.run_figures import headline, summarize, write_outputs
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario
+from ..lib.signals import stops_cleanly
 from ...core.bounds import check_effort_limits
 from ...core.errors import ConfigError
 
 
+@stops_cleanly
 def main(argv=None):
     """Command-line entry point; returns the process exit code."""
     parser = argparse.ArgumentParser(prog='demo',

@@ -48,6 +48,7 @@ import numpy as np
 
 from ..lib.runs import new_run_dir
 from ..lib.scenario import load_scenario
+from ..lib.signals import stops_cleanly
 from ...batch import families, two_link, urdf_plants
 from ...batch.convergence import settle_times, steps_of
 from ...batch.draws import BatchResult
@@ -157,6 +158,7 @@ def write_plants(path, config, draw, result, settle):
                                                   result.finite] + extra).tolist())
 
 
+@stops_cleanly
 def main(argv=None):
     """Command-line entry point; returns 0, 1 for a failed run, 2 for a bad input."""
     args = parser().parse_args(argv)

@@ -52,6 +52,7 @@ from ..lib.gain_search import (adaptation_kept, budget_parser, check_budget, eva
                                SearchSpec, static, TRIALS, with_gains)
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario, load_sections
+from ..lib.signals import stops_cleanly
 from ...batch import families, two_link, urdf_plants
 from ...batch.simulate import check_engine
 from ...batch.workers import pool
@@ -298,6 +299,7 @@ def run_search(args, task, folder, executor):
     return gains, history
 
 
+@stops_cleanly
 def main(argv=None):
     """Command-line entry point; returns 0, 1 for a failed run, 2 for a bad input."""
     args = parser().parse_args(argv)

@@ -52,6 +52,7 @@ from scipy.stats import binomtest
 from ..lib import gain_search
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario
+from ..lib.signals import stops_cleanly
 from ...batch import convergence, families, two_link
 from ...batch.workers import pool
 from ...core.bounds import bound_breakdown
@@ -394,6 +395,7 @@ def build(args):
     return setup, earlier
 
 
+@stops_cleanly
 def main(argv=None):
     """Command-line entry point; returns 0, or 2 for a bad input."""
     args = parser().parse_args(argv)

@@ -58,9 +58,10 @@ from sim_bridge.sim_node import SimNode
 
 from . import bench_profile
 from .bench_urdf import urdf_rates
-from ..lib.processes import claim_domain, private_env, TRANSPORTS
+from ..lib.processes import claim_domain, claim_fds, private_env, TRANSPORTS
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario
+from ..lib.signals import stops_cleanly
 from ...batch import compiled as compiled_engine, two_link
 from ...batch.convergence import steps_of
 from ...batch.loop import reference_trace
@@ -77,6 +78,7 @@ IDLE = 1e-3         # [s] sleep before each step of the cold core figure: as at 
 SECONDS = 10.0      # [s] default --seconds; the in-process stages scale with --seconds / this
 ECHO = ['adaptive_regulator.tools.dev.bench_echo']
 CONTROLLER = ['adaptive_regulator.nodes.regulator_node']
+STOP_GRACE = 3.0    # [s] for a peer to end on SIGTERM before SIGKILL
 SAMPLE = (np.array([0.5, -0.5]), np.array([0.1, -0.2]), np.array([2.39, 0.86]))  # q, qdot, x
 
 
@@ -142,12 +144,16 @@ def peer_process(peer, env):
     """Run ``python -m *peer`` on the paper scenario for the duration of the block."""
     process = subprocess.Popen([sys.executable, '-m', *peer, '--ros-args', '--params-file',
                                 PARAMS], env=env, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+                               stderr=subprocess.DEVNULL, pass_fds=claim_fds())
     try:
         yield process
     finally:
         process.terminate()
-        process.wait(10)
+        try:
+            process.wait(STOP_GRACE)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
 
 
 def cpu_seconds(pid):
@@ -439,6 +445,7 @@ def table(result):
     return '\n'.join(rows)
 
 
+@stops_cleanly
 def main(argv=None):
     """Run the benchmarks; return the exit code."""
     argv = sys.argv[1:] if argv is None else argv

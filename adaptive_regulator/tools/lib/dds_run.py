@@ -16,8 +16,10 @@
 The loop as processes: recorder, controller and plant started on one domain, then stopped.
 
 Used by `demo`, `soak` and the DDS tests.  Each child runs with this interpreter
-on a private ROS_DOMAIN_ID with localhost-only discovery (processes.py); its
-output is echoed with a prefix and kept for the error of a failed run.
+on a private ROS_DOMAIN_ID with localhost-only discovery (processes.py), holds the
+domain's claim and stops once this process has ended.  Its warnings and errors
+are echoed with a prefix while the loop runs; every line is kept for the error
+of a failed run.
 """
 
 import os
@@ -30,7 +32,7 @@ import time
 
 from rosbags.highlevel import AnyReader
 
-from .processes import private_env
+from .processes import claim_fds, private_env
 from ...nodes import topics
 
 RECORDED = {topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
@@ -52,25 +54,38 @@ VIEW = ['adaptive_regulator.tools.commands.view']
 LAST_LINES = 10          # of a process that exited early, shown in the error
 POLL = 0.05              # [s] between checks that the processes still run
 STOP_GRACE = 0.5         # [s] after a failure: for the loop's processes to stop
-RECORDER_GRACE = 1.0     # [s] after a failure: for the recorder to close its bag
+RECORDER_GRACE = 2.0     # [s] after a failure or a signal: for the recorder to close its bag
+QUIET = ('[DEBUG]', '[INFO]')   # log lines kept, not echoed
+END = 'duration reached'        # the plant's last line of a run: the loop stops after it
 
 
-def _echo(proc, name, lines):
-    """Copy a child's output line by line with a prefix, keeping the lines."""
-    for line in proc.stdout:
-        lines.append(line)
-        print(f'[{name}] {line.rstrip()}', flush=True)
+def _echo(child, ended):
+    """
+    Copy a child's warnings, errors and plain lines with a prefix while the loop runs.
+
+    Every line is kept.  Once the plant has said END (``ended``), what the loop says
+    while it stops (a controller that sees no more joint states) is kept only.
+    """
+    for line in child.proc.stdout:
+        child.lines.append(line)
+        if child.name == 'sim' and END in line:
+            ended.set()
+        if not (ended.is_set() or line.startswith(QUIET)):
+            print(f'[{child.name}] {line.rstrip()}', flush=True)
 
 
 class Child:
     """A process the demo started: its name, Popen and the output lines it printed so far."""
 
-    def __init__(self, name, args, env):
+    def __init__(self, name, args, env, ended):
         self.name, self.lines = name, []
+        # Its own session: a terminal's Ctrl-C reaches the demo alone, which stops the
+        # loop in order (_stop).  The claim's descriptor: the domain stays claimed while
+        # the child lives (processes.claim_fds).
         self.proc = subprocess.Popen([sys.executable, '-m', *args], env=env, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     start_new_session=True)
-        threading.Thread(target=_echo, args=(self.proc, name, self.lines), daemon=True).start()
+                                     start_new_session=True, pass_fds=claim_fds())
+        threading.Thread(target=_echo, args=(self, ended), daemon=True).start()
 
     def said(self, text):
         """Whether the process has printed a line containing ``text``."""
@@ -102,33 +117,43 @@ def _wait(children, done, timeout, what):
 
 def _stop(children, clean):
     """
-    Stop every running child with SIGINT, the recorder last; SIGKILL what is late.
+    Stop every child's process group with SIGINT, the recorder last; SIGKILL what is late.
 
     The recorder goes last: it must see everything, and the others wait at exit for
     its acknowledgements (nodes/spin.py).  After a clean run each has 20 s.  After a
-    failure the loop's processes have STOP_GRACE seconds together, then the recorder
-    RECORDER_GRACE to close its bag, so that the demo ends within 2 s.
+    failure or a signal (tools/lib/signals.py) the loop's processes have STOP_GRACE
+    seconds together, then the recorder RECORDER_GRACE to close its bag, so that the
+    demo ends within 3 s.
     """
+    if not children:
+        return
     recorder, *loop = children
-    loop = [child for child in loop if child.proc.poll() is None]
     for child in reversed(loop):
-        os.killpg(child.proc.pid, signal.SIGINT)
+        _signal(child, signal.SIGINT)
         if clean:
             _wait_or_kill(child, 20.0)
     deadline = time.monotonic() + STOP_GRACE
     for child in loop:
         _wait_or_kill(child, max(0.0, deadline - time.monotonic()))
-    if recorder.proc.poll() is None:
-        os.killpg(recorder.proc.pid, signal.SIGINT)
-        _wait_or_kill(recorder, 20.0 if clean else RECORDER_GRACE)
+    _signal(recorder, signal.SIGINT)
+    _wait_or_kill(recorder, 20.0 if clean else RECORDER_GRACE)
+
+
+def _signal(child, signum):
+    """Send ``signum`` to the child's process group, if any process of it is left."""
+    try:
+        os.killpg(child.proc.pid, signum)
+    except ProcessLookupError:
+        pass
 
 
 def _wait_or_kill(child, seconds):
     try:
         child.proc.wait(seconds)
     except subprocess.TimeoutExpired:
-        os.killpg(child.proc.pid, signal.SIGKILL)
-        child.proc.wait()
+        pass
+    _signal(child, signal.SIGKILL)      # what is late, and what the child left in its group
+    child.proc.wait()
 
 
 def mode_args(mode, rate=None):
@@ -157,22 +182,26 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
     bag = run / 'bag'
     children = []
     ok = False
+    ended = threading.Event()
     try:
+        # At debug level it says which publishers it matched: the waits below read that.
         recorder = Child('record', ['adaptive_regulator.nodes.recorder', '-o', str(bag),
                                     '--storage', storage,
-                                    *(f'{t}:{m}' if m else t for t, m in RECORDED.items())],
-                         env)
+                                    *(f'{t}:{m}' if m else t for t, m in RECORDED.items()),
+                                    '--ros-args', '--log-level', 'recorder:=debug'],
+                         env, ended)
         children.append(recorder)
         # Every typed topic is subscribed once the description alone is awaited.
         _wait(children, lambda: recorder.said(f'waiting for {topics.ROBOT_DESCRIPTION}'), 60.0,
               "the recorder's start")
         if view is not None:
-            viewer = Child('view', [*VIEW, '--port', str(view), '--config', *configs], env)
+            viewer = Child('view', [*VIEW, '--port', str(view), '--config', *configs], env,
+                           ended)
             children.append(viewer)
             _wait(children, lambda: viewer.said('serving'), 60.0, "the view's server")
         # Every update's ~/state record: the analysis pairs one with each joint state.
         controller = Child('controller', ['adaptive_regulator.nodes.regulator_node',
-                                          *ros_args, '-p', 'state_rate:=0.0'], env)
+                                          *ros_args, '-p', 'state_rate:=0.0'], env, ended)
         children.append(controller)
         # No plant before the controller has configured and activated (a refusal ends here).
         _wait(children, lambda: controller.said('active: commanding'), 60.0,
@@ -185,10 +214,15 @@ def run_demo(configs, duration, run, domain_id, storage='mcap', timeout=None, pl
         sim = Child('sim', ['sim_bridge.sim_node', *ros_args, '-p', f'duration:={duration}',
                             '-p', 'mode:=lockstep',
                             '-p', 'wait_for_subscribers:=2',
-                            *plant_args], env)
+                            *plant_args], env, ended)
         others = list(children)
         children.append(sim)
-        _wait(others, lambda: sim.proc.poll() is not None, timeout or float('inf'),
+        deadline = time.monotonic() + (timeout or float('inf'))
+        _wait(others, lambda: sim.said('simulated time starts') or sim.proc.poll() is not None,
+              timeout or float('inf'), "the plant's start")
+        print(f'loop running: recorder, controller{" and view" if view is not None else ""} '
+              f'matched, plant stepping {duration:g} s of simulated time', flush=True)
+        _wait(others, lambda: sim.proc.poll() is not None, deadline - time.monotonic(),
               'the end of the simulated time')
         if sim.proc.returncode != 0:
             raise RuntimeError(sim.exit_report(sim.proc.returncode))

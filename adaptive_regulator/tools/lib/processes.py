@@ -19,9 +19,10 @@ import os
 import random
 import tempfile
 
-from ...nodes.spin import PROFILES, UDP_PROFILES
+from ...nodes.spin import PROFILES, RUN_PID, UDP_PROFILES
 
 DOMAINS = range(1, 102)     # the ROS_DOMAIN_IDs that are safe on Linux with default ports
+_CLAIMS = []                # the lock files of this process's claims (claim_fds)
 
 
 def claim_domain():
@@ -30,7 +31,9 @@ def claim_domain():
 
     The claim is an exclusive flock on a file per domain, held while the returned file
     stays open: concurrent demos, benches and test runs on one machine never share a
-    domain.  Raises RuntimeError when all are taken.
+    domain.  The processes started with claim_fds() hold it too, so a domain stays
+    claimed until the last process of the run has ended.  Raises RuntimeError when
+    all are taken.
     """
     for domain in random.sample(DOMAINS, len(DOMAINS)):
         lock = open(os.path.join(tempfile.gettempdir(),
@@ -40,8 +43,19 @@ def claim_domain():
         except BlockingIOError:
             lock.close()
             continue
+        _CLAIMS.append(lock)
         return domain, lock
     raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAINS} is claimed by another run here')
+
+
+def claim_fds():
+    """
+    Return the file descriptors of this process's open claims, for Popen's ``pass_fds``.
+
+    An flock belongs to the open file, which a child given its descriptor shares: the
+    claim then ends only when the claimant and every such child have ended.
+    """
+    return tuple(lock.fileno() for lock in _CLAIMS if not lock.closed)
 
 
 TRANSPORTS = ('udp', 'shm+udp')     # the first is the default
@@ -53,13 +67,15 @@ def private_env(domain, transport=TRANSPORTS[0]):
 
     For the processes a command starts (demo, bench) and the tests: they see no
     other ROS user on the machine; PYTHONUNBUFFERED so that their logs arrive line
-    by line.  ``transport`` 'udp' (the default): UDPv4 on 127.0.0.1 alone, from
+    by line; RUN_PID this process, so that a node stops once it has ended
+    (nodes/spin.py, watch_run).  ``transport`` 'udp' (the default): UDPv4 on 127.0.0.1 alone, from
     nodes/fastdds_udp_localhost.xml, with the range SYSTEM_DEFAULT that keeps it;
     'shm+udp': the project's profile and the range LOCALHOST, under which
     rmw_fastrtps sets shared memory and UDPv4 itself (docs/nodes.md, "A publish
     that blocks", for the A/B that chose UDP).
     """
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1',
+           RUN_PID: str(os.getpid())}
     if transport == 'udp':
         env.update(FASTRTPS_DEFAULT_PROFILES_FILE=UDP_PROFILES,
                    ROS_AUTOMATIC_DISCOVERY_RANGE='SYSTEM_DEFAULT')
