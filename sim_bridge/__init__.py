@@ -13,3 +13,6 @@
 # limitations under the License.
 
 """sim_bridge: the PyBullet plant node that closes the loop over DDS."""
+
+# PyBullet imported without its banner before any module here imports it (pybullet_arm.py).
+from . import pybullet_arm  # noqa: F401

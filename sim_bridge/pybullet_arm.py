@@ -26,17 +26,99 @@ step's forward dynamics only (hence re-sent every step), while the motor is a
 constraint that keeps its settings until changed (hence set once); the solver
 sees the velocity the torque produced.  test_pybullet_arm checks this against
 PlanarPlant.
+
+PyBullet's C code prints a banner at import and warnings at each URDF load to
+file descriptors 1 and 2, past Python: both are taken here (c_output_taken) and
+what the warnings mean is said once per process in the project's words (notes).
 """
 
+import contextlib
+import ctypes
+import multiprocessing
 import os
+import re
+import sys
 import tempfile
 import xml.etree.ElementTree as ElementTree
 
 from adaptive_regulator.core.errors import ConfigError
 import numpy as np
-import pybullet
 
 from .arm_urdf import planar_arm_urdf
+
+_LIBC = ctypes.CDLL(None)
+_SAID = set()       # the notes said in this process
+
+
+@contextlib.contextmanager
+def c_output_taken():
+    """
+    Take what is written to file descriptors 1 and 2 during the block; yield a list of it.
+
+    The list holds the text once the block ends.  C's stdio buffers are flushed
+    before the descriptors are put back, so nothing taken comes out later.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    text = []
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield text
+        finally:
+            _LIBC.fflush(None)
+            for fd, copy in zip((1, 2), saved):
+                os.dup2(copy, fd)
+                os.close(copy)
+            sink.seek(0)
+            text.append(sink.read().decode(errors='replace'))
+
+
+with c_output_taken():      # its build-time banner
+    import pybullet
+
+# What PyBullet's URDF importer prints, and what it means here.
+_NO_INERTIAL = 'No inertial data for link'
+_BAD_INERTIA = re.compile(r'Bad inertia tensor properties, setting inertia to zero for link: '
+                          r'(\S+?)(?=b3Warning|b3Printf|\s|$)')
+_PREFIX = re.compile(r'b3(?:Warning|Printf|Error)\[[^]]*\]:\s*|b3(?:Warning|Printf|Error):\s*')
+
+
+def notes(urdf_path, output):
+    """
+    Return the project's sentences for PyBullet's ``output`` while loading ``urdf_path``.
+
+    A link without <inertial> is massless here, as the URDF specification says
+    (PyBullet's 1 kg is undone, docs/urdf_arms.md#gravity); a link whose inertia
+    tensor PyBullet rejects has zero inertia in the plant.  Other text is passed on.
+    """
+    out = []
+    name = os.path.basename(urdf_path)
+    if _NO_INERTIAL in output:
+        out.append(f'{name}: no <inertial> on {", ".join(sorted(massless_links(urdf_path)))}: '
+                   'massless, as the URDF specification says')
+        output = re.sub(r'No inertial data for link[^\n]*?identity local inertial frame', ' ',
+                        output)
+    bad = sorted(set(_BAD_INERTIA.findall(output)))
+    if bad:
+        out.append(f'{name}: PyBullet rejects the inertia tensor of {", ".join(bad)} as '
+                   'not physical and simulates it with zero inertia')
+        output = _BAD_INERTIA.sub(' ', output)
+    out += [f'pybullet: {line.strip()}' for line in _PREFIX.sub('\n', output).splitlines()
+            if line.strip()]
+    return out
+
+
+def say_once(lines):
+    """Print each line to stderr once per process, but not in a worker (its parent says it)."""
+    if multiprocessing.parent_process() is not None:
+        return
+    for line in lines:
+        if line not in _SAID:
+            _SAID.add(line)
+            print(f'note: {line}', file=sys.stderr, flush=True)
 
 
 def quaternion_matrix(quaternion):
@@ -82,8 +164,11 @@ class PyBulletArm:
         # 1e-8 rad/s; 200 full sweeps reach rounding level (about 20 us more per step).
         pybullet.setPhysicsEngineParameter(solverResidualThreshold=0, numSolverIterations=200,
                                            **self._call)
-        self.body = pybullet.loadURDF(urdf_path, useFixedBase=True,
-                                      flags=pybullet.URDF_USE_INERTIA_FROM_FILE, **self._call)
+        with c_output_taken() as output:
+            self.body = pybullet.loadURDF(urdf_path, useFixedBase=True,
+                                          flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                                          **self._call)
+        say_once(notes(urdf_path, output[0]))
         self.tip, self.joints = self._chain(tip_link)
         self.n = len(self.joints)
         # calculateMassMatrix takes and gives every movable joint of the body, in index order.

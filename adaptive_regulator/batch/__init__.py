@@ -23,3 +23,6 @@ The batch-simulation library: many plants under one law, as every command runs t
 - convergence: the rule (1 mm, held 1 s) that every figure of "settled" uses;
 - families, workers: what two-link plants vary; where the pieces run.
 """
+
+# PyBullet imported without its banner, in workers too (sim_bridge/pybullet_arm.py).
+import sim_bridge  # noqa: F401

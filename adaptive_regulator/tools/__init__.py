@@ -13,3 +13,6 @@
 # limitations under the License.
 
 """Command-line tools, by who runs them: commands/ (users), dev/ (developers), lib/ (shared)."""
+
+# PyBullet imported without its banner before a command imports it (sim_bridge/pybullet_arm.py).
+import sim_bridge  # noqa: F401
