@@ -356,13 +356,16 @@ def test_joint_states_that_stop_make_the_controller_safe(rig):
     spin_until(lambda: ctrl._x is not None)
     pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.0, 0.0], 1.0))
     spin_until(lambda: len(received['cmd']) == 1)
+    # The plant's time runs (a second stamp); then it stops (a lockstep start is no loss).
+    pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.0, 0.0], 1.0005))
+    spin_until(lambda: len(received['cmd']) == 2)
     start = time.monotonic()
     spin_until(lambda: any('no joint state' in d.message for d in diagnostics))
     waited = time.monotonic() - start          # joint_state_timeout is 0.1 s
     assert 0.08 <= waited < 0.5
     assert [d.level for d in diagnostics if 'no joint state' in d.message][0] == \
         DiagnosticStatus.WARN
-    assert len(received['cmd']) == 1           # it says so; the plant's watchdog zeroes
+    assert len(received['cmd']) == 2           # it says so; the plant's watchdog zeroes
     pubs['js'].publish(joint_state(['joint1', 'joint2'], [0.5, -0.5], [0.0, 0.0], 1.001))
-    spin_until(lambda: len(received['cmd']) == 2)
-    assert np.any(received['cmd'][1] != 0) and ctrl._guard.reason == ''   # contiguous: on
+    spin_until(lambda: len(received['cmd']) == 3)
+    assert np.any(received['cmd'][2] != 0) and ctrl._guard.reason == ''   # contiguous: on

@@ -67,14 +67,27 @@ def test_joint_states_that_stop_are_flagged_once_per_silence():
     guard = InputGuard(pose_timeout=0.1, hold_off=0.05, max_dt=0.1, state_timeout=0.25)
     assert not guard.stale(10.0)                  # nothing came yet: still waiting
     assert guard.check(0.0, Q, QD, X, 0.0) == (True, 0.0)
+    assert not guard.stale(10.0)                  # state 0 alone: the plant's time has not run
+    assert guard.check(0.0005, Q, QD, X, 0.0005) == (True, pytest.approx(0.0005))
     assert not guard.stale(0.2)
     message = guard.stale(0.3)
     assert 'no joint state for 0.300 s' in message and guard.reason == message
     assert not guard.stale(0.4)                   # once per silence
     # Contiguous stamps again (a lockstep plant that paused): the law goes on.
-    assert guard.check(0.001, Q, QD, X, 0.001) == (True, pytest.approx(0.001))
+    assert guard.check(0.001, Q, QD, X, 0.001) == (True, pytest.approx(0.0005))
     assert guard.reason == '' and guard.stale(0.3)   # a new silence is flagged again
     # After a cut in real time the stamps jump: the safe command, then the hold-off.
     assert guard.check(2.0, Q, QD, X, 2.0) == (False, 0.0) and 'jumped' in guard.reason
     assert guard.stale(0.3) and 'jumped' in guard.reason   # a given reason stays
     assert guard.check(2.001, Q, QD, X, 2.001) == (False, 0.0)
+
+
+def test_a_lockstep_start_is_no_loss_of_joint_states():
+    # Copies of state 0 come WAIT_PERIOD (0.1 s) apart, or further while the plant awaits
+    # its readers' acknowledgements: silences longer than state_timeout, yet no fault.
+    guard = InputGuard(pose_timeout=0.1, hold_off=0.05, max_dt=0.1, state_timeout=0.1)
+    for _ in range(5):
+        assert guard.check(0.0, Q, QD, X, 0.0)[0]
+        assert not guard.stale(0.35)
+    assert guard.check(0.001, Q, QD, X, 0.001) == (True, pytest.approx(0.001))   # time runs
+    assert 'no joint state for 0.120 s' in guard.stale(0.12)

@@ -32,6 +32,7 @@ class InputGuard:
         self.pose_timeout, self.hold_off, self.max_dt = pose_timeout, hold_off, max_dt
         self.state_timeout = state_timeout
         self.silent = False         # no joint state for longer than state_timeout
+        self.running = False        # whether the joint-state stamps have moved yet
         self.last_t = None          # stamp of the last joint state judged
         self.valid_since = None     # since when valid after a fault (-inf: no hold-off due)
         self.started = False        # whether the law has ever run
@@ -46,6 +47,7 @@ class InputGuard:
         time to adapt over: 0 for a repeated stamp.
         """
         last, self.last_t, self.silent = self.last_t, t, False
+        self.running = self.running or (last is not None and t != last)
         reason = self._fault(t, last, q, qdot, x, x_stamp)
         if reason:
             self.reason, self.valid_since = reason, None
@@ -64,13 +66,16 @@ class InputGuard:
         """
         Report the inputs lost once no joint state has come for ``age`` > state_timeout.
 
+        Only once the stamps have moved: a lockstep plant sends copies of state 0,
+        WAIT_PERIOD apart or held back for its readers' acknowledgements, until its
+        time starts (sim_bridge/sim_node.py); that wait is no loss.
         ``age`` is wall-clock time: joint-state time stops with the joint states.
         Return the message once per silence ('' otherwise); it becomes the reason
         unless one is already given.  The next joint state is judged by the usual
         rules: after a cut in real time its stamp jumps (max_dt, then the
         hold-off); a lockstep plant that only paused goes on where it stopped.
         """
-        if self.silent or self.last_t is None or age <= self.state_timeout:
+        if self.silent or not self.running or age <= self.state_timeout:
             return ''
         self.silent = True
         message = f'no joint state for {age:.3f} s (> joint_state_timeout)'

@@ -23,8 +23,9 @@ durability its publishers offer; a topic given with its type is subscribed at
 once, reliably unless a best-effort publisher is already there.  The CDR bytes
 are stored as received, stamped with the receive time (system clock, ns), and
 the publishers' QoS goes into the bag as offered_qos_profiles.  It logs
-'recording N topics' once every topic is subscribed and 'TOPIC: N publisher(s)
-matched' as matches change.  SIGINT or SIGTERM closes the bag (metadata.yaml).
+'recording N topics' once every topic is subscribed; at debug level also each
+subscription and 'TOPIC: N publisher(s) matched' as matches change (demo reads
+those, tools/lib/dds_run.py).  SIGINT or SIGTERM closes the bag (metadata.yaml).
 A sqlite3 bag is committed every commit period, so after SIGKILL what was
 committed stays readable through ``bag_recover``; an mcap bag is not.
 """
@@ -128,7 +129,7 @@ class Recorder(Node):
             count = entry[0].get_publisher_count()
             if count != entry[2]:
                 entry[2] = count
-                self.get_logger().info(f'{topic}: {count} publisher(s) matched')
+                self.get_logger().debug(f'{topic}: {count} publisher(s) matched')
         if not self.pending:
             return
         changed = False
@@ -166,8 +167,8 @@ class Recorder(Node):
             qos, raw=True, event_callbacks=SubscriptionEventCallbacks(
                 message_lost=lambda info: self.on_lost(topic, info)))
         self.matched[topic] = [sub, None, 0, msgtype]
-        self.get_logger().info(f'subscribed to {topic} ({msgtype}, '
-                               f'{qos.reliability.name.lower()})')
+        self.get_logger().debug(f'subscribed to {topic} ({msgtype}, '
+                                f'{qos.reliability.name.lower()})')
 
     def on_lost(self, topic, info):
         """Count and log samples that the middleware reports lost for ``topic``."""
