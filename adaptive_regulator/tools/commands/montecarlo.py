@@ -46,6 +46,7 @@ import time
 
 import numpy as np
 
+from ..lib.progress import Bar, compile_note
 from ..lib.runs import new_run_dir
 from ..lib.scenario import load_scenario
 from ..lib.signals import stops_cleanly
@@ -118,13 +119,16 @@ def run(config, draw, dt, args, engine, executor):
     """Simulate the draw in chunks of --chunk plants; return (result, settle, worst)."""
     steps, bound = steps_of(args.duration, dt), torque_bound_per_joint(config)
     start, parts, worst = time.perf_counter(), [], np.zeros(config.model.n)
-    for first in range(0, len(draw), args.chunk):
-        sl = slice(first, min(first + args.chunk, len(draw)))
-        part = simulate(config, draw.take(sl), dt, steps, engine, executor)
-        worst = np.maximum(worst, check_bound(part.peak, bound, part.finite, first))
-        parts.append(part)
-        print(f'plants {sl.start}-{sl.stop - 1}: t = {args.duration:5.1f} s, '
-              f'{time.perf_counter() - start:6.1f} s wall', file=sys.stderr, flush=True)
+    with Bar(len(draw), 'montecarlo', 'plant') as bar:
+        if engine in ('compiled', 'serial'):
+            bar.say(compile_note('first chunk'))
+        for first in range(0, len(draw), args.chunk):
+            sl = slice(first, min(first + args.chunk, len(draw)))
+            part = simulate(config, draw.take(sl), dt, steps, engine, executor)
+            worst = np.maximum(worst, check_bound(part.peak, bound, part.finite, first))
+            parts.append(part)
+            bar.step(f'plants {sl.start}-{sl.stop - 1}: t = {args.duration:5.1f} s, '
+                     f'{time.perf_counter() - start:6.1f} s wall', sl.stop - sl.start)
     result = BatchResult.join(parts)
     return result, settle_times(result, dt, steps), worst
 

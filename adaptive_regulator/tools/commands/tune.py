@@ -50,6 +50,7 @@ import yaml
 from ..lib.gain_search import (adaptation_kept, budget_parser, check_budget, evaluate, fmt,
                                GAINS, gains_of, HELD_OUT_SEED_OFFSET, Progress, search,
                                SearchSpec, static, TRIALS, with_gains)
+from ..lib.progress import Bar, compile_note
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario, load_sections
 from ..lib.signals import stops_cleanly
@@ -262,16 +263,17 @@ def build(args):
 def held_out(task, gains, duration, executor):
     """Return the figures of the input and tuned gains on every held-out and nominal draw."""
     tuned = with_gains(task.drawn, gains)
-
-    def run(cfg, drw):
-        return evaluate(cfg, drw, task.dt, duration, executor)
-    figs = {f'{name}_{_kind(f)}': run(cfg, task.held[f]) for f in task.held
+    runs = {f'{name}_{_kind(f)}': (cfg, task.held[f]) for f in task.held
             for name, cfg in (('before', task.drawn), ('after', tuned))}
-    figs['nominal_before'] = run(task.config, task.nominal)
-    figs['nominal_after'] = run(with_gains(task.config, gains), task.nominal)
+    runs['nominal_before'] = (task.config, task.nominal)
+    runs['nominal_after'] = (with_gains(task.config, gains), task.nominal)
     for key, guess in (('static_zero', False), ('static_guess', True)):
-        baseline = static(tuned, task.held[task.cases[0]], guess)
-        figs[key] = None if baseline is None else run(*baseline)
+        runs[key] = static(tuned, task.held[task.cases[0]], guess)
+    figs = {}
+    with Bar(sum(len(r[1]) for r in runs.values() if r), 'held-out report', 'plant') as bar:
+        for key, pair in runs.items():
+            figs[key] = None if pair is None else evaluate(*pair, task.dt, duration, executor)
+            bar.step(f'held-out report: {key} done', len(pair[1]) if pair else 0)
     return figs
 
 
@@ -280,7 +282,10 @@ def run_search(args, task, folder, executor):
     print(f'{args.trials} trials on {args.plants} plants x {args.duration:g} s '
           f'({" + ".join(map(_kind, task.cases))}), on '
           f'{args.scheduler or "local worker processes"}', file=sys.stderr, flush=True)
-    if any(check_engine(None, draw.plants) == 'pybullet' for draw in task.search_draws):
+    engines = {check_engine(None, draw.plants) for draw in task.search_draws}
+    if engines & {'compiled', 'serial'}:
+        print(compile_note('first trial'), file=sys.stderr, flush=True)
+    if 'pybullet' in engines:
         print("note: the 'stiction' friction model runs in the pybullet engine, hundreds of "
               'times slower than the serial one: the time left shows after the first trial; '
               "to search faster, override the sim's friction_model with 'sign' "

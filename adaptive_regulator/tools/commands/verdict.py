@@ -50,6 +50,7 @@ import numpy as np
 from scipy.stats import binomtest
 
 from ..lib import gain_search
+from ..lib.progress import Bar, compile_note
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario
 from ..lib.signals import stops_cleanly
@@ -214,14 +215,14 @@ def run_family(fam, setup, args, executor, log, earlier=None):
                 cfg, [search_draw], dt, args.duration, args.trials, args.seed,
                 fixed=fixed_gains(variant, cfg), start=start,
                 candidates=earlier_gains(earlier, variant, cfg), timeout=args.timeout)
-            gains, study = gain_search.search(
-                spec, record, gain_search.Progress(args.trials, timeout=args.timeout), executor)
+            gains, study = gain_search.search(spec, record, gain_search.Progress(
+                args.trials, args.timeout, f'{fam.name} {variant.name}'), executor)
         except ConfigError as err:      # no candidate fits the limits
             print(f'{fam.name}: {variant.name}: {err}', file=sys.stderr, flush=True)
             results[variant.name] = {'gains': None, 'error': str(err)}
             continue
         tuned = gain_search.with_gains(cfg, gains)
-        fig = gain_search.evaluate(tuned, held_draw, dt, args.duration, executor)
+        fig = held_out(fam.name, variant.name, tuned, held_draw, dt, args.duration, executor)
         results[variant.name] = {'gains': gains, 'fig': fig, 'search_value': study.trials[
                                      study.user_attrs['best_feasible_trial']].value,
                                  'bound': bound_breakdown(tuned).total,
@@ -246,10 +247,19 @@ def ablations(results, drawn, every, held_draw, dt, duration, executor):
     for variant in VARIANTS[1:3]:           # friction_off, kinematic_off
         cfg = held(drawn, variant, every)
         gains = dict(results[full]['gains'], **fixed_gains(variant, cfg))
-        fig = gain_search.evaluate(gain_search.with_gains(cfg, gains), held_draw, dt, duration,
-                                   executor)
+        fig = held_out('ablation', f'{full} without {variant.name}',
+                       gain_search.with_gains(cfg, gains),
+                       held_draw, dt, duration, executor)
         out[variant.name] = converged_plants(fig, duration)
     return out
+
+
+def held_out(family, what, config, draw, dt, duration, executor):
+    """Return gain_search.evaluate of ``config`` on the held-out ``draw``, shown as a phase."""
+    with Bar(len(draw), f'{family} {what}: held-out', 'plant') as bar:
+        fig = gain_search.evaluate(config, draw, dt, duration, executor)
+        bar.step(f'{family}: {what}: held-out plants done', len(draw))
+    return fig
 
 
 def full_choice(results):
@@ -417,6 +427,7 @@ def main(argv=None):
              f'(seed {args.seed + gain_search.HELD_OUT_SEED_OFFSET}), '
              'the same for every variant.', '']
     summary = {'args': vars(args), 'families': {}}
+    print(compile_note('first trial'), file=sys.stderr, flush=True)
     with pool(args.scheduler, args.workers) as executor, \
             open(folder / 'trials.jsonl', 'w', encoding='utf-8') as trials_file:
         def log(entry):

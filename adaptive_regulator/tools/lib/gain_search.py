@@ -26,13 +26,13 @@ over the draws, then the p95 settle time.
 
 import argparse
 from dataclasses import dataclass, replace
-import sys
 import time
 import warnings
 
 import numpy as np
 import optuna
 
+from .progress import Bar
 from ...batch.convergence import HOLD, steps_of
 from ...batch.draws import BatchResult
 from ...batch.figures import figures
@@ -180,11 +180,16 @@ def adaptation_kept(gains, moved=None):
 
 
 class Progress:
-    """Prints one line per trial: trials done (pruned), best so far, time left."""
+    """
+    A bar over the trials with the best so far (progress.Bar); without a terminal a line each.
 
-    def __init__(self, trials, stream=None, timeout=None):
-        self.trials, self.stream, self.timeout = trials, stream, timeout
+    The line: trials done (pruned), best so far, time left.
+    """
+
+    def __init__(self, trials, timeout=None, desc='trials'):
+        self.trials, self.timeout = trials, timeout
         self.start = time.perf_counter()
+        self.bar = Bar(trials, desc, 'trial')
 
     def __call__(self, study, trial):
         """Optuna callback after each trial."""
@@ -200,9 +205,12 @@ class Progress:
         left = elapsed / done * (self.trials - done)
         if self.timeout is not None:
             left = max(0.0, min(left, self.timeout - elapsed))
-        print(f'trial {done}/{self.trials} ({pruned} pruned): {text}; {elapsed:.0f} s '
-              f'elapsed, about {left:.0f} s left',
-              file=self.stream or sys.stderr, flush=True)
+        self.bar.step(f'trial {done}/{self.trials} ({pruned} pruned): {text}; {elapsed:.0f} s '
+                      f'elapsed, about {left:.0f} s left', status=f'{pruned} pruned, {text}')
+
+    def close(self):
+        """End the bar."""
+        self.bar.close()
 
 
 def fmt(value):
@@ -255,8 +263,12 @@ def search(spec, log, progress=None, executor=None):
     for flat in ([_flat(gains_of(spec.config), box)] + starts
                  + [_flat(g, box) for g in spec.candidates]):
         study.enqueue_trial(flat)
-    study.optimize(_objective(spec, log, executor), n_trials=spec.trials,
-                   timeout=spec.timeout, callbacks=[progress] if progress else [])
+    try:
+        study.optimize(_objective(spec, log, executor), n_trials=spec.trials,
+                       timeout=spec.timeout, callbacks=[progress] if progress else [])
+    finally:
+        if progress:
+            progress.close()
     complete = [t for t in study.trials if t.user_attrs.get('feasible')
                 and t.state == optuna.trial.TrialState.COMPLETE]
     if not complete:
