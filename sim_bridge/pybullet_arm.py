@@ -39,6 +39,7 @@ import os
 import re
 import sys
 import tempfile
+import threading
 import xml.etree.ElementTree as ElementTree
 
 from adaptive_regulator.core.errors import ConfigError
@@ -48,6 +49,7 @@ from .arm_urdf import planar_arm_urdf
 
 _LIBC = ctypes.CDLL(None)
 _SAID = set()       # the notes said in this process
+_TAKING = threading.Lock()      # one redirection at a time: the descriptors are the process's
 
 
 @contextlib.contextmanager
@@ -56,13 +58,14 @@ def c_output_taken():
     Take what is written to file descriptors 1 and 2 during the block; yield a list of it.
 
     The list holds the text once the block ends.  C's stdio buffers are flushed
-    before the descriptors are put back, so nothing taken comes out later.
+    before the descriptors are put back, so nothing taken comes out later.  What
+    other threads write meanwhile is taken too: keep the block short.
     """
     sys.stdout.flush()
     sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
     text = []
-    with tempfile.TemporaryFile() as sink:
+    with _TAKING, tempfile.TemporaryFile() as sink:
+        saved = [os.dup(1), os.dup(2)]
         os.dup2(sink.fileno(), 1)
         os.dup2(sink.fileno(), 2)
         try:
@@ -79,11 +82,13 @@ def c_output_taken():
 with c_output_taken():      # its build-time banner
     import pybullet
 
-# What PyBullet's URDF importer prints, and what it means here.
-_NO_INERTIAL = 'No inertial data for link'
+# What PyBullet's URDF importer prints (a link's name after the text), and what it means here.
+_PREFIX = r'b3(?:Warning|Printf|Error)(?:\[[^]]*\])?:\s*'
+_LINK = r'(?:' + _PREFIX + r')?(\S+?)(?=b3(?:Warning|Printf|Error)|\s|$)'
+_NO_INERTIAL = re.compile(r'No inertial data for link, using mass=1, localinertiadiagonal = '
+                          r'1,1,1, identity local inertial frame' + _LINK)
 _BAD_INERTIA = re.compile(r'Bad inertia tensor properties, setting inertia to zero for link: '
-                          r'(\S+?)(?=b3Warning|b3Printf|\s|$)')
-_PREFIX = re.compile(r'b3(?:Warning|Printf|Error)\[[^]]*\]:\s*|b3(?:Warning|Printf|Error):\s*')
+                          + _LINK)
 
 
 def notes(urdf_path, output):
@@ -96,17 +101,15 @@ def notes(urdf_path, output):
     """
     out = []
     name = os.path.basename(urdf_path)
-    if _NO_INERTIAL in output:
-        out.append(f'{name}: no <inertial> on {", ".join(sorted(massless_links(urdf_path)))}: '
-                   'massless, as the URDF specification says')
-        output = re.sub(r'No inertial data for link[^\n]*?identity local inertial frame', ' ',
-                        output)
-    bad = sorted(set(_BAD_INERTIA.findall(output)))
-    if bad:
-        out.append(f'{name}: PyBullet rejects the inertia tensor of {", ".join(bad)} as '
-                   'not physical and simulates it with zero inertia')
-        output = _BAD_INERTIA.sub(' ', output)
-    out += [f'pybullet: {line.strip()}' for line in _PREFIX.sub('\n', output).splitlines()
+    for pattern, meaning in ((_NO_INERTIAL, 'no <inertial> on {}: massless, as the URDF '
+                              'specification says'),
+                             (_BAD_INERTIA, 'PyBullet rejects the inertia tensor of {} as not '
+                              'physical and simulates it with zero inertia')):
+        links = sorted(set(pattern.findall(output)))
+        if links:
+            out.append(f'{name}: ' + meaning.format(', '.join(links)))
+            output = pattern.sub('\n', output)
+    out += [f'pybullet: {line.strip()}' for line in re.sub(_PREFIX, '\n', output).splitlines()
             if line.strip()]
     return out
 
