@@ -122,6 +122,34 @@ def test_view_killed_with_sighup_ends(ros_env):
     view.kill_and_check(signal.SIGHUP, code=0)      # a node's clean stop, as on SIGTERM
 
 
+@pytest.mark.dds
+@pytest.mark.parametrize('watched', [True, False])
+def test_a_node_stops_once_the_run_that_started_it_has_ended(ros_env, watched):
+    """A node a command started stops after its SIGKILL; one without RUN_PID (ros2 run) runs on."""
+    root = pathlib.Path(__file__).resolve().parents[1]
+    script = ('import os, subprocess, sys, time\n'
+              'from adaptive_regulator.nodes.spin import RUN_PID\n'
+              'from adaptive_regulator.tools.lib.processes import private_env\n'
+              'env = private_env(int(os.environ["ROS_DOMAIN_ID"]))\n'
+              f'env = env if {watched} else {{k: v for k, v in env.items() if k != RUN_PID}}\n'
+              'subprocess.Popen([sys.executable, "-m", "adaptive_regulator.nodes.regulator_node",'
+              f' "--ros-args", "--params-file", "{root}/config/paper_two_link.yaml"], env=env)\n'
+              'time.sleep(120)\n')
+    run = Command([sys.executable, '-c', script], ros_env)
+    run.read_until('active: commanding', 60.0)
+    run.proc.kill()
+    run.proc.wait()
+    try:
+        if watched:
+            wait_for(lambda: not marked(run.mark), GONE_WITHIN, what='the node to stop')
+        else:
+            time.sleep(GONE_WITHIN)
+            assert len(marked(run.mark)) == 1
+    finally:
+        for pid in marked(run.mark):
+            os.kill(pid, signal.SIGKILL)
+
+
 def test_a_domain_stays_claimed_while_a_child_of_the_claimant_lives():
     """
     The claim of a killed command lasts as long as the processes it started.

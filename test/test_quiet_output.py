@@ -25,7 +25,7 @@ from sim_bridge.pybullet_arm import notes, PyBulletArm
 
 BIN = pathlib.Path(sys.executable).parent
 # A tip link without <inertial> (massless by the URDF specification).
-URDF = '''<robot name="two">
+URDF = """<robot name="two">
   <link name="base"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0"
     ixz="0" iyz="0"/></inertial></link>
   <link name="arm"><inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.01"
@@ -36,7 +36,7 @@ URDF = '''<robot name="two">
   <joint name="j2" type="fixed"><parent link="arm"/><child link="tip"/>
     <origin xyz="1 0 0"/></joint>
 </robot>
-'''
+"""
 
 
 def test_a_command_that_imports_pybullet_prints_no_banner():
