@@ -71,7 +71,7 @@ def watch_run():
     thread waiting on a pidfd of that process: it costs no CPU until then.
     """
     pid = os.environ.get(RUN_PID)
-    if not pid:
+    if not pid or pid == str(os.getpid()):     # none, or a node in the run's own process
         return
     try:
         fd = os.pidfd_open(int(pid))
@@ -81,6 +81,7 @@ def watch_run():
 
     def wait():
         select.select([fd], [], [])
+        os.close(fd)
         os.kill(os.getpid(), signal.SIGTERM)
     threading.Thread(target=wait, daemon=True, name='run watch').start()
 
