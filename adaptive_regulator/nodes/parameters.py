@@ -22,7 +22,8 @@ from rclpy.exceptions import InvalidParameterTypeException
 import yaml
 
 from ..core.errors import ConfigError
-from ..params.schema import resolve, type_advice, type_name, unknown_name
+from ..params.files import read_table, sets_for
+from ..params.schema import resolve, SUITE_NODES, type_advice, type_name, unknown_name
 
 
 def declare_table(node, table, cli_args=None):
@@ -38,9 +39,13 @@ def declare_table(node, table, cli_args=None):
     an empty list (which rcl drops).  Names of '/**' sections are exempt from the
     first check: they are meant for every node, each taking its own.  What the node
     was given is read from its arguments (the process's and ``cli_args``, as rcl
-    reads them), not from rclpy's internals.
+    reads them), not from rclpy's internals.  A file section named for no node of
+    this suite is refused as the tools refuse it (params/files.py); a file that sets
+    nothing for this node is logged as a warning, not refused: the launch and `demo`
+    give every node every file.
     """
     argv = sys.argv + list(cli_args or [])
+    check_files(node, argv)
     sections = file_sections(argv, node.get_name())
     given = {name: value for _, _, values in sections for name, value in values.items()}
     given.update(_overrides(argv))
@@ -108,6 +113,16 @@ def _overrides(argv):
             name, _, value = text.rpartition(':=')
             out[name.rsplit(':', 1)[-1]] = yaml.safe_load(value)
     return out
+
+
+def check_files(node, argv):
+    """Refuse a --params-file of ``argv`` with a section for no node of the suite (ConfigError)."""
+    for flag, path in zip(argv, argv[1:]):
+        if flag == '--params-file':
+            keys = [key for key, _ in read_table(path, suite=SUITE_NODES)]
+            if not sets_for(keys, [node.get_fully_qualified_name().lstrip('/')]):
+                node.get_logger().warning(f'{path} sets nothing for this node (its sections: '
+                                          f"{', '.join(keys) or 'none'})")
 
 
 def file_sections(argv, node_name):

@@ -42,6 +42,7 @@ checks it against a node, case by case.  The rules:
 """
 
 from decimal import Decimal
+import difflib
 from fractions import Fraction
 import math
 import re
@@ -192,15 +193,27 @@ class _Names:
         self.count = max(self.count - 1, 0)
 
 
+def _foreign(name, suite):
+    """Return why section key ``name`` names no node of ``suite``, with the closest, or None."""
+    node = name.rpartition('/')[2]
+    if '*' in node or node in suite:
+        return None
+    close = difflib.get_close_matches(node, suite, n=1)
+    hint = f"did you mean '{close[0]}'?" if close else \
+        f"this suite's nodes are {', '.join(suite)}, and '/**' is every node"
+    return f"'{name}' is not a node of this suite; {hint}"
+
+
 class _Reader:
     """One file's events applied to the shared table, as rcl's parse_file_events does."""
 
-    def __init__(self, path, table):
-        self.path, self.table = path, table
+    def __init__(self, path, table, suite=None):
+        self.path, self.table, self.suite = path, table, suite
+        self.keys = []          # this file's section keys, in order
         self.node_ns, self.param_ns = _Names('/'), _Names('.')
         self.is_key, self.is_seq, self.seq_slot = True, False, None
         self.in_params, self.depth, self.new_map = False, 0, False
-        self.params, self.index, self.line = None, 0, 0
+        self.params, self.index, self.line, self.node_line = None, 0, 0, 0
         self.named = None       # the index of the parameter the last key named, if any
 
     def refuse(self, cause, fix):
@@ -250,6 +263,7 @@ class _Reader:
         if not self.in_params:
             if not text.startswith(PARAMS_KEY):    # rcl compares only the first 15 characters
                 self.node_ns.add(text)
+                self.node_line = self.line
                 return
             if self.node_ns.count == 0:
                 self.refuse(f"'{PARAMS_KEY}' without a node name above it",
@@ -260,6 +274,10 @@ class _Reader:
                 self.refuse(f"'{name}' is not a node name ({problem})",
                             "use letters, digits and '_', '/' between namespaces, "
                             "'/**' for every node")
+            foreign = self.suite is not None and _foreign(name, self.suite)
+            if foreign:
+                raise ConfigError('params_file', f'{self.path}, line {self.node_line}: {foreign}')
+            self.keys.append(name)
             self.params = next((params for key, params in self.table if key == name), None)
             if self.params is None:
                 self.params = []
@@ -314,13 +332,17 @@ class _Reader:
                         'ROS refuses', "give one type (quote every entry for strings: '1')")
 
 
-def read_table(*paths):
+def read_table(*paths, suite=None, readers=()):
     """
     Return rcl's table of ``paths``: [(section key, [[name, {slot: value}], ...]), ...].
 
     Keys in the order of their first appearance, as rcl keeps them for all the
     ``--params-file`` of a process.  Raises ConfigError('params_file') for a file
-    rcl refuses.
+    rcl refuses.  Stricter than rcl, which takes any node name: with ``suite``
+    (node names), a key whose node is none of them nor a wildcard is refused,
+    with the closest name (a typo 'regulater:' would otherwise be dropped); with
+    ``readers`` (the nodes that read the files), so is a file that sets nothing
+    for any of them.
     """
     table = []
     loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)     # libyaml, rcl's parser
@@ -331,7 +353,7 @@ def read_table(*paths):
         except OSError as err:
             raise ConfigError('params_file', f'cannot read {path}: {err.strerror}; check the '
                               'path') from None
-        reader = _Reader(path, table)
+        reader = _Reader(path, table, suite)
         try:
             for event in yaml.parse(data, Loader=loader):
                 reader.event(event)
@@ -341,7 +363,16 @@ def read_table(*paths):
             problem = getattr(err, 'problem', None) or str(err).splitlines()[0]
             raise ConfigError('params_file', f'{path}{where}: not YAML ({problem}); fix the '
                               'syntax') from None
+        if readers and not sets_for(reader.keys, readers):
+            raise ConfigError('params_file', f"{path} sets nothing for {' or '.join(readers)}; "
+                              f"give it a '{readers[0]}:' section (or '/**'), or leave the "
+                              'file out')
     return table
+
+
+def sets_for(keys, nodes):
+    """Whether any of the section ``keys`` applies to one of ``nodes`` (names without '/')."""
+    return any(matches(key, '/' + node) for key in keys for node in nodes)
 
 
 def value_of(slots):

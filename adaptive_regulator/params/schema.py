@@ -105,6 +105,9 @@ class Param:
 
 CONTROLLER_NODE = 'regulator'
 PLANT_NODE = 'sim'
+# Every node of this suite that a parameter file may name: a section of another name is a
+# typo, refused (params/files.py); 'recorder' (nodes/recorder.py), 'view' (tools/lib/live_view.py).
+SUITE_NODES = (CONTROLLER_NODE, PLANT_NODE, 'recorder', 'view')
 MODELS = ('two_link', 'planar', 'urdf')
 SIM_MODES = ('realtime', 'lockstep')
 GAIN_MAX = 1e6      # upper end of kp, kv and effort_limits: catches a typo, not a design limit

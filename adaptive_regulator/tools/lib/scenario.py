@@ -35,7 +35,8 @@ from ...core.errors import ConfigError
 from ...core.regulator import Estimates, RegulatorConfig
 from ...params.build import plant_from_params, regulator_from_params
 from ...params.files import EMPTY, matches, node_values, read_table, sections
-from ...params.schema import CONTROLLER_NODE, CONTROLLER_PARAMS, PLANT_NODE, PLANT_PARAMS, resolve
+from ...params.schema import (CONTROLLER_NODE, CONTROLLER_PARAMS, PLANT_NODE, PLANT_PARAMS,
+                              resolve, SUITE_NODES)
 
 PACKAGE = 'adaptive_regulator'
 
@@ -74,7 +75,7 @@ def load_sections(*paths):
     None is the value of a parameter given as an empty list.  ConfigError('params_file')
     for a file rcl refuses.
     """
-    return sections(read_table(*paths))
+    return sections(read_table(*paths, suite=SUITE_NODES))
 
 
 def _node_section(entries, paths, node, table):
@@ -117,7 +118,7 @@ class Setup(NamedTuple):
 def load_scenario(*paths):
     """Return the Setup of parameter files with regulator: and sim: sections."""
     paths = [find_config(p) for p in paths]
-    entries = read_table(*paths)
+    entries = read_table(*paths, suite=SUITE_NODES, readers=(CONTROLLER_NODE, PLANT_NODE))
     ctrl = _node_section(entries, paths, CONTROLLER_NODE, CONTROLLER_PARAMS)
     plant_values = _node_section(entries, paths, PLANT_NODE, PLANT_PARAMS)
     config, estimates = regulator_from_params(ctrl)
@@ -143,7 +144,7 @@ class RegulatorSetup(NamedTuple):
 def load_regulator(*paths):
     """Return the RegulatorSetup of the regulator: section of parameter files."""
     paths = [find_config(p) for p in paths]
-    entries = read_table(*paths)
+    entries = read_table(*paths, suite=SUITE_NODES, readers=(CONTROLLER_NODE, PLANT_NODE))
     ctrl = _node_section(entries, paths, CONTROLLER_NODE, CONTROLLER_PARAMS)
     config, estimates = regulator_from_params(ctrl)
     dt = _node_section(entries, paths, PLANT_NODE, PLANT_PARAMS)['time_step']
