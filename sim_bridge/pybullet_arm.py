@@ -38,6 +38,11 @@ import pybullet
 
 from .arm_urdf import planar_arm_urdf
 
+# Failed physics: a step whose energy grew by more than this share of the kinetic energy,
+# plus ENERGY_SLACK, beyond the work of the applied torques (PyBulletArm.physics_failure).
+ENERGY_GAIN = 0.5
+ENERGY_SLACK = 1e-6     # [J] rounding at rest
+
 
 def quaternion_matrix(quaternion):
     """Return the rotation matrix of a PyBullet quaternion (x, y, z, w), in double precision."""
@@ -113,6 +118,12 @@ class PyBulletArm:
         for j, q, qdot in zip(self.joints, q0, qdot0):
             pybullet.resetJointState(self.body, j, q, qdot, **self._call)
         self.refresh()
+        self._gravity = np.asarray(gravity, dtype=float)
+        self._links = list(range(pybullet.getNumJoints(self.body, **self._call)))
+        self._masses = np.array([pybullet.getDynamicsInfo(self.body, j, **self._call)[0]
+                                 for j in self._links])
+        self._applied = np.zeros(self.n)        # the last step's joint torques, friction in
+        self._balance = self.energy()           # before the next step, for physics_failure
         self._stiction = friction.friction_model == 'stiction'
         # The default velocity motors hold the joints: disable them (force 0), or
         # keep them at target velocity 0 with force F_s as the stiction model.
@@ -160,8 +171,9 @@ class PyBulletArm:
             friction = self.friction.viscous_friction * qdot
         else:
             friction = self.friction.friction_torque(qdot)
+        self._applied = np.asarray(tau) - friction
         pybullet.setJointMotorControlArray(self.body, self.joints, pybullet.TORQUE_CONTROL,
-                                           forces=list(np.asarray(tau) - friction), **self._call)
+                                           forces=list(self._applied), **self._call)
 
     def refresh(self):
         """Read q and qdot after the client stepped (``step`` does it)."""
@@ -175,26 +187,75 @@ class PyBulletArm:
         """Return True while q and qdot hold only finite numbers (PyBullet lets NaN through)."""
         return bool(np.isfinite(self._q).all() and np.isfinite(self._qdot).all())
 
-    def physics_failure(self, max_joint_speed):
+    def energy(self):
         """
-        Return why the physics failed, or '' while the state is plausible.
+        Return (kinetic + potential energy [J], q of every movable joint) of the body now.
 
-        PyBullet lets NaN through and, for a URDF it cannot integrate at the time
-        step, keeps stepping a joint that spins at 1e9 rad/s: a joint faster than
-        ``max_joint_speed`` [rad/s] is taken as failed physics (docs/nodes.md#physics-failure).
+        Kinetic 0.5 qdot^T M qdot over every movable joint (a gripper's fingers too),
+        potential from the links' centres of mass in the client's gravity.
+        """
+        states = pybullet.getJointStates(self.body, self._movable, **self._call)
+        q = np.array([s[0] for s in states])
+        qdot = np.array([s[1] for s in states])
+        matrix = np.array(pybullet.calculateMassMatrix(self.body, q.tolist(), **self._call))
+        kinetic = 0.5 * float(qdot @ matrix @ qdot)
+        coms = pybullet.getLinkStates(self.body, self._links, computeForwardKinematics=True,
+                                      **self._call)
+        potential = -float(self._masses @ (np.array([c[0] for c in coms]) @ self._gravity))
+        return kinetic, kinetic + potential, q
+
+    def physics_failure(self):
+        """
+        Return why the physics failed in the last step, or '' while it holds.
+
+        Failed physics, not fast motion (docs/nodes.md#physics-failure): a state that
+        is not finite, or energy that grew beyond the work of the applied joint
+        torques over the step (gravity is in the potential energy; friction is in
+        the applied torque, the stiction motors and joint limits only take energy
+        out).  PyBullet's step is not exact (the paper arm at its effort limits: -4 % to
+        +9 % of its kinetic energy per step); one that gains more than ENERGY_GAIN of
+        it has failed (pybullet_data's xArm6: 95 % at its third step).  Call it after
+        every step.
         """
         if not self.finite():
             return 'the state is not finite'
-        fast = np.flatnonzero(np.abs(self._qdot) > max_joint_speed)
+        kinetic, total, q = self.energy()
+        before_kinetic, before_total, before_q = self._balance
+        self._balance = kinetic, total, q
+        work = float(self._applied @ (q - before_q)[self._chain_dofs])
+        gain = total - before_total - work
+        if gain <= ENERGY_GAIN * max(kinetic, before_kinetic) + ENERGY_SLACK:
+            return ''
+        i = int(np.argmax(np.abs(self._qdot)))
+        return (f'the energy grew by {gain:.3g} J more than the efforts put in, in one step '
+                f"(kinetic energy {kinetic:.3g} J; joint '{self.joint_names[i]}' moves at "
+                f'{abs(self._qdot[i]):.3g} rad/s); try a smaller time_step or check the '
+                "URDF's <inertia> (PyBullet's 'Bad inertia tensor' warning)")
+
+    def over_speed(self, max_joint_speed):
+        """
+        Return the protective stop's reason, or '' while every joint is within its limit.
+
+        A joint's limit is its URDF <limit velocity>, else ``max_joint_speed`` [rad/s].
+        """
+        limits = np.where(np.isfinite(self.velocity_limits), self.velocity_limits,
+                          max_joint_speed)
+        fast = np.flatnonzero(np.abs(self._qdot) > limits)
         if not fast.size:
             return ''
-        i = fast[np.argmax(np.abs(self._qdot[fast]))]
-        urdf = self.velocity_limits[i]
-        known = f' (its URDF <limit velocity> is {urdf:g} rad/s)' if np.isfinite(urdf) else ''
+        i = fast[np.argmax(np.abs(self._qdot[fast]) / limits[fast])]
+        source = '<limit velocity>' if np.isfinite(self.velocity_limits[i]) else \
+            'max_joint_speed (the URDF gives no <limit velocity>)'
         return (f"joint '{self.joint_names[i]}' moves at {abs(self._qdot[i]):.3g} rad/s, beyond "
-                f'max_joint_speed {max_joint_speed:g} rad/s{known}; try a smaller time_step '
-                "or check the URDF's <inertia> (PyBullet's 'Bad inertia tensor' warning), or "
-                'raise max_joint_speed if the arm is this fast')
+                f'its {source} of {limits[i]:g} rad/s')
+
+    def hold(self, q):
+        """Brake every joint of the chain at ``q``: zero velocity, no torque for this step."""
+        for j, qi in zip(self.joints, q):
+            pybullet.resetJointState(self.body, j, qi, 0.0, **self._call)
+        self.refresh()
+        self._applied = np.zeros(self.n)
+        self._balance = self.energy()
 
     def state(self):
         """Return (q, qdot) as arrays (copies)."""

@@ -48,6 +48,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from .arm_urdf import robot_description
@@ -109,10 +110,13 @@ class SimNode(Node):
         self.stepping = Stepping(self.mode, self.arm.n, self.dt, values['command_timeout'],
                                  values['lockstep_timeout'], schedule.last_step)
         self.effort = np.zeros(self.arm.n)      # applied during the step that led to state k
+        self.zero_effort = np.zeros(self.arm.n)
         self.saturated = 0                      # commands clipped at the effort limits
         self.state0_delivered = False           # lockstep: every reader acknowledged state 0
         self.ack_deadline = None                # lockstep: start without the acks after it
         self.exit_code = 0
+        self.protective_stop = ''               # why the arm is held, until ~/reset
+        self.protective_stops = 0
         self.longest_publish = 0.0              # [s] one step's publishes, since the last report
         self.progress_mark = (0, time.monotonic())
         self._create_interfaces(values)
@@ -149,6 +153,7 @@ class SimNode(Node):
         # and the true arm as markers for viewers without /tf: a timer, off the step path.
         self.create_publisher(String, topics.ROBOT_DESCRIPTION, topics.DESCRIPTION_QOS).publish(
             String(data=robot_description(values)))
+        self.create_service(Trigger, '~/reset', self.on_reset)
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', markers.DEPTH)
         self.create_timer(1.0 / markers.RATE, self.publish_markers)
 
@@ -159,10 +164,11 @@ class SimNode(Node):
 
     def on_command(self, msg):
         """Keep the newest valid command; in lockstep it answers the last state: step."""
-        # math.isfinite over the values: a NumPy call costs more at this size.
+        # math.isfinite over the values: a NumPy call costs more at this size.  NaN and
+        # Inf alike: a drive saturating Inf at its limit would hide a controller's fault.
         if len(msg.data) != len(self.effort) or not all(map(math.isfinite, msg.data)):
-            self.get_logger().warn(f'ignoring a command of {len(msg.data)} values (need '
-                                   f'{len(self.effort)} finite ones)', throttle_duration_sec=2.0)
+            self.get_logger().warn(f'ignoring the command {list(map(float, msg.data))} (need '
+                                   f'{len(self.effort)} finite values)', throttle_duration_sec=2.0)
             return
         started = self.stepping.started
         # Saturated at the limits, as a drive does (np.clip copies: rosbags may share its buffer).
@@ -247,11 +253,15 @@ class SimNode(Node):
         for i, effort in enumerate(efforts):
             if i and self.mode == 'realtime':
                 effort = self.stepping.watchdog_effort(time.monotonic())
-            self.arm.step(effort)
-            failure = self.arm.physics_failure(self.max_joint_speed)
-            if failure:
-                self.stop_diverged(failure, effort)
-                return
+            if self.protective_stop:
+                effort = self.zero_effort        # held: the arm stays at rest, time goes on
+            else:
+                self.arm.step(effort)
+                failure = self.arm.physics_failure()
+                if failure:
+                    self.stop_diverged(failure, effort)
+                    return
+                self.check_speed()
             self.stepping.stepped()
             self.effort = effort
             self.measure()
@@ -280,17 +290,50 @@ class SimNode(Node):
         self.longest_publish = 0.0          # per report: a blocked publish shows once
         status = DiagnosticStatus(name=f'{self.get_name()}: plant', hardware_id='sim_bridge',
                                   level=DiagnosticStatus.OK, message='stepping')
-        if rates['missed_periods_per_s'] or rates['zero_effort_steps_per_s']:
+        if self.protective_stop:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f'protective stop: {self.protective_stop}; call ~/reset'
+        elif rates['missed_periods_per_s'] or rates['zero_effort_steps_per_s']:
             status.level, status.message = DiagnosticStatus.WARN, 'late or missing commands'
         counts = {'step': s.k, 'missed_periods': s.missed(), 'zero_effort_steps': s.zero_steps,
                   'late_answers': s.late, 'dropped_answers': s.dropped,
                   'bare_commands': s.bare, 'lockstep_timeouts': s.lockstep_timeouts,
-                  'saturated_commands': self.saturated}
+                  'saturated_commands': self.saturated,
+                  'protective_stops': self.protective_stops}
         status.values = [KeyValue(key=k, value=f'{v:.3f}') for k, v in rates.items()] + \
             [KeyValue(key=k, value=str(v)) for k, v in counts.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(msg)
+
+    def check_speed(self):
+        """
+        Stop protectively if a joint is beyond its velocity limit, as a real arm does.
+
+        The arm is held at rest where it is and the commands are ignored until
+        ~/reset; the plant stays up and keeps publishing (docs/nodes.md#protective-stop).
+        """
+        why = self.arm.over_speed(self.max_joint_speed)
+        if not why:
+            return
+        self.protective_stop = why
+        self.protective_stops += 1
+        self.arm.hold(self.arm.state()[0])
+        self.get_logger().error(f'protective stop at t = {(self.k + 1) * self.dt:.3f} s: {why}; '
+                                'the arm is held at rest and commands are ignored until '
+                                f'{self.get_fully_qualified_name()}/reset (std_srvs/Trigger)')
+
+    def on_reset(self, _, response):
+        """~/reset: end a protective stop; the arm resumes from rest where it was held."""
+        response.success = bool(self.protective_stop)
+        if not response.success:
+            response.message = 'no protective stop to reset'
+            return response
+        self.protective_stop = ''
+        self.arm.hold(self.arm.state()[0])
+        response.message = f'resumed at t = {self.k * self.dt:.3f} s'
+        self.get_logger().info(f'protective stop reset: {response.message}')
+        return response
 
     def stop_diverged(self, failure, effort):
         """Stop with exit code 1, publishing nothing more: the physics failed."""

@@ -189,3 +189,57 @@ def test_urdf_chain_points_are_pybullets_link_frames():
         np.testing.assert_allclose(points[-1], arm.end_effector_position(), atol=1e-12)
     finally:
         arm.close()
+
+
+def test_energy_is_the_analytic_one():
+    """Kinetic 0.5 qdot^T M qdot and potential from the centres of mass, under gravity."""
+    plant = make_plant(gravity=9.81)
+    arm = PyBulletArm.planar(plant, JOINTS, Q0, np.array([0.3, -0.2, 0.1]), DT)
+    try:
+        kinetic, total, q = arm.energy()
+        qdot = np.array([0.3, -0.2, 0.1])
+        assert kinetic == pytest.approx(0.5 * qdot @ plant.mass_matrix(Q0) @ qdot, rel=1e-9)
+        rise = np.sin(np.cumsum(Q0)) * LENGTHS        # gravity along -y: the rods' rise
+        heights = np.cumsum(rise) - 0.5 * rise          # of each rod's centre
+        assert total - kinetic == pytest.approx(9.81 * MASSES @ heights, rel=1e-9)
+        np.testing.assert_array_equal(q, Q0)
+    finally:
+        arm.close()
+
+
+def test_fast_motion_under_saturated_efforts_is_not_failed_physics():
+    """The paper arm at its effort limits for 1 s: past 100 rad/s, its energy still balances."""
+    plant = PlanarPlant(np.array([1.8, 0.81]), np.array([3.0, 1.5]), np.zeros(2), np.zeros(2),
+                        0.0, 'sign', 0.01)
+    arm = PyBulletArm.planar(plant, ['joint1', 'joint2'], [0.5, -0.5], np.zeros(2), DT)
+    try:
+        speeds = []
+        for _ in range(1000):
+            arm.step(np.array([500.0, -200.0]))
+            assert arm.physics_failure() == ''
+            speeds.append(np.abs(arm.state()[1]).max())
+        assert max(speeds) > 100.0          # what the old speed check took for failed physics
+        assert arm.over_speed(100.0).startswith("joint 'joint2' moves at")
+        assert 'beyond its max_joint_speed (the URDF gives no <limit velocity>)' in \
+            arm.over_speed(100.0)
+        assert arm.over_speed(1e9) == ''
+        arm.hold(arm.state()[0])
+        assert not arm.state()[1].any() and arm.over_speed(100.0) == ''
+    finally:
+        arm.close()
+
+
+def test_physics_pybullet_cannot_integrate_is_told_by_the_energy():
+    """pybullet_data's xArm6 at 0.001 s: the energy grows from nothing within three steps."""
+    zeros = np.zeros(6)
+    arm = PyBulletArm(urdf_file('pybullet_data/xarm/xarm6_robot.urdf'), 'link6', [0, 0, 0],
+                      [0, 0, -9.81], JointFriction(zeros, zeros), zeros, zeros, DT)
+    try:
+        failures = []
+        for _ in range(5):
+            arm.step(np.array([0.0] * 5 + [0.02]))
+            failures.append(arm.physics_failure())
+        assert failures[:2] == ['', ''] and failures[2].startswith('the energy grew by '), failures
+        assert "joint 'joint6' moves at" in failures[2]
+    finally:
+        arm.close()

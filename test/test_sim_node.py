@@ -22,6 +22,7 @@ import time
 from adaptive_regulator.core.models import PlanarArm
 from adaptive_regulator.nodes import topics
 from conftest import wait_for
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest
@@ -33,6 +34,7 @@ from sensor_msgs.msg import JointState
 from sim_bridge.arm_urdf import planar_arm_urdf
 from sim_bridge.sim_node import SimNode
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.dds
@@ -140,6 +142,7 @@ def test_lockstep_waits_for_commands_and_steps_once_per_command(processes, probe
     # Malformed commands are ignored, and nothing else advances the plant.
     probe.send([1.0])
     probe.send([float('nan'), 0.0])
+    probe.send([float('inf'), float('-inf')])       # refused as NaN is, not saturated
     probe.spin_for(0.5)
     assert step_of(probe.states[-1]) == k + 1
     assert step_of(probe.poses[-1]) == k + 1  # pose_rate 1000 Hz: a pose every step
@@ -223,8 +226,57 @@ def test_a_urdf_the_physics_cannot_integrate_stops_the_plant(processes, probe):
     assert sim.wait() == 1
     assert all(np.abs(m.velocity).max() <= 100.0 for m in probe.states)
     log = sim.stdout.read()
-    assert "joint 'joint6' moves at" in log and 'beyond max_joint_speed 100 rad/s (its URDF ' \
-        '<limit velocity> is 3.14 rad/s); try a smaller time_step' in log, log
+    assert 'the simulation diverged at step 3 ' in log and 'the energy grew by ' in log, log
+    assert "joint 'joint6' moves at" in log and 'try a smaller time_step' in log, log
+
+
+def drive(probe, effort, steps):
+    """Answer ``steps`` lockstep states with ``effort``."""
+    for _ in range(steps):
+        k = step_of(probe.states[-1])
+        probe.send(effort)
+        probe.spin_until(lambda: step_of(probe.states[-1]) > k, 10, f'the step after {k}')
+
+
+def test_a_joint_beyond_its_velocity_limit_is_a_protective_stop_until_reset(processes, probe):
+    """The paper arm at its effort limits for 1 s: held at rest past 100 rad/s, not dead."""
+    reports = []
+    probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, reports.append, 10)
+    reset = probe.node.create_client(Trigger, '/sim/reset')
+    sim = start_sim(processes, 'mode:=lockstep', 'lockstep_timeout:=30.0')
+    probe.spin_until(lambda: probe.send([0.0, 0.0]) or probe.spin_for(0.2)
+                     or (probe.states and step_of(probe.states[-1]) > 0), 30, 'the first step')
+    first = len(probe.states)
+    drive(probe, [1e9, -1e9], 1000)                 # saturated at [500, 200] N m
+    states = probe.states[first:]
+    assert sim.poll() is None
+    assert all(np.isfinite(m.position).all() and np.isfinite(m.velocity).all() for m in states)
+    speeds = [np.abs(m.velocity).max() for m in states]
+    stop = next(i for i, v in enumerate(speeds) if v == 0.0)
+    assert 50.0 < max(speeds) <= 100.0 and stop > 50
+    held = states[stop:]
+    assert len(held) > 500 and all(m.position == held[0].position and not any(m.velocity)
+                                   for m in held)
+    assert all(list(m.effort) == [0.0, 0.0] for m in held[1:])
+    probe.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for r in reports
+                                 for s in r.status), 10, 'the ERROR on /diagnostics')
+    status = next(s for r in reports for s in r.status if s.level == DiagnosticStatus.ERROR)
+    assert status.message.startswith("protective stop: joint 'joint2' moves at ")
+    assert status.message.endswith('; call ~/reset')
+    probe.spin_until(lambda: reset.service_is_ready(), 10, 'the ~/reset service')
+    answers = []
+    for _ in range(2):
+        future = reset.call_async(Trigger.Request())
+        probe.spin_until(future.done, 10, 'the reset answer')
+        answers.append(future.result())
+    assert answers[0].success and answers[0].message.startswith('resumed at t = ')
+    assert not answers[1].success and answers[1].message == 'no protective stop to reset'
+    drive(probe, [1.0, 0.0], 5)
+    assert probe.states[-1].velocity[0] > 0.0       # it moves again, from rest
+    processes.stop(sim)
+    log = sim.stdout.read()
+    assert log.count('protective stop at t = ') == 1, log
+    assert 'held at rest and commands are ignored until /sim/reset (std_srvs/Trigger)' in log
 
 
 def test_lockstep_start_waits_for_subscribers_and_pose_latency(processes, probe):

@@ -279,10 +279,11 @@ PLANT_PARAMS = tuple(replace(p, read_only=True) for p in (
     Param('lockstep_timeout', 1.0, 'Lockstep: longest wait for the command answering a '
           'step before the step proceeds under the watchdog rule.', 1e-3, 60.0,
           unit='s (wall clock)'),
-    Param('max_joint_speed', 100.0, 'A joint faster than this means the physics failed '
-          '(a time_step too large for the URDF, or bad inertias): the plant stops with exit '
-          'code 1 and names the joint.  No manipulator joint moves this fast.', 0.0, 1e9,
-          unit='rad/s', open_lower=True),
+    Param('max_joint_speed', 100.0, 'The velocity limit of a joint whose URDF gives no <limit '
+          "velocity> (the built-in arm's): a joint beyond its limit is a protective stop, "
+          'the arm held at rest until ~/reset (docs/nodes.md#protective-stop).  Failed '
+          'physics is told by the energy, not the speed (docs/nodes.md#physics-failure).',
+          0.0, 1e9, unit='rad/s', open_lower=True),
     Param('pose_rate', 1000.0, 'Rate of /end_effector/pose, at most 1 / time_step; rounded '
           'to a whole number of steps per pose.', 0.1, 1e6, unit='Hz'),
     Param('clock_rate', 100.0, 'Rate of /clock, at most 1 / time_step: a use_sim_time node '

@@ -44,7 +44,6 @@ KV_FLOOR = 0.025                # of that cap: damps a joint the task spring doe
 CANDIDATES = 256                # seeded poses tried for q0 and for the setpoint
 SETPOINT_DISTANCE = (0.1, 0.3)  # |x_d - x(q0)| as a share of the arm's reach
 PASSIVE_SECONDS = 0.5
-MAX_JOINT_SPEED = 100.0         # rad/s, the plant's default max_joint_speed
 START_GAINS = {'epsilon': 10.0, 'gamma_kinematic': 0.01, 'gamma_gravity': 50.0,
                'gamma_friction': 10.0}
 
@@ -263,7 +262,7 @@ def passive_run(arm, dt, seconds=PASSIVE_SECONDS):
     """
     for k in range(round(seconds / dt)):
         arm.step(np.zeros(arm.n))
-        why = arm.physics_failure(MAX_JOINT_SPEED)
+        why = arm.physics_failure()
         if why:
             return (k + 1) * dt, why
     return None
