@@ -19,9 +19,13 @@ Full ROS 2 installs only (launch and launch_ros are not on PyPI):
 
     ros2 launch adaptive_regulator regulation.launch.py \
         [params_file:=F.yaml] [record:=true] [bag:=DIR] [discovery_range:=SUBNET] [rviz:=true]
+        [use_sim:=false]
 
 robot_state_publisher, when installed, turns the plant's URDF and /joint_states
 into /tf; a static transform puts the URDF's root link in the task frame.
+use_sim:=false starts the controller (and the recorder) without the plant, for a
+robot whose ros2_control bringup publishes /joint_states and runs the effort
+controller (docs/new_arm.md, "On the robot").
 
 The constants below are plain data so that tests can read them without launch.
 """
@@ -78,11 +82,13 @@ def generate_launch_description():
     from launch_ros.actions import Node
 
     params_file, recording = LaunchConfiguration('params_file'), LaunchConfiguration('record')
+    # use_sim:=false: no plant and no /tf from its URDF; the robot's bringup gives both.
+    simulated = {'condition': IfCondition(LaunchConfiguration('use_sim'))}
     nodes = []
     for executable, name in NODES:
         # Recorded, the controller keeps a ~/state record per update, which `analyze`
         # needs (state_rate 0, docs/recording.md); otherwise the file's state_rate holds.
-        variants = [({}, [])] if executable != 'controller' else [
+        variants = [(simulated, [])] if executable != 'controller' else [
             ({'condition': UnlessCondition(recording)}, []),
             ({'condition': IfCondition(recording)}, [{'state_rate': 0.0}])]
         nodes += [Node(package=PACKAGE, executable=executable, name=name, output='screen',
@@ -98,6 +104,9 @@ def generate_launch_description():
         DeclareLaunchArgument(
             'params_file', description='Parameter file with regulator: and sim: sections.',
             default_value=os.path.join(share, DEFAULT_PARAMS)),
+        DeclareLaunchArgument('use_sim', default_value='true',
+                              description='Start the PyBullet plant; false: the controller '
+                              'drives a robot (its ros2_control effort_controller).'),
         DeclareLaunchArgument('rviz', default_value='false',
                               description='Start RViz with the shipped view.'),
         DeclareLaunchArgument('record', default_value='false',
@@ -111,7 +120,7 @@ def generate_launch_description():
         SetEnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE',
                                LaunchConfiguration('discovery_range')),
         *nodes,
-        OpaqueFunction(function=robot_state_publisher),
+        OpaqueFunction(function=robot_state_publisher, **simulated),
         record,
         rviz,
     ])

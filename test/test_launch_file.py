@@ -153,7 +153,27 @@ def test_generate_launch_description(monkeypatch):
     description = load_launch_file().generate_launch_description()
     assert isinstance(description, launch.LaunchDescription)
     arguments = {arg.name: arg for arg in description.get_launch_arguments()}
-    assert sorted(arguments) == ['bag', 'discovery_range', 'params_file', 'record', 'rviz']
+    assert sorted(arguments) == ['bag', 'discovery_range', 'params_file', 'record', 'rviz',
+                                 'use_sim']
+
+
+def test_use_sim_false_starts_the_controller_and_the_recorder_without_the_plant(monkeypatch):
+    """For a robot: the plant, and the /tf made from its URDF, only while use_sim is true."""
+    classes = stub_launch(monkeypatch)
+    actions = load_launch_file().generate_launch_description().args[0]
+    arguments = {a.args[0]: a.kwargs for a in actions
+                 if isinstance(a, classes['DeclareLaunchArgument'])}
+    assert arguments['use_sim']['default_value'] == 'true'
+    simulated = classes['IfCondition'](classes['LaunchConfiguration']('use_sim'))
+    started = [(a.kwargs.get('executable', type(a).__name__), a.kwargs.get('condition'))
+               for a in actions if isinstance(a, (classes['Node'], classes['OpaqueFunction']))]
+    assert [c for name, c in started if name in ('sim', 'OpaqueFunction')] == [simulated] * 2
+    # The controller (either variant) and the recorder do not depend on it.
+    controllers = [c for name, c in started if name == 'controller']
+    assert len(controllers) == 2 and simulated not in controllers
+    recording = classes['IfCondition'](classes['LaunchConfiguration']('record'))
+    record = next(a for a in actions if isinstance(a, classes['ExecuteProcess']))
+    assert record.kwargs['condition'] == recording
 
 
 @pytest.mark.parametrize('params', ['config/paper_two_link.yaml', 'config/kuka_iiwa.yaml'])
