@@ -15,8 +15,13 @@
 """
 Write a first parameter file for both nodes from an arm's URDF.
 
-    new_config URDF --tip LINK [--base LINK] [--tool X Y Z] [--friction FS]
-        [--gravity G] [--time-step DT] [--seed S] [--output FILE] [--force]
+    new_config URDF [NAME:=VALUE ...] --tip LINK [--base LINK] [--tool X Y Z]
+        [--friction FS] [--gravity G] [--time-step DT | --rate HZ] [--seed S]
+        [--output FILE] [--force]
+
+URDF is a .urdf file, a .xacro file (expanded with the NAME:=VALUE arguments), or
+topic:/robot_description (the running robot's, read once); the last two are
+written beside the output as a .urdf file, which the parameter file names.
 
 The file holds the joints, the URDF's effort limits, the phi_J entries in order
 with a box around the URDF's values, the link-mass box, the static-friction box,
@@ -48,7 +53,10 @@ def parser():
     """Return the argument parser."""
     p = argparse.ArgumentParser(prog='new_config', description=__doc__.split('\n\n')[0])
     p.add_argument('urdf', help="the arm's URDF; 'pybullet_data/...' is read inside the "
-                   'pybullet_data package')
+                   'pybullet_data package; a .xacro file is expanded; '
+                   f"'{arm_setup.TOPIC_PREFIX}/robot_description' reads the running robot's")
+    p.add_argument('mappings', nargs='*', metavar='NAME:=VALUE',
+                   help="a .xacro file's arguments")
     p.add_argument('--tip', required=True, help='the link whose frame carries the end effector')
     p.add_argument('--base', default='', help='the link the task space is fixed to (default: '
                    "the URDF's root link)")
@@ -58,7 +66,12 @@ def parser():
                    help='upper end of the static-friction box [N m], every joint; 0: off '
                    "(default: 1.5x the URDF's largest <dynamics friction>, off without one)")
     p.add_argument('--gravity', type=float, default=9.81, help='g along -z of the base [m/s^2]')
-    p.add_argument('--time-step', type=float, default=0.001, help="the plant's step [s]")
+    step = p.add_mutually_exclusive_group()
+    step.add_argument('--time-step', type=float, default=0.001,
+                      help="the plant's step [s]; on a robot its control period")
+    step.add_argument('--rate', type=float, default=None, metavar='HZ',
+                      help="the robot's control rate, its /joint_states rate [Hz]: "
+                      'time_step = 1 / HZ, which the damping rule assumes')
     p.add_argument('--seed', type=int, default=0, help='seed of the poses tried')
     p.add_argument('--output', default='',
                    help="the file to write (default: the URDF's name with .yaml)")
@@ -67,6 +80,11 @@ def parser():
 
 
 def _check_args(args):
+    if args.rate is not None:
+        if not (np.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
+            raise ConfigError('--rate', f'expected a rate in [10, 1e+06] Hz (time_step 1 / HZ '
+                              f'in [1e-06, 0.1] s), got {args.rate}')
+        args.time_step = 1.0 / args.rate
     if args.friction is not None and not (np.isfinite(args.friction) and args.friction >= 0):
         raise ConfigError('--friction', f'expected a value >= 0 N m, got {args.friction}')
     if not (np.isfinite(args.gravity) and args.gravity >= 0):
@@ -78,7 +96,6 @@ def _check_args(args):
 
 def build(args):
     """Return (ArmSetup, Chain, base link, friction box top, warning or '') for ``args``."""
-    _check_args(args)
     path = urdf_file(args.urdf)
     robot = arm_setup.read_robot(path)
     chain = arm_setup.chain_masses(robot, args.base, args.tip)
@@ -135,15 +152,27 @@ def write(args, setup, chain, base, fs_upper, output):
     return config
 
 
+def default_output(source):
+    """Return the output of ``source`` without --output: its name with .yaml, in this folder."""
+    if source.startswith(arm_setup.TOPIC_PREFIX):
+        return 'robot.yaml'
+    name = os.path.basename(source).removesuffix('.xacro')
+    return f'{os.path.splitext(name)[0]}.yaml'
+
+
 def main(argv=None):
     """Command-line entry point; returns 0, or 2 for a bad input."""
-    args = parser().parse_args(argv)
+    # Intermixed: xacro arguments may follow the options (URDF --tip T NAME:=VALUE).
+    args = parser().parse_intermixed_args(argv)
     try:
-        setup, chain, base, fs_upper, warning = build(args)
-        output = args.output or f'{os.path.splitext(os.path.basename(args.urdf))[0]}.yaml'
+        _check_args(args)
+        output = args.output or default_output(args.urdf)
         if os.path.exists(output) and not args.force:
             raise ConfigError('--output', f"'{output}' exists; give another --output, or "
                               '--force to overwrite it')
+        args.urdf = arm_setup.urdf_input(args.urdf, args.mappings,
+                                         os.path.splitext(output)[0] + '.urdf', args.force)
+        setup, chain, base, fs_upper, warning = build(args)
         config = write(args, setup, chain, base, fs_upper, output)
     except (ConfigError, pybullet.error) as err:
         print(f'error: {err}', file=sys.stderr)

@@ -24,6 +24,7 @@ arm at the time step; ``config_text`` renders the commented YAML.
 
 from collections import defaultdict
 import os
+import time
 from typing import NamedTuple
 
 import numpy as np
@@ -359,3 +360,83 @@ sim:
     viscous_friction: {_list(np.zeros(m.n))}    # [N m s/rad]
     time_step: {float(s.dt)!r}    # [s]
 """
+
+
+# The URDF from a running robot: `new_config topic:/robot_description` (docs/new_arm.md).
+TOPIC_PREFIX = 'topic:'
+TOPIC_TIMEOUT = 10.0    # [s] for robot_state_publisher's one transient-local message
+
+
+def expand_xacro(path: str, mappings: dict) -> str:
+    """Return the URDF text of the xacro file ``path``, its arguments set by ``mappings``."""
+    import xacro        # here: only a .xacro input needs it
+    try:
+        return xacro.process_file(path, mappings=mappings).toprettyxml(indent='  ')
+    except Exception as err:        # xacro raises its XacroException, expat's and OSError
+        raise ConfigError('urdf', f"xacro cannot expand '{path}': {err}; give its arguments "
+                          'as name:=value after the file') from None
+
+
+def urdf_from_topic(topic: str, timeout: float) -> str:
+    """
+    Return the URDF that ``topic`` carries (std_msgs/String), read once.
+
+    With the transient-local QoS robot_state_publisher offers it, so a message
+    published long ago still arrives; ConfigError('urdf') after ``timeout`` seconds.
+    """
+    import rclpy        # here: only a topic input starts ROS
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+
+    from ...nodes.topics import DESCRIPTION_QOS
+    context = Context()
+    rclpy.init(args=[], context=context)
+    try:
+        node = rclpy.create_node('new_config', context=context, start_parameter_services=False)
+        received = []
+        node.create_subscription(String, topic, received.append, DESCRIPTION_QOS)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + timeout
+        while not received and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    if not received:
+        raise ConfigError('urdf', f'no message on {topic} within {timeout:g} s (std_msgs/String, '
+                          'transient local, as robot_state_publisher offers it); start the '
+                          "robot's bringup on this ROS_DOMAIN_ID, or give its URDF file")
+    return received[0].data
+
+
+def urdf_input(source: str, mappings: list, urdf_out: str, force: bool = False) -> str:
+    """
+    Return the URDF file that new_config reads for ``source``.
+
+    A URDF is read as it is; a '.xacro' file is expanded with ``mappings``
+    ('name:=value' each), and 'topic:/robot_description' read from the topic, the
+    URDF then written to ``urdf_out`` for the parameter file to name (not over an
+    existing file unless ``force``).
+    """
+    pairs = [m.partition(':=') for m in mappings]
+    bad = next((m for m, (name, sep, _) in zip(mappings, pairs) if not (name and sep)), None)
+    if bad is not None:
+        raise ConfigError('urdf', f"'{bad}' is not a xacro argument; write name:=value")
+    if source.startswith(TOPIC_PREFIX):
+        text = urdf_from_topic(source[len(TOPIC_PREFIX):], TOPIC_TIMEOUT)
+    elif source.endswith('.xacro'):
+        text = expand_xacro(source, {name: value for name, _, value in pairs})
+    else:
+        if mappings:
+            raise ConfigError('urdf', f"name:=value arguments ('{mappings[0]}') are for a "
+                              ".xacro file; '{source}' is read as a URDF")
+        return source
+    if os.path.exists(urdf_out) and not force:
+        raise ConfigError('--output', f"'{urdf_out}', where the URDF of '{source}' goes, "
+                          'exists; give another --output, or --force to overwrite it')
+    with open(urdf_out, 'w', encoding='utf-8') as stream:
+        stream.write(text)
+    return urdf_out
