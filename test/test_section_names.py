@@ -118,3 +118,15 @@ def test_a_node_warns_of_a_file_that_sets_nothing_for_it(ros_env, tmp_path):
     assert code == 2, out
     assert [w.split(': ', 1)[1] for w in warnings] == [
         f'{plant} sets nothing for this node (its sections: sim)'], warnings
+
+
+def test_a_renamed_node_takes_a_section_of_its_own_name(ros_env, tmp_path):
+    """-r __node:=arm: the section 'arm:' is the node's, so it is read, not refused."""
+    path = tmp_path / 'arm.yaml'
+    path.write_text(section('arm', 'epsilom', '1.0'))
+    proc = subprocess.run([sys.executable, '-m', NODES['regulator'], '--ros-args', '-r',
+                           '__node:=arm', '--params-file', str(path)], capture_output=True,
+                          text=True, timeout=60, env=ros_env)
+    fatal = [line for line in (proc.stdout + proc.stderr).splitlines() if 'FATAL' in line]
+    assert proc.returncode == 2 and len(fatal) == 1, proc.stdout + proc.stderr
+    assert "epsilom: not a parameter of 'arm'; did you mean 'epsilon'?" in fatal[0], fatal

@@ -116,10 +116,15 @@ def _overrides(argv):
 
 
 def check_files(node, argv):
-    """Refuse a --params-file of ``argv`` with a section for no node of the suite (ConfigError)."""
+    """
+    Refuse a --params-file section named for no node (ConfigError); warn of a file idle here.
+
+    The nodes are the suite's and ``node``'s own name, which a remapping may have changed;
+    a file is idle when it sets nothing for ``node``.
+    """
     for flag, path in zip(argv, argv[1:]):
         if flag == '--params-file':
-            keys = [key for key, _ in read_table(path, suite=SUITE_NODES)]
+            keys = [key for key, _ in read_table(path, suite=(*SUITE_NODES, node.get_name()))]
             if not sets_for(keys, [node.get_fully_qualified_name().lstrip('/')]):
                 node.get_logger().warning(f'{path} sets nothing for this node (its sections: '
                                           f"{', '.join(keys) or 'none'})")
