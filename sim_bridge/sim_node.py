@@ -119,9 +119,9 @@ class SimNode(Node):
         self.get_logger().info(
             f'mode {self.mode}, dt {self.dt} s, joints {self.joint_names}, friction '
             f"'{plant.friction_model}', pose every {self.pose_every} steps")
-        if self.mode == 'lockstep':
-            self.get_logger().info(f'waiting for a controller (and {self.wait_for_subscribers} '
-                                   f'subscriber(s) of {topics.JOINT_STATES})')
+        held = '' if self.mode == 'lockstep' else ', holding the arm at its initial state'
+        self.get_logger().info(f'waiting for a controller (and {self.wait_for_subscribers} '
+                               f'subscriber(s) of {topics.JOINT_STATES}){held}')
         self.measure()
         self.publish()
 
@@ -178,8 +178,10 @@ class SimNode(Node):
             self.get_logger().warn('the commands name no joint-state stamp: lockstep pairs '
                                    'them by arrival, which can slip by a step (docs/nodes.md, '
                                    '"Modes")')
-        efforts = self.stepping.on_command(command, time.monotonic(), self.state0_delivered,
-                                           answers)
+        # Real time: the copies of state 0 go out every period, so a match suffices.
+        ready = self.state0_delivered if self.mode == 'lockstep' else \
+            self.state_pub.get_subscription_count() >= self.wait_for_subscribers
+        efforts = self.stepping.on_command(command, time.monotonic(), ready, answers)
         if self.stepping.started and not started:
             self.progress_mark = (self.k, time.monotonic())
             self.get_logger().info('controller answered; simulated time starts')
@@ -189,7 +191,7 @@ class SimNode(Node):
         """Re-publish state 0, time out a missing answer, or run the real-time steps due."""
         timeouts, anchored = self.stepping.lockstep_timeouts, self.stepping.re_anchored
         efforts, republish = self.stepping.on_tick(time.monotonic())
-        if republish and not self.holding_state0():
+        if republish and (self.mode == 'realtime' or not self.holding_state0()):
             self.publish()
         if self.stepping.lockstep_timeouts > timeouts:
             self.get_logger().warn(f'no command within lockstep_timeout '

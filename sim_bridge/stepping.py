@@ -25,13 +25,19 @@ to step with, in order, and whether to re-publish state 0.
   and the wall time since that state began to go out (the command cannot be
   older): a command held up in the network (a cut link, retransmitted later)
   or in the plant's own queue (a publish that blocked) is never applied late.
-- 'realtime': step k is due at anchor + k dt, the anchor being the first tick;
-  at most ``MAX_LAG_STEPS`` are caught up at once, then the anchor moves on.
+- 'realtime': the arm is held at state 0, as a robot's brakes hold it until its
+  control loop runs: state 0 is re-published every tick and nothing is stepped
+  until the first command (once the node reports its readers ready).  That
+  command answers state 0 and is applied at once; step k is then due at
+  anchor + k dt, the anchor being one period before that command.  At most
+  ``MAX_LAG_STEPS`` are caught up at once, then the anchor moves on.  So a
+  real-time run starts where the lockstep run starts, whenever the controller
+  first answers (docs/nodes.md, "Modes").
 - 'lockstep': state k waits for the command that answers it: the command that
   names state k's stamp, or for a bare command (no stamp) the first command
   after it.  A stamped command that answers another state (a late answer to a
   re-published state 0, or to a state already stepped on the watchdog) is
-  dropped: the pairing cannot slip.  Simulated time starts with the first
+  dropped: the pairing cannot slip (in real time too, for the copies of state 0).  Simulated time starts with the first
   command once the node reports its readers ready (enough subscribers matched,
   and state 0 acknowledged by the reliable ones); until then state 0 is
   re-published.  A state whose answer does not come within ``lockstep_timeout``
@@ -63,8 +69,8 @@ class Stepping:
         self.published_at = None            # when state k went out
         self.sent_at = {}                   # stamp [ns] -> when that state began to go out
         self.keep = int(np.ceil(command_timeout / dt)) + 2     # states kept in sent_at
-        self.started = mode == 'realtime'
-        self.anchor = None                  # realtime: the time of state 0
+        self.started = False                # lockstep: time runs; realtime: the arm is free
+        self.anchor = None                  # realtime: one period before step 1 was due
         self.lockstep_timeouts = 0          # lockstep: steps taken without an answer
         self.re_anchored = 0                # realtime: times it fell MAX_LAG_STEPS behind
 
@@ -112,36 +118,36 @@ class Stepping:
         """
         if answers is None:
             self.bare += 1
-        elif self.mode == 'lockstep' and answers != self.stamp_ns():
+        elif answers != self.stamp_ns() and (self.mode == 'lockstep' or answers == 0):
             self.dropped += 1
             return []
         elif answers == self.stamp_ns():
-            self.on_time += 1
+            # Answers to the copies of state 0 sent before the start count as one.
+            self.on_time += int(self.started or subscribers_ready)
         else:
             self.late += 1
         self.command, self.command_time, self.command_answers = command, now, answers
-        if self.mode != 'lockstep' or self.finished:
+        if self.finished or (self.mode == 'realtime' and self.started):
             return []
         if not self.started:
             if not subscribers_ready:
                 return []
             self.started = True
+            self.anchor = now - self.dt     # step 1 is due now
         return [command]
 
     def on_tick(self, now):
         """Return (efforts to step with, whether to re-publish state 0) for a timer tick."""
         if self.finished:
             return [], False
+        if not self.started:
+            return [], True
         if self.mode == 'lockstep':
-            if not self.started:
-                return [], True
             if self.published_at is not None and now - self.published_at > \
                     self.lockstep_timeout:
                 self.lockstep_timeouts += 1
                 return [self.watchdog_effort(now)], False
             return [], False
-        if self.anchor is None:
-            self.anchor = now - self.dt
         behind = int((now - self.anchor) / self.dt) - self.k
         if behind > MAX_LAG_STEPS:
             self.re_anchored += 1
@@ -160,10 +166,15 @@ class Stepping:
         """
         Note that state k went out at ``now``, its publishing having begun at ``began``.
 
-        A state re-published (state 0 before the start) keeps its first time.  States
-        older than command_timeout in simulated time are forgotten: their answers are
-        too old by that rule already.
+        A state re-published (state 0 before the start) keeps its first time in
+        lockstep; in real time the newest copy's, so that the first answer, applied
+        at once, is not aged by the hold.  States older than command_timeout in
+        simulated time are forgotten: their answers are too old by that rule already.
         """
         self.published_at = now
-        self.sent_at.setdefault(self.stamp_ns(), now if began is None else began)
+        began = now if began is None else began
+        if self.mode == 'realtime' and not self.started:
+            self.sent_at[self.stamp_ns()] = began
+        else:
+            self.sent_at.setdefault(self.stamp_ns(), began)
         self.sent_at.pop(self.stamp_ns(self.k - self.keep), None)

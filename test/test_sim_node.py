@@ -280,8 +280,35 @@ def test_realtime_watchdog_zeroes_the_effort(processes, probe):
     assert step_of(probe.states[-1]) * DT < time.monotonic() - launched
 
 
-def test_duration_ends_the_process_cleanly(processes):
+def test_realtime_holds_the_arm_at_q0_until_the_first_answer(processes, probe):
+    """A controller 0.5 s late finds the iiwa where lockstep starts: state 0 answers, at q0."""
+    iiwa = str(pathlib.Path(PARAMS).with_name('kuka_iiwa.yaml'))     # time_step 1 ms too
+    processes.python('-m', 'sim_bridge.sim_node', '--ros-args', '--params-file', iiwa,
+                     '-p', 'mode:=realtime')
+    probe.spin_until(lambda: probe.states, 30, 'state 0')
+    probe.spin_for(0.5)                         # under gravity, joint 4 would fall 0.1 rad
+    held = list(probe.states)
+    q0 = [0.0, 0.3, 0.0, -0.6, 0.0, 0.4, 0.0]   # initial_positions of the iiwa's sim
+    assert len(held) > 10 and {step_of(m) for m in held} == {0}
+    for msg in held:
+        np.testing.assert_allclose(msg.position, q0, atol=1e-6)
+        np.testing.assert_allclose(msg.velocity, 0.0, atol=1e-6)
+    answer = Float64MultiArray(data=[0.1] * 7)
+    answer.layout.dim.append(MultiArrayDimension(label=f'{topics.ANSWERS}0'))
+    probe.spin_until(lambda: probe.commands.publish(answer) or probe.spin_for(0.05)
+                     or step_of(probe.states[-1]) > 0, 10, 'the first step')
+    probe.spin_until(lambda: step_of(probe.states[-1]) > 100, 10, 'the steps on the clock')
+    steps = [step_of(m) for m in probe.states]
+    assert set(steps[:steps.index(1)]) == {0}   # held until the answer, then stepped on
+    first = probe.states[steps.index(1)]        # the state after the first answered one
+    assert list(first.effort) == [0.1] * 7      # stepped with the answer to state 0
+    np.testing.assert_allclose(first.position, q0, atol=1e-3)     # one step from q0
+
+
+def test_duration_ends_the_process_cleanly(processes, probe):
     sim = start_sim(processes, 'mode:=realtime', 'duration:=0.5')
+    probe.spin_until(lambda: probe.send([0.0, 0.0]) or probe.spin_for(0.05)
+                     or (probe.states and step_of(probe.states[-1]) > 0), 30, 'the start')
     assert sim.wait(timeout=30) == 0
     assert 'duration reached at t = 0.500 s' in sim.stdout.read()
 
@@ -315,21 +342,27 @@ def test_a_catch_up_step_after_a_blocked_publish_judges_the_command_again(ros_en
     rclpy.init(context=context)
     sim = SimNode(context=context, cli_args=['--ros-args', '--params-file', PARAMS,
                                              '-p', 'mode:=realtime',
-                                             '-p', 'command_timeout:=0.05'])
+                                             '-p', 'command_timeout:=0.05',
+                                             '-p', 'wait_for_subscribers:=0'])
     try:
         applied = []
         step, publish = sim.arm.step, sim.state_pub.publish
         monkeypatch.setattr(sim.arm, 'step', lambda effort: applied.append(list(effort)) or
                             step(effort))
+
+        def answer(effort, k):
+            command = Float64MultiArray(data=effort)
+            command.layout.dim.append(MultiArrayDimension(label=f'{topics.ANSWERS}{k}'))
+            sim.on_command(command)
+
+        answer([1.0, 1.0], 0)                # releases the held arm: step 1
         # Each state's publish takes longer than command_timeout, as a blocked one did.
         monkeypatch.setattr(sim.state_pub, 'publish', lambda msg: time.sleep(0.06) or
                             publish(msg))
-        command = Float64MultiArray(data=[2.0, -1.0])
-        command.layout.dim.append(MultiArrayDimension(label=f'{topics.ANSWERS}0'))
-        sim.on_command(command)
-        sim.stepping.anchor = time.monotonic() - 4 * DT      # four steps due at the tick
+        answer([2.0, -1.0], sim.stepping.stamp_ns())
+        sim.stepping.anchor = time.monotonic() - 5 * DT      # steps 2-5 due at the tick
         sim.on_tick()
-        assert applied == [[2.0, -1.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+        assert applied == [[1.0, 1.0], [2.0, -1.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
     finally:
         sim.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -34,6 +34,13 @@ def step_all(stepping, efforts):
     return efforts
 
 
+def start(stepping, now):
+    """Release a held real-time plant with an answer to state 0 at ``now``: k = 1."""
+    stepping.published(now)
+    assert len(step_all(stepping, stepping.on_command(np.zeros(2), now, True, answers=0))) == 1
+    return stepping
+
+
 def test_watchdog_zeroes_a_command_older_than_the_timeout():
     s = realtime()
     s.on_command(np.array([2.0, -1.0]), 10.0, True)
@@ -67,8 +74,8 @@ def test_lockstep_steps_on_the_watchdog_when_the_answer_is_late():
 
 def test_realtime_runs_the_steps_due_and_re_anchors_when_far_behind():
     s = realtime()
-    efforts, _ = s.on_tick(5.0)          # the first tick anchors state 0 one period back
-    assert len(step_all(s, efforts)) == 1
+    assert s.on_tick(5.0) == ([], True)             # held at state 0
+    start(s, 5.0)                                   # the first answer: step 1 at once
     assert len(step_all(s, s.on_tick(5.0 + 3.5 * DT)[0])) == 3        # k = 4 due by now
     behind = s.on_tick(5.0 + 100 * DT)[0]          # 96 steps late: catch up one, re-anchor
     assert len(step_all(s, behind)) == 1 and s.re_anchored == 1
@@ -83,8 +90,7 @@ def test_nothing_is_stepped_after_the_duration():
         assert len(step_all(s, s.on_command(np.ones(2), 0.0, True))) == 1
     assert s.finished and s.on_command(np.ones(2), 0.0, True) == []
     assert s.on_tick(5.0) == ([], False)
-    s = realtime(last_step=3)
-    assert len(step_all(s, s.on_tick(1.0)[0])) == 1
+    s = start(realtime(last_step=3), 1.0)
     assert len(step_all(s, s.on_tick(1.0 + 8 * DT)[0])) == 2      # 8 due, 2 left
     assert s.finished and s.on_tick(2.0) == ([], False)
 
@@ -114,8 +120,7 @@ def test_bare_commands_fall_back_to_arrival_order():
 
 def test_a_command_answering_an_old_state_is_never_applied_in_real_time():
     """A command held up in the network is older, in simulated time, than its arrival says."""
-    s = realtime()
-    step_all(s, s.on_tick(1.0)[0])
+    s = start(realtime(), 1.0)
     step_all(s, s.on_tick(1.0 + 9 * DT)[0])                  # k = 10, 0.625 s simulated
     s.on_command(np.array([4.0, 4.0]), 1.0 + 9 * DT, True, answers=s.stamp_ns(10))
     np.testing.assert_array_equal(s.watchdog_effort(1.0 + 9 * DT), [4.0, 4.0])
@@ -125,8 +130,7 @@ def test_a_command_answering_an_old_state_is_never_applied_in_real_time():
 
 def test_an_answer_to_a_state_whose_publish_blocked_is_never_applied_after_the_block():
     """The answer is younger than its state's send began: a 2 s block makes it 2 s old."""
-    s = realtime()
-    step_all(s, s.on_tick(1.0)[0])
+    s = start(realtime(), 1.0)
     s.published(3.0, began=1.0)         # the publish of state 1 blocked from 1.0 s to 3.0 s
     s.on_command(np.array([4.0, 4.0]), 3.001, True, answers=s.stamp_ns())
     np.testing.assert_array_equal(s.watchdog_effort(3.001), [0.0, 0.0])
@@ -149,10 +153,29 @@ def test_a_republished_state_keeps_its_first_time_and_old_states_are_forgotten()
 
 def test_missed_periods_count_states_not_answered_before_the_next_one():
     s = realtime()
-    step_all(s, s.on_tick(1.0)[0])                                       # k = 1
+    start(s, 1.0)                                                        # k = 1
     s.on_command(np.ones(2), 1.0, True, answers=s.stamp_ns(1))           # on time
     step_all(s, s.on_tick(1.0 + 2 * DT)[0])                              # k = 3
     s.on_command(np.ones(2), 1.0 + 2 * DT, True, answers=s.stamp_ns(2))  # state 2: late
-    assert (s.on_time, s.late, s.missed()) == (1, 1, 2)   # states 2 and 3 not answered in time
+    assert (s.on_time, s.late, s.missed()) == (2, 1, 1)   # state 2 not answered in time
     step_all(s, s.on_tick(1.0 + 20 * DT)[0])                # 2 steps old: zero effort
     assert s.zero_steps >= 1
+
+
+def test_realtime_holds_state_0_until_the_first_answer_then_steps_from_its_arrival():
+    """As a robot's brakes hold it: a controller 2 s late finds the arm at q0, at k = 0."""
+    s = realtime()
+    for tick in np.arange(1, 33) * DT:            # 2 s of ticks: re-publish, never step
+        assert s.on_tick(tick) == ([], True)
+        s.published(tick)
+    assert s.k == 0 and s.zero_steps == 0 and not s.started
+    assert s.sent_at == {0: 2.0}                  # the newest copy's time
+    assert s.on_command(np.ones(2), 2.01, False, answers=0) == []    # no readers yet
+    assert not s.started and s.on_time == 0
+    efforts = s.on_command(np.full(2, 3.0), 2.02, True, answers=0)
+    np.testing.assert_array_equal(s.watchdog_effort(2.03), [3.0, 3.0])   # not aged by the hold
+    assert [e.tolist() for e in step_all(s, efforts)] == [[3.0, 3.0]] and s.on_time == 1
+    assert s.on_command(np.full(2, 9.0), 2.03, True, answers=0) == []  # a copy's: dropped
+    assert s.dropped == 1 and s.command.tolist() == [3.0, 3.0]
+    assert s.on_tick(2.02 + 0.5 * DT) == ([], False)        # step 2 is due at 2.02 + DT
+    assert len(s.on_tick(2.02 + 1.01 * DT)[0]) == 1

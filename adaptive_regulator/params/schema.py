@@ -294,9 +294,9 @@ PLANT_PARAMS = tuple(replace(p, read_only=True) for p in (
           unit='1'),
     Param('pose_frame_id', 'world', 'frame_id of /end_effector/pose.'),
     Param('noise_seed', 0, 'Seed of the pose-noise generator.', 0, 2 ** 31 - 1, unit='1'),
-    Param('wait_for_subscribers', 1, 'Lockstep: do not start stepping before /joint_states '
-          'has this many matched subscribers (e.g. 2 for a controller and a recorder).', 0, 100,
-          unit='1'),
+    Param('wait_for_subscribers', 1, 'Do not start stepping (realtime: release the held '
+          'arm) before /joint_states has this many matched subscribers (e.g. 2 for a '
+          'controller and a recorder).', 0, 100, unit='1'),
     Param('gui', False, 'Open the PyBullet GUI (needs a display).'),
     Param('duration', 0.0, 'Stop after this much simulated time; 0 runs until shut down.',
           0.0, 1e9, unit='s'),
