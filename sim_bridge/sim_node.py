@@ -27,6 +27,7 @@ stepping.Stepping; this node turns messages and timers into its events.
 
 from collections import deque
 import math
+import struct
 import sys
 import time
 
@@ -59,6 +60,9 @@ ACK_POLL = 0.01        # [s] lockstep: wait per tick for the readers' acks of st
 STATE0_ACK_TIMEOUT = 10.0  # [s] lockstep: then start without them
 DIAGNOSTICS_PERIOD = 1.0   # [s, wall clock] between /diagnostics reports
 PROGRESS_PERIOD = 5.0  # [s simulated] between progress logs
+# The parts of a step's cost, timed apart (docs/performance.md, "The plant's step").
+COST_PARTS = ('physics', 'measure', 'pose', 'state', 'joint_states', 'clock', 'monitors',
+              'markers')
 
 
 def load_arm(values, plant, q0, qdot0, dt):
@@ -82,6 +86,76 @@ def load_arm(values, plant, q0, qdot0, dt):
 def stamp(nanoseconds):
     """Return a builtin_interfaces/Time for a count of nanoseconds."""
     return Time(sec=nanoseconds // 10 ** 9, nanosec=nanoseconds % 10 ** 9)
+
+
+class PrebuiltCdr:
+    """
+    A message serialized once (CDR, little endian), its stamp and numbers refilled in place.
+
+    The plant's messages keep their layout from step to step (the joint names, the
+    frame): publishing these bytes spares rclpy converting a Python message at every
+    publish (docs/performance.md, "The plant's step").  Built field by field in the
+    message's order; the stamp is the first field of each.
+    """
+
+    def __init__(self):
+        self.data = bytearray(b'\0\1\0\0')     # the encapsulation: CDR, little endian
+        self.uint32(0)
+        self.uint32(0)                          # the stamp, refilled by fill()
+        self.offsets = []                       # where fill()'s arrays go
+
+    def _align(self, size):
+        self.data += bytes(-(len(self.data) - 4) % size)    # from the body's start
+
+    def uint32(self, value):
+        """Append an unsigned 32-bit integer."""
+        self._align(4)
+        self.data += struct.pack('<I', value)
+
+    def string(self, text):
+        """Append a string."""
+        encoded = text.encode() + b'\0'
+        self.uint32(len(encoded))
+        self.data += encoded
+
+    def doubles(self, values, sequence=True, refilled=True):
+        """Append float64 ``values`` (as a sequence: with its length); fill() refills them."""
+        values = np.asarray(values, dtype='<f8')
+        if sequence:
+            self.uint32(len(values))
+        if len(values):
+            self._align(8)
+        if refilled:
+            self.offsets.append((len(self.data), len(self.data) + 8 * len(values)))
+        self.data += values.tobytes()
+
+    def fill(self, nanoseconds, *arrays):
+        """Return the bytes with stamp ``nanoseconds`` and float64 ``arrays`` in their places."""
+        struct.pack_into('<iI', self.data, 4, nanoseconds // 10 ** 9, nanoseconds % 10 ** 9)
+        for (begin, end), values in zip(self.offsets, arrays):
+            self.data[begin:end] = np.asarray(values, dtype='<f8').tobytes()
+        return bytes(self.data)
+
+
+def joint_state_cdr(names):
+    """Return the PrebuiltCdr of a JointState of joints ``names`` (no frame): q, qdot, effort."""
+    cdr = PrebuiltCdr()
+    cdr.string('')
+    cdr.uint32(len(names))
+    for name in names:
+        cdr.string(name)
+    for _ in range(3):
+        cdr.doubles(np.zeros(len(names)))
+    return cdr
+
+
+def pose_cdr(frame_id):
+    """Return the PrebuiltCdr of a PoseStamped in ``frame_id``, unrotated: its position."""
+    cdr = PrebuiltCdr()
+    cdr.string(frame_id)
+    cdr.doubles(np.zeros(3), sequence=False)
+    cdr.doubles([0.0, 0.0, 0.0, 1.0], sequence=False, refilled=False)
+    return cdr
 
 
 class SimNode(Node):
@@ -114,6 +188,8 @@ class SimNode(Node):
         self.ack_deadline = None                # lockstep: start without the acks after it
         self.exit_code = 0
         self.longest_publish = 0.0              # [s] one step's publishes, since the last report
+        self.costs = dict.fromkeys(COST_PARTS, 0)   # [ns] each part's time, summed
+        self.published_states = 0               # the states the costs are over (copies too)
         self.progress_mark = (0, time.monotonic())
         self._create_interfaces(values)
         self.get_logger().info(
@@ -127,10 +203,9 @@ class SimNode(Node):
 
     def _create_interfaces(self, values):
         """Create the publishers, the command subscription and the timers."""
-        # One message object per topic, refilled every step.
-        self.clock_msg, self.pose_msg, self.state_msg = Clock(), PoseStamped(), JointState()
-        self.pose_msg.header.frame_id = self.pose_frame_id
-        self.state_msg.name = self.joint_names
+        # One serialized message per topic, refilled every step.
+        self.clock_cdr, self.pose_cdr = PrebuiltCdr(), pose_cdr(self.pose_frame_id)
+        self.state_cdr = joint_state_cdr(self.joint_names)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, topics.POSE, topics.PUBLISH_QOS)
         self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, topics.PUBLISH_QOS)
@@ -249,7 +324,9 @@ class SimNode(Node):
         for i, effort in enumerate(efforts):
             if i and self.mode == 'realtime':
                 effort = self.stepping.watchdog_effort(time.monotonic())
+            began = time.perf_counter_ns()
             self.arm.step(effort)
+            self.costs['physics'] += time.perf_counter_ns() - began
             failure = self.arm.physics_failure(self.max_joint_speed)
             if failure:
                 self.stop_diverged(failure, effort)
@@ -266,6 +343,8 @@ class SimNode(Node):
                 self.progress_mark = (self.k, time.monotonic())
         if efforts and self.stepping.finished and not self.finished.done():
             self.get_logger().info(f'duration reached at t = {self.k * self.dt:.3f} s')
+            costs = ', '.join(f'{part} {us:.1f}' for part, us in self.step_costs().items())
+            self.get_logger().info(f'cost per state [us]: {costs}')
             self.timer.cancel()
             self.finished.set_result(True)
 
@@ -290,6 +369,8 @@ class SimNode(Node):
                   'saturated_commands': self.saturated}
         status.values = [KeyValue(key=k, value=f'{v:.3f}') for k, v in rates.items()] + \
             [KeyValue(key=k, value=str(v)) for k, v in counts.items()]
+        status.values += [KeyValue(key=f'cost_{part}_us', value=f'{us:.1f}')
+                          for part, us in self.step_costs().items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(msg)
@@ -304,47 +385,62 @@ class SimNode(Node):
         if not self.finished.done():
             self.finished.set_result(False)
 
+    def step_costs(self):
+        """Return each part's mean time per published state [us], since the start."""
+        return {part: ns * 1e-3 / max(1, self.published_states)
+                for part, ns in self.costs.items()}
+
     def measure(self):
         """Record the (noisy) tip position of state k for the delayed pose."""
+        began = time.perf_counter_ns()
         noise = self.rng.normal(0.0, self.pose_noise_std, 3)
         position = self.camera_rotation @ self.arm.end_effector_position()
         self.poses.append((self.k, position + noise))
+        self.costs['measure'] += time.perf_counter_ns() - began
 
     def publish(self):
         """Publish the pose (on its steps), the joint state of step k, /clock, the monitors."""
         began = time.monotonic()        # an answer to state k is younger than this
+        clock, costs = time.perf_counter_ns, self.costs
+        t0 = clock()
         now_ns = self.stepping.stamp_ns()
-        now = stamp(now_ns)
         pose_ns = None
         if self.k % self.pose_every == 0:
-            measured_k, (x, y, z) = self.poses[0]  # pose_latency_steps ago (or state 0)
+            measured_k, position = self.poses[0]  # pose_latency_steps ago (or state 0)
             pose_ns = self.stepping.stamp_ns(measured_k)
-            self.pose_msg.header.stamp = stamp(pose_ns)
-            position = self.pose_msg.pose.position
-            position.x, position.y, position.z = x, y, z
-            self.pose_pub.publish(self.pose_msg)
-        q, qdot = self.arm.state()
-        self.state_msg.header.stamp = now
-        self.state_msg.position, self.state_msg.velocity = q.tolist(), qdot.tolist()
-        self.state_msg.effort = self.effort.tolist()
-        self.state_pub.publish(self.state_msg)
+            pose = self.pose_cdr.fill(pose_ns, position)
+            self.pose_pub.publish(pose)
+        t1 = clock()
+        state = self.state_cdr.fill(now_ns, *self.arm.state(), self.effort)
+        t2 = clock()
+        self.state_pub.publish(state)
+        t3 = clock()
         self.stepping.published(time.monotonic(), began)
         # Last: no node here waits on /clock or the monitors, and the controller on the state.
         if self.k % self.clock_every == 0:
-            self.clock_msg.clock = now
-            self.clock_pub.publish(self.clock_msg)
+            self.clock_pub.publish(self.clock_cdr.fill(now_ns))
+        t4 = clock()
         if pose_ns is not None and self.pose_monitor.due(pose_ns):
-            self.pose_monitor.publish(self.pose_msg)
+            self.pose_monitor.publish(pose)
         if self.state_monitor.due(now_ns):
-            self.state_monitor.publish(self.state_msg)
+            self.state_monitor.publish(state)
+        t5 = clock()
+        costs['pose'] += t1 - t0
+        costs['state'] += t2 - t1
+        costs['joint_states'] += t3 - t2
+        costs['clock'] += t4 - t3
+        costs['monitors'] += t5 - t4
+        self.published_states += 1
         self.longest_publish = max(self.longest_publish, time.monotonic() - began)
 
     def publish_markers(self):
         """Publish the true arm, in the pose's frame, as the camera sees it."""
+        began = time.perf_counter_ns()
         points = self.arm.chain_points() @ self.camera_rotation.T
         stamp_now = stamp(round(self.k * self.dt * 1e9))
         self.marker_pub.publish(markers.array(markers.arm('true', self.pose_frame_id,
                                                           stamp_now, points)))
+        self.costs['markers'] += time.perf_counter_ns() - began
 
     def destroy_node(self):
         """Close the PyBullet client, then destroy the node."""

@@ -22,6 +22,7 @@ import time
 from adaptive_regulator.core.models import PlanarArm
 from adaptive_regulator.nodes import topics
 from conftest import wait_for
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest
@@ -31,7 +32,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_bridge.arm_urdf import planar_arm_urdf
-from sim_bridge.sim_node import SimNode
+from rclpy.serialization import deserialize_message
+from sim_bridge.sim_node import joint_state_cdr, pose_cdr, PrebuiltCdr, SimNode
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from visualization_msgs.msg import MarkerArray
 
@@ -46,6 +48,27 @@ def start_sim(processes, *overrides):
     args = [arg for override in overrides for arg in ('-p', override)]
     return processes.python('-m', 'sim_bridge.sim_node', '--ros-args', '--params-file', PARAMS,
                             *args)
+
+
+def test_the_prebuilt_messages_read_back_as_the_messages_they_stand_for():
+    """Odd name lengths and frames: every alignment of the CDR layout is exercised."""
+    ns = 1_234_567_891
+    stamp = Time(sec=1, nanosec=234_567_891)
+    q, qdot, effort = np.array([0.5, -1e-300]), np.array([np.pi, 2.0]), np.array([3.0, -4.5])
+    names = ['j1', 'a_longer_joint']
+    state = JointState(name=names, position=q.tolist(), velocity=qdot.tolist(),
+                       effort=effort.tolist())
+    state.header.stamp = stamp
+    assert deserialize_message(joint_state_cdr(names).fill(ns, q, qdot, effort),
+                               JointState) == state
+    pose = PoseStamped()
+    pose.header.stamp, pose.header.frame_id = stamp, 'camera'
+    pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = 1.5, -2.0, 0.25
+    assert deserialize_message(pose_cdr('camera').fill(ns, [1.5, -2.0, 0.25]),
+                               PoseStamped) == pose
+    assert deserialize_message(PrebuiltCdr().fill(ns), Clock) == Clock(clock=stamp)
+    assert deserialize_message(joint_state_cdr([]).fill(0, [], [], []),
+                               JointState) == JointState()
 
 
 def step_of(msg):
