@@ -37,9 +37,10 @@ to step with, in order, and whether to re-publish state 0.
   names state k's stamp, or for a bare command (no stamp) the first command
   after it.  A stamped command that answers another state (a late answer to a
   re-published state 0, or to a state already stepped on the watchdog) is
-  dropped: the pairing cannot slip (in real time too, for the copies of state 0).  Simulated time starts with the first
-  command once the node reports its readers ready (enough subscribers matched,
-  and state 0 acknowledged by the reliable ones); until then state 0 is
+  dropped: the pairing cannot slip (in real time too, for the copies of state
+  0).  Simulated time starts with the first command once the node reports its
+  readers ready (enough subscribers matched, and state 0 acknowledged by the
+  reliable ones); until then state 0 is
   re-published.  A state whose answer does not come within ``lockstep_timeout``
   is stepped on the watchdog's effort.
 - Duration: after ``last_step`` steps nothing more is stepped.

@@ -25,6 +25,7 @@ import pytest
 import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.task import Future
+from sim_bridge.sim_node import COST_PARTS
 from std_msgs.msg import String
 
 # The keys bench.json must hold (dotted: nested).
@@ -97,6 +98,35 @@ def test_bench_writes_every_figure_and_sees_a_slowed_controller(processes, tmp_p
     assert (folder / 'bench.md').read_text() in out                # the table is printed
 
 
+def test_bench_with_the_iiwa_prints_every_figure_of_every_stage(processes, tmp_path):
+    """With --config: each stage's misses, round trips, answer lag and plant costs, finite."""
+    code, out, folder = _run_bench(processes, tmp_path / 'runs', '--config',
+                                   'config/kuka_iiwa.yaml', '--seconds', '1', timeout=600)
+    assert code == 0, out
+    arm = json.loads((folder / 'bench.json').read_text())['arms']['config/kuka_iiwa.yaml']
+    stages = [arm['realtime'][str(rate)][peer] for rate in bench.RATES
+              for peer in ('echo', 'loop')] + list(arm['lockstep'].values())
+    for figures in stages[:6]:
+        assert 0 <= figures['missed'] <= figures['states'] > 0
+        assert 0 < figures['rtt_p50_us'] <= figures['rtt_p99_us'] < np.inf
+        assert figures['answer_lag_max'] >= 0 and 0 <= figures['late_share'] <= 1
+    for figures in stages:
+        costs = figures['plant_cost_us']
+        assert set(costs) == set(COST_PARTS) and all(np.isfinite(list(costs.values())))
+        assert costs['physics'] > 0 and costs['joint_states'] > 0
+    assert 0 < arm['callback_p50_us'] <= arm['callback_p99_us'] < np.inf
+    assert 0 < arm['recorder']['cpu_share'] < 2 and arm['recorder']['states'] > 0
+    text = (folder / 'bench.md').read_text()
+    assert text in out and '| 250 Hz, loop |' in text and 'recorder at 1000 Hz' in text
+    assert 'nan' not in text and 'inf' not in text
+
+
+def test_bench_refuses_a_config_that_does_not_exist(processes, tmp_path):
+    code, out, folder = _run_bench(processes, tmp_path / 'runs', '--config', 'nowhere.yaml')
+    assert code == 2 and "no file 'nowhere.yaml'" in out and 'Traceback' not in out
+    assert folder is None
+
+
 def test_pair_answers_pairs_by_the_stamp_named_not_by_arrival():
     """A peer one state behind: each command arrives after the next state, naming the last."""
     sent = [(0, 0.0), (1, 1.0), (2, 2.0), (3, 3.0), (4, 4.0)]    # (stamp, time) of each state
@@ -105,7 +135,9 @@ def test_pair_answers_pairs_by_the_stamp_named_not_by_arrival():
     # State 0 answered at 1.2 s (after state 1 went out: missed), 1 and 2 in time (2's first
     # answer counts), 3 never (the bare and the unknown commands answer nothing), 4 is last.
     np.testing.assert_allclose(rtt, [1.2e6, 0.5e6, 0.3e6])
-    assert misses == {'states': 4, 'missed': 2, 'unanswered': 1, 'missed_share': 0.5}
+    # State 0's answer came after state 1 went out (a lag of 1), the others before the next.
+    assert misses == {'states': 4, 'missed': 2, 'unanswered': 1, 'missed_share': 0.5,
+                      'answer_lag_max': 1, 'late_share': 1 / 3}
 
 
 FOLDED = '\n'.join([

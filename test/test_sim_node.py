@@ -21,18 +21,18 @@ import time
 
 from adaptive_regulator.core.models import PlanarArm
 from adaptive_regulator.nodes import topics
-from conftest import wait_for
 from builtin_interfaces.msg import Time
+from conftest import wait_for
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_bridge.arm_urdf import planar_arm_urdf
-from rclpy.serialization import deserialize_message
 from sim_bridge.sim_node import joint_state_cdr, pose_cdr, PrebuiltCdr, SimNode
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from visualization_msgs.msg import MarkerArray

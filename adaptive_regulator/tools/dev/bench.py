@@ -18,6 +18,7 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
     bench [--seconds S]      (make bench)
     bench --core             (3a and 5 only, no DDS)
     bench --profile          (py-spy profiles instead)
+    bench --config FILE ...  (1-2, 3b and 4 with each file's arm, and 6)
 
 1.-2. Real time at 1000, 500 and 250 Hz, the bare echo and the real loop taking
    turns at each rate: the plant node (realtime) against a process that
@@ -31,6 +32,12 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
    callback (decoding the raw message, the law, both publications).
 4. The lockstep real-time factor at 1 ms steps, against the bare echo (the
    floor) and against the controller; the CPU time per step of each process.
+With --config, each file's arm in turn (its regulator: and sim: sections) instead
+of the paper's in stages 1-2, 3b and 4, which then also give, per stage, the
+answer lag and the plant's cost per state split into its parts (the plant's own
+counters); the other stages are left out, and a sixth is added:
+6. The recorder's cost: it records demo's topics beside the controller, the plant
+   in real time at 1 kHz; its share of a CPU, and the plant's missed periods.
 5. Reference-simulation steps per second (law and plant each step, V after):
    the median of 5 runs; and the Monte-Carlo throughput (plant_steps_per_s) of the
    compiled two-link engine, beside the numpy regulator.step path in the same run;
@@ -39,12 +46,14 @@ Benchmarks, one after another in one run: the latency figures are ratios to a ba
 
 import argparse
 from contextlib import contextmanager
+from functools import partial
 import json
 import os
 from pathlib import Path
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 
 import numba
@@ -58,6 +67,7 @@ from sim_bridge.sim_node import SimNode
 
 from . import bench_profile
 from .bench_urdf import urdf_rates
+from ..lib.dds_run import RECORDED
 from ..lib.processes import claim_domain, private_env, TRANSPORTS
 from ..lib.runs import new_run_dir
 from ..lib.scenario import find_config, load_scenario
@@ -66,6 +76,7 @@ from ...batch.convergence import steps_of
 from ...batch.loop import reference_trace
 from ...batch.simulate import simulate
 from ...batch.workers import pool
+from ...core.errors import ConfigError
 from ...core.regulator import DixonRegulator
 from ...nodes import topics
 from ...nodes.regulator_node import RegulatorNode
@@ -76,7 +87,11 @@ RATES = (1000, 500, 250)    # [Hz] of the real-time runs; ros2_control loops run
 IDLE = 1e-3         # [s] sleep before each step of the cold core figure: as at 1 kHz
 SECONDS = 10.0      # [s] default --seconds; the in-process stages scale with --seconds / this
 ECHO = ['adaptive_regulator.tools.dev.bench_echo']
+# The plant against the echo, which answers zero effort: without gravity the arm stays
+# put (the iiwa's wrist, left to fall at 4 ms steps, spun past max_joint_speed).
+ECHO_PLANT = {'gravity': 0.0}
 CONTROLLER = ['adaptive_regulator.nodes.regulator_node']
+RECORDER = ['adaptive_regulator.nodes.recorder']
 SAMPLE = (np.array([0.5, -0.5]), np.array([0.1, -0.2]), np.array([2.39, 0.86]))  # q, qdot, x
 
 
@@ -97,10 +112,15 @@ class TimedSim(SimNode):
         self.arrived.append((topics.answered_stamp(msg), time.monotonic()))
         super().on_command(msg)
 
+    def reset_costs(self):
+        """Start the plant's cost counters again (SimNode.step_costs)."""
+        self.costs = dict.fromkeys(self.costs, 0)
+        self.published_states = 0
 
-def timed_sim(**overrides):
-    """Return a TimedSim on the paper scenario with parameter ``overrides``."""
-    return TimedSim(cli_args=['--ros-args', '--params-file', PARAMS],
+
+def timed_sim(params=PARAMS, **overrides):
+    """Return a TimedSim on parameter file ``params`` with parameter ``overrides``."""
+    return TimedSim(cli_args=['--ros-args', '--params-file', params],
                     parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
 
 
@@ -125,9 +145,9 @@ def spin_for(executor, node, seconds, until=None):
 
 
 @contextmanager
-def stage_node(**overrides):
-    """Yield (a TimedSim with ``overrides``, its one EventsExecutor); destroy both after."""
-    node = timed_sim(**overrides)
+def stage_node(params=PARAMS, **overrides):
+    """Yield (a TimedSim on ``params`` with ``overrides``, its EventsExecutor); destroy both."""
+    node = timed_sim(params, **overrides)
     executor = EventsExecutor()
     executor.add_node(node)
     try:
@@ -138,11 +158,18 @@ def stage_node(**overrides):
 
 
 @contextmanager
-def peer_process(peer, env):
-    """Run ``python -m *peer`` on the paper scenario for the duration of the block."""
-    process = subprocess.Popen([sys.executable, '-m', *peer, '--ros-args', '--params-file',
-                                PARAMS], env=env, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+def peer_process(peer, env, params=PARAMS, *ros_args):
+    """Run ``python -m *peer`` on ``params`` (and ``ros_args``) for the duration of the block."""
+    with module_process([*peer, '--ros-args', '--params-file', params, *ros_args],
+                        env) as process:
+        yield process
+
+
+@contextmanager
+def module_process(args, env):
+    """Run ``python -m *args`` for the duration of the block, its output discarded."""
+    process = subprocess.Popen([sys.executable, '-m', *args], env=env,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         yield process
     finally:
@@ -166,9 +193,12 @@ def pair_answers(sent, arrived):
     a peer that falls behind answers an older state).  The last state has no
     deadline and is left out.  Returns the round trips of the states answered,
     and {'states', 'missed' (answered after the next state went out, or never),
-    'unanswered', 'missed_share'}.
+    'unanswered', 'missed_share', 'answer_lag_max' (the most states that went out
+    after a state before its answer came), 'late_share' (of the answers, those
+    that came after the next state)}.
     """
     stamps, times = (np.array([s[i] for s in sent[:-1]]) for i in (0, 1))
+    every = np.array([t for _, t in sent])
     deadline = np.array([t for _, t in sent[1:]])
     answer = np.full(len(stamps), np.inf)
     where = {stamp: i for i, stamp in enumerate(stamps)}
@@ -178,20 +208,72 @@ def pair_answers(sent, arrived):
             answer[i] = t
     answered = np.isfinite(answer)
     missed = int((answer >= deadline).sum())
+    lags = np.searchsorted(every, answer[answered], side='right') - 1 - np.flatnonzero(answered)
     return (answer[answered] - times[answered]) * 1e6, {
         'states': len(stamps), 'missed': missed, 'unanswered': int((~answered).sum()),
-        'missed_share': missed / max(1, len(stamps))}
+        'missed_share': missed / max(1, len(stamps)), 'answer_lag_max': int(lags.max(initial=0)),
+        'late_share': float((lags > 0).sum() / max(1, lags.size))}
 
 
-def round_trips(peer, seconds, env, rate):
-    """Run the plant in real time at ``rate`` [Hz] against a peer process; see pair_answers."""
-    with peer_process(peer, env), stage_node(mode='realtime', time_step=1.0 / rate,
-                                             pose_rate=float(rate)) as (node, executor):
-        spin_for(executor, node, 30.0, until=lambda: len(node.arrived) > 100)
-        sent0, arrived0 = len(node.sent), len(node.arrived)
-        spin_for(executor, node, seconds)
-        sent, arrived = node.sent[sent0:], node.arrived[arrived0:]
-    return pair_answers(sent, arrived)
+def round_trips(peer, seconds, env, rate, params=PARAMS, costs=None):
+    """
+    Run the plant in real time at ``rate`` [Hz] against a peer process; see pair_answers.
+
+    ``costs`` (a dict) gets the plant's cost per state of each part [us] over the run.
+    """
+    with peer_process(peer, env, params), \
+            stage_node(params, mode='realtime', time_step=1.0 / rate, pose_rate=float(rate),
+                       **plant_overrides(peer)) as (node, executor):
+        return measured_run(node, executor, seconds, costs)
+
+
+def plant_overrides(peer):
+    """Return the plant's parameter overrides against ``peer`` (ECHO_PLANT for the echo)."""
+    return ECHO_PLANT if peer == ECHO else {}
+
+
+def measured_run(node, executor, seconds, costs=None):
+    """Spin a real-time stage's plant for ``seconds`` after 100 answers; see round_trips."""
+    spin_for(executor, node, 60.0, until=lambda: len(node.arrived) > 100)
+    sent0, arrived0 = len(node.sent), len(node.arrived)
+    node.reset_costs()
+    spin_for(executor, node, seconds)
+    check_plant(node)
+    if len(node.arrived) == arrived0:
+        raise RuntimeError('the plant got no answer from its peer in the measured run')
+    if costs is not None:
+        costs.update(node.step_costs())
+    return pair_answers(node.sent[sent0:], node.arrived[arrived0:])
+
+
+def check_plant(node):
+    """Raise RuntimeError if a stage's plant stopped: its physics failed."""
+    if node.exit_code:
+        raise RuntimeError('the plant stopped: its simulation diverged (its log above)')
+
+
+def recorder_cost(seconds, env, params, rate=RATES[0]):
+    """
+    Return the recorder's CPU share and the plant's misses while it records the loop.
+
+    The plant runs in real time at ``rate`` [Hz] against the controller (with every
+    update's ~/state record, as demo runs it), holding the arm until the recorder
+    has matched /joint_states too; the recorder records demo's topics into a
+    temporary bag.  'cpu_share' is its user + system CPU time over the wall time
+    (1.0: one core).
+    """
+    topics_ = [f'{t}:{m}' if m else t for t, m in RECORDED.items()]
+    with tempfile.TemporaryDirectory() as folder, \
+            module_process([*RECORDER, '-o', str(Path(folder) / 'bag'), '--storage', 'mcap',
+                            *topics_], env) as recorder, \
+            peer_process(CONTROLLER, env, params, '-p', 'state_rate:=0.0'), \
+            stage_node(params, mode='realtime', time_step=1.0 / rate, pose_rate=float(rate),
+                       wait_for_subscribers=2) as (node, executor):
+        spin_for(executor, node, 60.0, until=lambda: len(node.arrived) > 100)
+        cpu0, t0 = cpu_seconds(recorder.pid), time.monotonic()
+        _, misses = measured_run(node, executor, seconds)       # started: measures at once
+        share = (cpu_seconds(recorder.pid) - cpu0) / (time.monotonic() - t0)
+    return {'rate_hz': rate, 'cpu_share': share, **misses}
 
 
 def latency_figures(rtt, misses):
@@ -223,15 +305,21 @@ def core_times(updates=20000, idle=0.0):
     return core * 1e6
 
 
-def callback_times(updates=20000):
+def callback_times(updates=20000, params=PARAMS):
     """
     Return per-update times [us] of the whole joint-state callback, from the raw message.
 
     Each state is preceded by a fresh pose through the pose subscription's own callback
-    (not timed), as the plant publishes them.
+    (not timed), as the plant publishes them.  The paper arm's state is SAMPLE; another
+    arm's is its initial state at rest, its pose the setpoint.
     """
     q, qdot, x = SAMPLE
-    node = RegulatorNode(cli_args=['--ros-args', '--params-file', PARAMS])
+    names = ['joint1', 'joint2']
+    if params != PARAMS:
+        setup = load_scenario(params)
+        q, qdot, x, names = setup.q0, 0.0 * setup.q0, setup.config.setpoint, setup.joints
+    x = np.pad(x, (0, 3 - len(x)))
+    node = RegulatorNode(cli_args=['--ros-args', '--params-file', params])
     node.get_logger().set_level(LoggingSeverity.WARN)    # no progress lines from fake data
     on_raw, on_pose = node.joint_state_subscription.callback, node.pose_subscription.callback
     types = topics.TYPESTORE.types
@@ -243,10 +331,10 @@ def callback_times(updates=20000):
     for i in range(updates):
         stamp = time_(sec=i // 1000, nanosec=i % 1000 * 1_000_000)
         pose = pose_type(header=header(stamp=stamp, frame_id=frame), pose=types[
-            'geometry_msgs/msg/Pose'](position=point(x=x[0], y=x[1], z=0.0),
+            'geometry_msgs/msg/Pose'](position=point(x=x[0], y=x[1], z=x[2]),
                                       orientation=quat(x=0.0, y=0.0, z=0.0, w=1.0)))
         on_pose(topics.TYPESTORE.serialize_cdr(pose, 'geometry_msgs/msg/PoseStamped'))
-        msg = state(header=header(stamp=stamp, frame_id=''), name=['joint1', 'joint2'],
+        msg = state(header=header(stamp=stamp, frame_id=''), name=names,
                     position=q, velocity=qdot, effort=np.zeros(0))
         raw = topics.TYPESTORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
         start = time.perf_counter()
@@ -256,22 +344,25 @@ def callback_times(updates=20000):
     return callback * 1e6
 
 
-def lockstep(peer, seconds, env):
+def lockstep(peer, seconds, env, params=PARAMS, costs=None):
     """
     Run the lockstep plant against a peer process; return its real-time factor and costs.
 
     The CPU time of each process over the run, per step, shows how the wall time
-    of a step divides: the plant and its peer take turns.
+    of a step divides: the plant and its peer take turns.  ``costs``: as in round_trips.
     """
-    with peer_process(peer, env) as process, \
-            stage_node(mode='lockstep', duration=seconds + 1.0) as (node, executor):
+    with peer_process(peer, env, params) as process, \
+            stage_node(params, mode='lockstep', duration=seconds + 1.0,
+                       **plant_overrides(peer)) as (node, executor):
         spin_for(executor, node, 30.0, until=lambda: node.k > 0)
+        node.reset_costs()
         k0, timeouts0, t0 = node.k, node.stepping.lockstep_timeouts, time.monotonic()
         cpu0 = time.process_time(), cpu_seconds(process.pid)
         # Bounded: a peer that stalls (lockstep_timeout on every step) ends with its figures.
         spin_for(executor, node, 3 * seconds + 30.0,
                  until=lambda: node.k - k0 >= round(seconds / node.dt))
         wall, steps = time.monotonic() - t0, node.k - k0
+        check_plant(node)
         plant_cpu = time.process_time() - cpu0[0]
         peer_cpu = cpu_seconds(process.pid) - cpu0[1]
         figures = {'rtf': steps * node.dt / wall,
@@ -279,6 +370,8 @@ def lockstep(peer, seconds, env):
                    'wall_us_per_step': wall / steps * 1e6,
                    'plant_cpu_us_per_step': plant_cpu / steps * 1e6,
                    'peer_cpu_us_per_step': peer_cpu / steps * 1e6}
+        if costs is not None:
+            costs.update(node.step_costs())
     return figures
 
 
@@ -304,21 +397,13 @@ def run(seconds, domain, controller=CONTROLLER, transport=TRANSPORTS[0]):
     os.environ.update(env)          # the in-process plant is configured as the plant process
     rclpy.init()
     try:
-        realtime = {}
-        for rate in RATES:
-            for name, peer in (('echo', ECHO), ('loop', controller)):
-                print(f'1-2/5 {"bare echo" if name == "echo" else "real loop"}, {seconds} s '
-                      f'at {rate} Hz ...', flush=True)
-                realtime[rate, name] = latency_figures(*round_trips(peer, seconds, env, rate))
-        echo, loop = realtime[RATES[0], 'echo'], realtime[RATES[0], 'loop']
+        realtime = realtime_stages(seconds, env, controller, '1-2/5')
+        echo, loop = realtime[str(RATES[0])]['echo'], realtime[str(RATES[0])]['loop']
         print('3/5 controller compute ...', flush=True)
         scale = seconds / SECONDS
         core, callback = core_times(_count(20000, scale)), callback_times(_count(20000, scale))
         after_idle = core_times(_count(2000, scale), idle=IDLE)
-        print(f'4/5 lockstep against the echo, then the controller, {seconds} s simulated '
-              'each ...', flush=True)
-        steps = {'echo': lockstep(ECHO, seconds, env),
-                 'controller': lockstep(controller, seconds, env)}
+        steps = lockstep_stages(seconds, env, controller, '4/5')
     finally:
         rclpy.try_shutdown()
     print('5/5 reference simulation ...', flush=True)
@@ -326,12 +411,109 @@ def run(seconds, domain, controller=CONTROLLER, transport=TRANSPORTS[0]):
         loop[key.replace('rtt', 'ratio').replace('_us', '')] = loop[key] / echo[key]
     return {**core_figures(core, scale), 'echo': echo, 'loop': loop,
             'core_compute_after_idle_p50_us': float(np.percentile(after_idle, 50)),
-            'callback_p50_us': float(np.percentile(callback, 50)),
-            'callback_p99_us': float(np.percentile(callback, 99)),
-            'realtime': {str(rate): {name: realtime[rate, name] for name in ('echo', 'loop')}
-                         for rate in RATES},
+            **percentiles('callback', callback), 'realtime': realtime,
             'lockstep_rtf': steps['controller']['rtf'], 'lockstep': steps,
             'lockstep_ratio_to_echo': steps['controller']['rtf'] / steps['echo']['rtf']}
+
+
+def realtime_stages(seconds, env, controller, label, params=PARAMS):
+    """
+    Return {rate: {'echo', 'loop': latency_figures}} of the real-time runs on ``params``.
+
+    Each stage's figures hold the plant's cost per state of each part [us], 'plant_cost_us'.
+    """
+    realtime = {}
+    for rate in RATES:
+        realtime[str(rate)] = {}
+        for name, peer in (('echo', ECHO), ('loop', controller)):
+            print(f'{label} {"bare echo" if name == "echo" else "real loop"}, {seconds} s '
+                  f'at {rate} Hz ...', flush=True)
+            costs = {}
+            figures = latency_figures(*round_trips(peer, seconds, env, rate, params, costs))
+            realtime[str(rate)][name] = dict(figures, plant_cost_us=costs)
+    return realtime
+
+
+def lockstep_stages(seconds, env, controller, label, params=PARAMS):
+    """Return {'echo', 'controller': lockstep figures, with 'plant_cost_us'} on ``params``."""
+    print(f'{label} lockstep against the echo, then the controller, {seconds} s simulated '
+          'each ...', flush=True)
+    steps = {}
+    for name, peer in (('echo', ECHO), ('controller', controller)):
+        costs = {}
+        steps[name] = dict(lockstep(peer, seconds, env, params, costs), plant_cost_us=costs)
+    return steps
+
+
+def percentiles(name, times):
+    """Return {name_p50_us, name_p99_us} of ``times`` [us]."""
+    return {f'{name}_p{p}_us': float(np.percentile(times, p)) for p in (50, 99)}
+
+
+def run_arms(configs, seconds, domain, controller=CONTROLLER, transport=TRANSPORTS[0]):
+    """
+    Run stages 1-2, 3b, 4 and 6 with each parameter file's arm; return bench.json's dict.
+
+    As run(), on ROS_DOMAIN_ID ``domain``; {'arms': {file: figures}} beside the machine.
+    """
+    env = private_env(domain, transport)
+    os.environ.update(env)          # the in-process plant is configured as the plant process
+    arms = {}
+    rclpy.init()
+    try:
+        for config in configs:
+            params = find_config(config)
+            print(f'{config}:', flush=True)
+            realtime = realtime_stages(seconds, env, controller, '1-2/6', params)
+            print('3/6 controller callback ...', flush=True)
+            callback = callback_times(_count(20000, seconds / SECONDS), params)
+            steps = lockstep_stages(seconds, env, controller, '4/6', params)
+            print(f'6/6 the recorder, {seconds} s at {RATES[0]} Hz ...', flush=True)
+            arms[config] = {'realtime': realtime, 'lockstep': steps,
+                            **percentiles('callback', callback),
+                            'recorder': recorder_cost(seconds, env, params)}
+    finally:
+        rclpy.try_shutdown()
+    return {'machine': machine(), 'arms': arms}
+
+
+def arms_table(result):
+    """Return the Markdown tables of a ``bench --config`` result, one section per arm."""
+    rows = []
+    for config, arm in result['arms'].items():
+        stages = [(f'{rate} Hz, {name}', fig) for rate, peers in arm['realtime'].items()
+                  for name, fig in peers.items()]
+        rows += [f'### {config}', '',
+                 '| real time | missed periods | round trip p50 / p99 [us] | answer lag max '
+                 '[steps] | late answers | plant cost / state [us] |',
+                 '|---|---|---|---|---|---|']
+        rows += [f'| {stage} | {fig["missed_share"]:.2%} ({fig["missed"]} of {fig["states"]}) '
+                 f'| {fig["rtt_p50_us"]:.0f} / {fig["rtt_p99_us"]:.0f} | '
+                 f'{fig["answer_lag_max"]} | {fig["late_share"]:.2%} | '
+                 f'{sum(fig["plant_cost_us"].values()):.1f} |' for stage, fig in stages]
+        steps = arm['lockstep']
+        rows += ['', '| lockstep against | real-time factor | wall / step [us] | plant CPU / '
+                 'step [us] | peer CPU / step [us] | timeouts |', '|---|---|---|---|---|---|']
+        rows += [f'| {name} | {fig["rtf"]:.2f} | {fig["wall_us_per_step"]:.0f} | '
+                 f'{fig["plant_cpu_us_per_step"]:.0f} | {fig["peer_cpu_us_per_step"]:.0f} | '
+                 f'{fig["timeouts"]} |' for name, fig in steps.items()]
+        stages += [(f'lockstep, {name}', fig) for name, fig in steps.items()]
+        parts = list(stages[0][1]['plant_cost_us'])
+        rows += ['', '| plant cost per state [us] | ' + ' | '.join(parts) + ' |',
+                 '|---|' + '---|' * len(parts)]
+        rows += [f'| {stage} | ' + ' | '.join(
+            f'{fig["plant_cost_us"][part]:.1f}' for part in parts) + ' |'
+            for stage, fig in stages]
+        recorder = arm['recorder']
+        rows += ['', '| figure | value |', '|---|---|',
+                 f'| controller callback p50 / p99 [us] | {arm["callback_p50_us"]:.1f} / '
+                 f'{arm["callback_p99_us"]:.1f} |',
+                 f'| recorder at {recorder["rate_hz"]} Hz: CPU share of one core | '
+                 f'{recorder["cpu_share"]:.1%} |',
+                 f'| recorder at {recorder["rate_hz"]} Hz: missed periods of the loop | '
+                 f'{recorder["missed_share"]:.2%} ({recorder["missed"]} of '
+                 f'{recorder["states"]}) |', '']
+    return '\n'.join(rows)
 
 
 def _count(default, scale):
@@ -345,13 +527,18 @@ def core_figures(core, scale=1.0):
 
     ``scale`` (--seconds / SECONDS) scales the simulated seconds and plants of the rates.
     """
-    return {'machine': {'cpus': os.cpu_count(), 'processor': platform.processor(),
-                        'python': platform.python_version(), 'load_1min': os.getloadavg()[0]},
+    return {'machine': machine(),
             'core_compute_p50_us': float(np.percentile(core, 50)),
             'core_compute_p99_us': float(np.percentile(core, 99)),
             'reference_steps_per_s': reference_rate(5.0 * scale),
             **montecarlo_rates(_count(20000, scale), numpy_plants=_count(5000, scale)),
             **urdf_rates(plants=max(8, int(64 * scale)))}
+
+
+def machine():
+    """Return the machine's CPUs, processor, Python and load, as bench.json records them."""
+    return {'cpus': os.cpu_count(), 'processor': platform.processor(),
+            'python': platform.python_version(), 'load_1min': os.getloadavg()[0]}
 
 
 def montecarlo_rates(plants=20000, seconds=1.0, numpy_plants=5000, numpy_seconds=0.2):
@@ -467,7 +654,18 @@ def main(argv=None):
                       help='instead of the figures, py-spy profiles of the plant and the '
                       'controller in lockstep for --seconds (whole seconds): profile.json, '
                       'profile.png and collapsed stacks')
+    mode.add_argument('--config', nargs='+', metavar='FILE',
+                      help="stages 1-2, 3b and 4 with each file's arm (its regulator: and "
+                      "sim: sections) instead of the paper's, with the answer lag and the "
+                      "plant's cost per state split into its parts, and the recorder's cost "
+                      'at 1 kHz (no stage 3a or 5)')
     args = parser.parse_args(argv)
+    try:
+        for config in args.config or ():
+            load_scenario(config)       # a bad file fails here, before any stage
+    except ConfigError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
     if args.domain_id is None:
         args.domain_id, _claim = claim_domain()     # held until this process exits
     if args.profile:
@@ -488,11 +686,18 @@ def main(argv=None):
         return 0
     folder = new_run_dir('bench')
     scale = args.seconds / SECONDS
-    result = core_figures(core_times(_count(20000, scale)), scale) if args.core else \
-        dict(run(args.seconds, args.domain_id, [args.controller], args.transport),
-             transport=args.transport)
+    if args.core:
+        result = core_figures(core_times(_count(20000, scale)), scale)
+    else:
+        stages = partial(run_arms, args.config) if args.config else run
+        try:
+            result = dict(stages(args.seconds, args.domain_id, [args.controller],
+                                 args.transport), transport=args.transport)
+        except RuntimeError as err:
+            print(f'error: {err}', file=sys.stderr)
+            return 1
     (folder / 'bench.json').write_text(json.dumps(result, indent=2) + '\n')
-    text = table(result)
+    text = arms_table(result) if args.config else table(result)
     (folder / 'bench.md').write_text(text + '\n')
     print(text)
     print(f'wrote {folder.resolve() / "bench.json"}')
