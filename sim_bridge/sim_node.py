@@ -364,7 +364,8 @@ class SimNode(Node):
         if rates['missed_periods_per_s'] or rates['zero_effort_steps_per_s']:
             status.level, status.message = DiagnosticStatus.WARN, 'late or missing commands'
         counts = {'step': s.k, 'missed_periods': s.missed(), 'zero_effort_steps': s.zero_steps,
-                  'late_answers': s.late, 'dropped_answers': s.dropped,
+                  'late_answers': s.late, 'late_answer_steps_max': s.lag_max,
+                  'dropped_answers': s.dropped,
                   'bare_commands': s.bare, 'lockstep_timeouts': s.lockstep_timeouts,
                   'saturated_commands': self.saturated}
         status.values = [KeyValue(key=k, value=f'{v:.3f}') for k, v in rates.items()] + \

@@ -66,6 +66,7 @@ class Stepping:
         self.bare = 0                       # commands that named no state
         self.on_time = 0                    # commands answering the current state
         self.late = 0                       # realtime: answers to a state already superseded
+        self.lag_max = 0                    # realtime: the most steps an answer came late
         self.zero_steps = 0                 # steps taken on the watchdog's zero effort
         self.published_at = None            # when state k went out
         self.sent_at = {}                   # stamp [ns] -> when that state began to go out
@@ -127,6 +128,7 @@ class Stepping:
             self.on_time += int(self.started or subscribers_ready)
         else:
             self.late += 1
+            self.lag_max = max(self.lag_max, round((self.stamp_ns() - answers) * 1e-9 / self.dt))
         self.command, self.command_time, self.command_answers = command, now, answers
         if self.finished or (self.mode == 'realtime' and self.started):
             return []

@@ -105,8 +105,14 @@ def test_bench_with_the_iiwa_prints_every_figure_of_every_stage(processes, tmp_p
     assert code == 0, out
     arm = json.loads((folder / 'bench.json').read_text())['arms']['config/kuka_iiwa.yaml']
     stages = [arm['realtime'][str(rate)][peer] for rate in bench.RATES
-              for peer in ('echo', 'loop')] + list(arm['lockstep'].values())
-    for figures in stages[:6]:
+              for peer in ('echo', 'loop')]
+    # The iiwa's wrist gains are unstable at 250 Hz (kv dt / M_77 = 1.6, and a period of
+    # delay): that stage may diverge, which the table says; no other may.
+    if 'diverged_at_s' in stages[-1]:
+        assert 0 < stages.pop()['diverged_at_s'] < 10 and '| 250 Hz, loop | the physics ' \
+            'diverged at t = ' in out
+    stages += list(arm['lockstep'].values())
+    for figures in stages[:-2]:
         assert 0 <= figures['missed'] <= figures['states'] > 0
         assert 0 < figures['rtt_p50_us'] <= figures['rtt_p99_us'] < np.inf
         assert figures['answer_lag_max'] >= 0 and 0 <= figures['late_share'] <= 1

@@ -158,6 +158,7 @@ def test_missed_periods_count_states_not_answered_before_the_next_one():
     step_all(s, s.on_tick(1.0 + 2 * DT)[0])                              # k = 3
     s.on_command(np.ones(2), 1.0 + 2 * DT, True, answers=s.stamp_ns(2))  # state 2: late
     assert (s.on_time, s.late, s.missed()) == (2, 1, 1)   # state 2 not answered in time
+    assert s.lag_max == 1
     step_all(s, s.on_tick(1.0 + 20 * DT)[0])                # 2 steps old: zero effort
     assert s.zero_steps >= 1
 

@@ -234,10 +234,11 @@ def plant_overrides(peer):
 
 def measured_run(node, executor, seconds, costs=None):
     """Spin a real-time stage's plant for ``seconds`` after 100 answers; see round_trips."""
-    spin_for(executor, node, 60.0, until=lambda: len(node.arrived) > 100)
+    stopped = node.finished.done        # the physics failed (no duration is set here)
+    spin_for(executor, node, 60.0, until=lambda: len(node.arrived) > 100 or stopped())
     sent0, arrived0 = len(node.sent), len(node.arrived)
     node.reset_costs()
-    spin_for(executor, node, seconds)
+    spin_for(executor, node, seconds, until=stopped)
     check_plant(node)
     if len(node.arrived) == arrived0:
         raise RuntimeError('the plant got no answer from its peer in the measured run')
@@ -246,10 +247,19 @@ def measured_run(node, executor, seconds, costs=None):
     return pair_answers(node.sent[sent0:], node.arrived[arrived0:])
 
 
+class PlantDiverged(RuntimeError):
+    """A stage's plant stopped: its physics failed at simulated time ``t`` [s]."""
+
+    def __init__(self, t):
+        super().__init__(f'the plant stopped: its simulation diverged at t = {t:.3f} s '
+                         '(its log above)')
+        self.t = t
+
+
 def check_plant(node):
-    """Raise RuntimeError if a stage's plant stopped: its physics failed."""
+    """Raise PlantDiverged if a stage's plant stopped: its physics failed."""
     if node.exit_code:
-        raise RuntimeError('the plant stopped: its simulation diverged (its log above)')
+        raise PlantDiverged(node.k * node.dt)
 
 
 def recorder_cost(seconds, env, params, rate=RATES[0]):
@@ -416,11 +426,13 @@ def run(seconds, domain, controller=CONTROLLER, transport=TRANSPORTS[0]):
             'lockstep_ratio_to_echo': steps['controller']['rtf'] / steps['echo']['rtf']}
 
 
-def realtime_stages(seconds, env, controller, label, params=PARAMS):
+def realtime_stages(seconds, env, controller, label, params=PARAMS, diverging=False):
     """
     Return {rate: {'echo', 'loop': latency_figures}} of the real-time runs on ``params``.
 
     Each stage's figures hold the plant's cost per state of each part [us], 'plant_cost_us'.
+    With ``diverging`` a stage whose physics failed is {'diverged_at_s': t} (an arm's gains
+    can be unstable at the slower rates), else it raises PlantDiverged.
     """
     realtime = {}
     for rate in RATES:
@@ -429,7 +441,14 @@ def realtime_stages(seconds, env, controller, label, params=PARAMS):
             print(f'{label} {"bare echo" if name == "echo" else "real loop"}, {seconds} s '
                   f'at {rate} Hz ...', flush=True)
             costs = {}
-            figures = latency_figures(*round_trips(peer, seconds, env, rate, params, costs))
+            try:
+                figures = latency_figures(*round_trips(peer, seconds, env, rate, params,
+                                                       costs))
+            except PlantDiverged as err:
+                if not diverging:
+                    raise
+                realtime[str(rate)][name] = {'diverged_at_s': err.t}
+                continue
             realtime[str(rate)][name] = dict(figures, plant_cost_us=costs)
     return realtime
 
@@ -464,7 +483,8 @@ def run_arms(configs, seconds, domain, controller=CONTROLLER, transport=TRANSPOR
         for config in configs:
             params = find_config(config)
             print(f'{config}:', flush=True)
-            realtime = realtime_stages(seconds, env, controller, '1-2/6', params)
+            realtime = realtime_stages(seconds, env, controller, '1-2/6', params,
+                                       diverging=True)
             print('3/6 controller callback ...', flush=True)
             callback = callback_times(_count(20000, seconds / SECONDS), params)
             steps = lockstep_stages(seconds, env, controller, '4/6', params)
@@ -483,6 +503,8 @@ def arms_table(result):
     for config, arm in result['arms'].items():
         stages = [(f'{rate} Hz, {name}', fig) for rate, peers in arm['realtime'].items()
                   for name, fig in peers.items()]
+        diverged = [(stage, fig) for stage, fig in stages if 'diverged_at_s' in fig]
+        stages = [(stage, fig) for stage, fig in stages if 'diverged_at_s' not in fig]
         rows += [f'### {config}', '',
                  '| real time | missed periods | round trip p50 / p99 [us] | answer lag max '
                  '[steps] | late answers | plant cost / state [us] |',
@@ -491,6 +513,8 @@ def arms_table(result):
                  f'| {fig["rtt_p50_us"]:.0f} / {fig["rtt_p99_us"]:.0f} | '
                  f'{fig["answer_lag_max"]} | {fig["late_share"]:.2%} | '
                  f'{sum(fig["plant_cost_us"].values()):.1f} |' for stage, fig in stages]
+        rows += [f'| {stage} | the physics diverged at t = {fig["diverged_at_s"]:.3f} s | '
+                 '| | | |' for stage, fig in diverged]
         steps = arm['lockstep']
         rows += ['', '| lockstep against | real-time factor | wall / step [us] | plant CPU / '
                  'step [us] | peer CPU / step [us] | timeouts |', '|---|---|---|---|---|---|']
