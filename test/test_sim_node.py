@@ -33,7 +33,8 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_bridge.arm_urdf import planar_arm_urdf
-from sim_bridge.sim_node import joint_state_cdr, pose_cdr, PrebuiltCdr, SimNode
+from sim_bridge.prebuilt_cdr import joint_state_cdr, pose_cdr, PrebuiltCdr
+from sim_bridge.sim_node import SimNode
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from visualization_msgs.msg import MarkerArray
 
