@@ -19,9 +19,17 @@ The plant publishes these bytes: rclpy then converts no Python message at each
 publish (docs/performance.md, "The plant's step").
 """
 
+import re
 import struct
 
+from adaptive_regulator.nodes import markers
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point
 import numpy as np
+from rclpy.serialization import serialize_message
+
+# A stamp that no real one equals, to find the stamps in a template's bytes.
+SENTINEL_STAMP = Time(sec=2_000_000_011, nanosec=999_999_937)
 
 
 class PrebuiltCdr:
@@ -92,3 +100,38 @@ def pose_cdr(frame_id):
     cdr.doubles(np.zeros(3), sequence=False)
     cdr.doubles([0.0, 0.0, 0.0, 1.0], sequence=False, refilled=False)
     return cdr
+
+
+class ArmMarkersCdr:
+    """
+    The arm's MarkerArray of markers.arm, serialized once by rclpy; fill() rewrites it.
+
+    The message has dozens of fields and only its stamps and points change: they
+    are found in the template's bytes by sentinel values (a stamp, and numbers
+    that no other field holds) and rewritten there.  Building and converting the
+    message cost the plant a few hundred microseconds per publish, on the thread
+    of its 1 kHz steps (docs/performance.md, "The plant's step").
+    """
+
+    def __init__(self, namespace, frame, count):
+        """Lay out the markers of an arm through ``count`` points (base ... tip) in ``frame``."""
+        chain = 1e9 + np.arange(3.0 * count).reshape(count, 3)     # the line strip
+        joints, tip = chain[:-1] + 0.5, chain[-1] + 0.25           # distinct from it
+        strip, spheres, sphere = markers.arm(namespace, frame, SENTINEL_STAMP, chain)
+        spheres.points = [Point(x=x, y=y, z=z) for x, y, z in joints]
+        sphere.pose.position = Point(x=tip[0], y=tip[1], z=tip[2])
+        data = serialize_message(markers.array([strip, spheres, sphere]))
+        self.data = bytearray(data)
+        sentinel = struct.pack('<iI', SENTINEL_STAMP.sec, SENTINEL_STAMP.nanosec)
+        self.stamps = [found.start() for found in re.finditer(re.escape(sentinel), data)]
+        self.blocks = [data.index(block.astype('<f8').tobytes()) for block in (chain, joints, tip)]
+
+    def fill(self, nanoseconds, points):
+        """Return the bytes with stamp ``nanoseconds`` and the arm through ``points``."""
+        for offset in self.stamps:
+            struct.pack_into('<iI', self.data, offset, nanoseconds // 10 ** 9,
+                             nanoseconds % 10 ** 9)
+        points = np.asarray(points, dtype='<f8')
+        for offset, block in zip(self.blocks, (points, points[:-1], points[-1])):
+            self.data[offset:offset + block.nbytes] = block.tobytes()
+        return bytes(self.data)

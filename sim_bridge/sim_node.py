@@ -37,7 +37,6 @@ from adaptive_regulator.nodes.parameters import declare_table
 from adaptive_regulator.nodes.spin import spin_node
 from adaptive_regulator.params.build import plant_from_params, schedule_from_params, urdf_file
 from adaptive_regulator.params.schema import PLANT_NODE, PLANT_PARAMS
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 import numpy as np
@@ -51,7 +50,7 @@ from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from .arm_urdf import robot_description
-from .prebuilt_cdr import joint_state_cdr, pose_cdr, PrebuiltCdr
+from .prebuilt_cdr import ArmMarkersCdr, joint_state_cdr, pose_cdr, PrebuiltCdr
 from .pybullet_arm import PyBulletArm
 from .stepping import MAX_LAG_STEPS, Stepping
 
@@ -81,11 +80,6 @@ def load_arm(values, plant, q0, qdot0, dt):
         raise ConfigError('urdf_path', f"cannot load '{values['urdf_path']}': {err}") from err
     arm.effort_limits = np.asarray(values['effort_limits'], dtype=float)
     return arm
-
-
-def stamp(nanoseconds):
-    """Return a builtin_interfaces/Time for a count of nanoseconds."""
-    return Time(sec=nanoseconds // 10 ** 9, nanosec=nanoseconds % 10 ** 9)
 
 
 class SimNode(Node):
@@ -155,6 +149,7 @@ class SimNode(Node):
         self.create_publisher(String, topics.ROBOT_DESCRIPTION, topics.DESCRIPTION_QOS).publish(
             String(data=robot_description(values)))
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', markers.DEPTH)
+        self.markers_cdr = ArmMarkersCdr('true', self.pose_frame_id, self.arm.n + 2)
         self.create_timer(1.0 / markers.RATE, self.publish_markers)
 
     @property
@@ -368,9 +363,7 @@ class SimNode(Node):
         """Publish the true arm, in the pose's frame, as the camera sees it."""
         began = time.perf_counter_ns()
         points = self.arm.chain_points() @ self.camera_rotation.T
-        stamp_now = stamp(round(self.k * self.dt * 1e9))
-        self.marker_pub.publish(markers.array(markers.arm('true', self.pose_frame_id,
-                                                          stamp_now, points)))
+        self.marker_pub.publish(self.markers_cdr.fill(self.stepping.stamp_ns(), points))
         self.costs['markers'] += time.perf_counter_ns() - began
 
     def destroy_node(self):

@@ -20,7 +20,7 @@ import signal
 import time
 
 from adaptive_regulator.core.models import PlanarArm
-from adaptive_regulator.nodes import topics
+from adaptive_regulator.nodes import markers, topics
 from builtin_interfaces.msg import Time
 from conftest import wait_for
 from geometry_msgs.msg import PoseStamped
@@ -29,11 +29,11 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_bridge.arm_urdf import planar_arm_urdf
-from sim_bridge.prebuilt_cdr import joint_state_cdr, pose_cdr, PrebuiltCdr
+from sim_bridge.prebuilt_cdr import ArmMarkersCdr, joint_state_cdr, pose_cdr, PrebuiltCdr
 from sim_bridge.sim_node import SimNode
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from visualization_msgs.msg import MarkerArray
@@ -70,6 +70,13 @@ def test_the_prebuilt_messages_read_back_as_the_messages_they_stand_for():
     assert deserialize_message(PrebuiltCdr().fill(ns), Clock) == Clock(clock=stamp)
     assert deserialize_message(joint_state_cdr([]).fill(0, [], [], []),
                                JointState) == JointState()
+    points = np.random.default_rng(0).normal(size=(9, 3))       # the iiwa's: 7 joints
+    template = ArmMarkersCdr('true', 'camera', 9)
+    for points in (points, 2 * points):          # refilled, not only filled once
+        expected = markers.array(markers.arm('true', 'camera', stamp, points))
+        # Through rclpy's own bytes too: the colours are float32 on the wire.
+        assert deserialize_message(template.fill(ns, points), MarkerArray) == \
+            deserialize_message(serialize_message(expected), MarkerArray)
 
 
 def step_of(msg):
