@@ -109,8 +109,8 @@ class ArmMarkersCdr:
     The message has dozens of fields and only its stamps and points change: they
     are found in the template's bytes by sentinel values (a stamp, and numbers
     that no other field holds) and rewritten there.  Building and converting the
-    message cost the plant a few hundred microseconds per publish, on the thread
-    of its 1 kHz steps (docs/performance.md, "The plant's step").
+    message cost the plant more than a step, on the thread of its steps
+    (docs/performance.md, "The plant's step").
     """
 
     def __init__(self, namespace, frame, count):
