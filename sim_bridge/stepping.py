@@ -35,13 +35,13 @@ to step with, in order, and whether to re-publish state 0.
   first answers (docs/nodes.md, "Modes").
 - 'lockstep': state k waits for the command that answers it: the command that
   names state k's stamp, or for a bare command (no stamp) the first command
-  after it.  A stamped command that answers another state (a late answer to a
+  after it. A stamped command that answers another state (a late answer to a
   re-published state 0, or to a state already stepped on the watchdog) is
-  dropped: the pairing cannot slip (in real time too, for the copies of state
-  0).  Simulated time starts with the first command once the node reports its
-  readers ready (enough subscribers matched, and state 0 acknowledged by the
-  reliable ones); until then state 0 is
-  re-published.  A state whose answer does not come within ``lockstep_timeout``
+  dropped: the pairing cannot slip (in real time too, for the copies of state 0
+  and for a state never sent before the start). Simulated time starts with the
+  first command once the node reports its readers ready (enough subscribers
+  matched, and state 0 acknowledged by the reliable ones); until then state 0 is
+  re-published. A state whose answer does not come within ``lockstep_timeout``
   is stepped on the watchdog's effort.
 - Duration: after ``last_step`` steps nothing more is stepped.
 """
@@ -120,7 +120,8 @@ class Stepping:
         """
         if answers is None:
             self.bare += 1
-        elif answers != self.stamp_ns() and (self.mode == 'lockstep' or answers == 0):
+        elif answers != self.stamp_ns() and (self.mode == 'lockstep' or not self.started
+                                             or answers == 0):
             self.dropped += 1
             return []
         elif answers == self.stamp_ns():

@@ -172,11 +172,12 @@ def test_realtime_holds_state_0_until_the_first_answer_then_steps_from_its_arriv
     assert s.k == 0 and s.zero_steps == 0 and not s.started
     assert s.sent_at == {0: 2.0}                  # the newest copy's time
     assert s.on_command(np.ones(2), 2.01, False, answers=0) == []    # no readers yet
+    assert s.on_command(np.ones(2), 2.01, True, answers=s.stamp_ns(7)) == []  # never sent
     assert not s.started and s.on_time == 0
     efforts = s.on_command(np.full(2, 3.0), 2.02, True, answers=0)
     np.testing.assert_array_equal(s.watchdog_effort(2.03), [3.0, 3.0])   # not aged by the hold
     assert [e.tolist() for e in step_all(s, efforts)] == [[3.0, 3.0]] and s.on_time == 1
     assert s.on_command(np.full(2, 9.0), 2.03, True, answers=0) == []  # a copy's: dropped
-    assert s.dropped == 1 and s.command.tolist() == [3.0, 3.0]
+    assert s.dropped == 2 and s.command.tolist() == [3.0, 3.0]
     assert s.on_tick(2.02 + 0.5 * DT) == ([], False)        # step 2 is due at 2.02 + DT
     assert len(s.on_tick(2.02 + 1.01 * DT)[0]) == 1
