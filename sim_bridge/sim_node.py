@@ -38,7 +38,6 @@ from adaptive_regulator.nodes.parameters import declare_table
 from adaptive_regulator.nodes.spin import spin_node
 from adaptive_regulator.params.build import plant_from_params, schedule_from_params, urdf_file
 from adaptive_regulator.params.schema import PLANT_NODE, PLANT_PARAMS
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 import numpy as np
@@ -53,6 +52,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from .arm_urdf import robot_description
+from .prebuilt_cdr import ArmMarkersCdr, joint_state_cdr, pose_cdr, PrebuiltCdr
 from .pybullet_arm import PyBulletArm
 from .stepping import MAX_LAG_STEPS, Stepping
 
@@ -61,6 +61,9 @@ ACK_POLL = 0.01        # [s] lockstep: wait per tick for the readers' acks of st
 STATE0_ACK_TIMEOUT = 10.0  # [s] lockstep: then start without them
 DIAGNOSTICS_PERIOD = 1.0   # [s, wall clock] between /diagnostics reports
 PROGRESS_PERIOD = 5.0  # [s simulated] between progress logs
+# The parts of a step's cost, timed apart (docs/performance.md, "The plant's step").
+COST_PARTS = ('physics', 'measure', 'pose', 'state', 'joint_states', 'clock', 'monitors',
+              'markers')
 
 
 def load_arm(values, plant, q0, qdot0, dt):
@@ -81,11 +84,6 @@ def load_arm(values, plant, q0, qdot0, dt):
         raise ConfigError('urdf_path', f"cannot load '{values['urdf_path']}': {err}") from err
     arm.effort_limits = np.asarray(values['effort_limits'], dtype=float)
     return arm
-
-
-def stamp(nanoseconds):
-    """Return a builtin_interfaces/Time for a count of nanoseconds."""
-    return Time(sec=nanoseconds // 10 ** 9, nanosec=nanoseconds % 10 ** 9)
 
 
 class SimNode(Node):
@@ -121,23 +119,24 @@ class SimNode(Node):
         self.protective_stop = ''               # why the arm is held, until ~/reset
         self.protective_stops = 0
         self.longest_publish = 0.0              # [s] one step's publishes, since the last report
+        self.costs = dict.fromkeys(COST_PARTS, 0)   # [ns] each part's time, summed
+        self.published_states = 0               # the states the costs are over (copies too)
         self.progress_mark = (0, time.monotonic())
         self._create_interfaces(values)
         self.get_logger().info(
             f'mode {self.mode}, dt {self.dt} s, joints {self.joint_names}, friction '
             f"'{plant.friction_model}', pose every {self.pose_every} steps")
-        if self.mode == 'lockstep':
-            self.get_logger().info(f'waiting for a controller (and {self.wait_for_subscribers} '
-                                   f'subscriber(s) of {topics.JOINT_STATES})')
+        held = '' if self.mode == 'lockstep' else ', holding the arm at its initial state'
+        self.get_logger().info(f'waiting for a controller (and {self.wait_for_subscribers} '
+                               f'subscriber(s) of {topics.JOINT_STATES}){held}')
         self.measure()
         self.publish()
 
     def _create_interfaces(self, values):
         """Create the publishers, the command subscription and the timers."""
-        # One message object per topic, refilled every step.
-        self.clock_msg, self.pose_msg, self.state_msg = Clock(), PoseStamped(), JointState()
-        self.pose_msg.header.frame_id = self.pose_frame_id
-        self.state_msg.name = self.joint_names
+        # One serialized message per topic, refilled every step.
+        self.clock_cdr, self.pose_cdr = PrebuiltCdr(), pose_cdr(self.pose_frame_id)
+        self.state_cdr = joint_state_cdr(self.joint_names)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, topics.POSE, topics.PUBLISH_QOS)
         self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, topics.PUBLISH_QOS)
@@ -158,6 +157,7 @@ class SimNode(Node):
             String(data=robot_description(values)))
         self.create_service(Trigger, '~/reset', self.on_reset)
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', markers.DEPTH)
+        self.markers_cdr = ArmMarkersCdr('true', self.pose_frame_id, self.arm.n + 2)
         self.create_timer(1.0 / markers.RATE, self.publish_markers)
 
     @property
@@ -187,8 +187,10 @@ class SimNode(Node):
             self.get_logger().warn('the commands name no joint-state stamp: lockstep pairs '
                                    'them by arrival, which can slip by a step (docs/nodes.md, '
                                    '"Modes")')
-        efforts = self.stepping.on_command(command, time.monotonic(), self.state0_delivered,
-                                           answers)
+        # Real time: the copies of state 0 go out every period, so a match suffices.
+        ready = self.state0_delivered if self.mode == 'lockstep' else started or \
+            self.state_pub.get_subscription_count() >= self.wait_for_subscribers
+        efforts = self.stepping.on_command(command, time.monotonic(), ready, answers)
         if self.stepping.started and not started:
             self.progress_mark = (self.k, time.monotonic())
             self.get_logger().info('controller answered; simulated time starts')
@@ -198,7 +200,7 @@ class SimNode(Node):
         """Re-publish state 0, time out a missing answer, or run the real-time steps due."""
         timeouts, anchored = self.stepping.lockstep_timeouts, self.stepping.re_anchored
         efforts, republish = self.stepping.on_tick(time.monotonic())
-        if republish and not self.holding_state0():
+        if republish and (self.mode == 'realtime' or not self.holding_state0()):
             self.publish()
         if self.stepping.lockstep_timeouts > timeouts:
             self.get_logger().warn(f'no command within lockstep_timeout '
@@ -259,7 +261,9 @@ class SimNode(Node):
             if self.protective_stop:
                 effort = self.zero_effort        # held: the arm stays at rest, time goes on
             else:
+                began = time.perf_counter_ns()
                 self.arm.step(effort)
+                self.costs['physics'] += time.perf_counter_ns() - began
                 failure = self.arm.physics_failure()
                 if failure:
                     self.stop_diverged(failure, effort)
@@ -277,6 +281,8 @@ class SimNode(Node):
                 self.progress_mark = (self.k, time.monotonic())
         if efforts and self.stepping.finished and not self.finished.done():
             self.get_logger().info(f'duration reached at t = {self.k * self.dt:.3f} s')
+            costs = ', '.join(f'{part} {us:.1f}' for part, us in self.step_costs().items())
+            self.get_logger().info(f'cost per state [us]: {costs}')
             self.timer.cancel()
             self.finished.set_result(True)
 
@@ -299,12 +305,15 @@ class SimNode(Node):
         elif rates['missed_periods_per_s'] or rates['zero_effort_steps_per_s']:
             status.level, status.message = DiagnosticStatus.WARN, 'late or missing commands'
         counts = {'step': s.k, 'missed_periods': s.missed(), 'zero_effort_steps': s.zero_steps,
-                  'late_answers': s.late, 'dropped_answers': s.dropped,
+                  'late_answers': s.late, 'late_answer_steps_max': s.lag_max,
+                  'dropped_answers': s.dropped,
                   'bare_commands': s.bare, 'lockstep_timeouts': s.lockstep_timeouts,
                   'saturated_commands': self.saturated,
                   'protective_stops': self.protective_stops}
         status.values = [KeyValue(key=k, value=f'{v:.3f}') for k, v in rates.items()] + \
             [KeyValue(key=k, value=str(v)) for k, v in counts.items()]
+        status.values += [KeyValue(key=f'cost_{part}_us', value=f'{us:.1f}')
+                          for part, us in self.step_costs().items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(msg)
@@ -348,47 +357,60 @@ class SimNode(Node):
         if not self.finished.done():
             self.finished.set_result(False)
 
+    def step_costs(self):
+        """Return each part's mean time per published state [us], since the start."""
+        return {part: ns * 1e-3 / max(1, self.published_states)
+                for part, ns in self.costs.items()}
+
     def measure(self):
         """Record the (noisy) tip position of state k for the delayed pose."""
+        began = time.perf_counter_ns()
         noise = self.rng.normal(0.0, self.pose_noise_std, 3)
         position = self.camera_rotation @ self.arm.end_effector_position()
         self.poses.append((self.k, position + noise))
+        self.costs['measure'] += time.perf_counter_ns() - began
 
     def publish(self):
         """Publish the pose (on its steps), the joint state of step k, /clock, the monitors."""
         began = time.monotonic()        # an answer to state k is younger than this
+        clock, costs = time.perf_counter_ns, self.costs
+        t0 = clock()
         now_ns = self.stepping.stamp_ns()
-        now = stamp(now_ns)
         pose_ns = None
         if self.k % self.pose_every == 0:
-            measured_k, (x, y, z) = self.poses[0]  # pose_latency_steps ago (or state 0)
+            measured_k, position = self.poses[0]  # pose_latency_steps ago (or state 0)
             pose_ns = self.stepping.stamp_ns(measured_k)
-            self.pose_msg.header.stamp = stamp(pose_ns)
-            position = self.pose_msg.pose.position
-            position.x, position.y, position.z = x, y, z
-            self.pose_pub.publish(self.pose_msg)
-        q, qdot = self.arm.state()
-        self.state_msg.header.stamp = now
-        self.state_msg.position, self.state_msg.velocity = q.tolist(), qdot.tolist()
-        self.state_msg.effort = self.effort.tolist()
-        self.state_pub.publish(self.state_msg)
+            pose = self.pose_cdr.fill(pose_ns, position)
+            self.pose_pub.publish(pose)
+        t1 = clock()
+        state = self.state_cdr.fill(now_ns, *self.arm.state(), self.effort)
+        t2 = clock()
+        self.state_pub.publish(state)
+        t3 = clock()
         self.stepping.published(time.monotonic(), began)
         # Last: no node here waits on /clock or the monitors, and the controller on the state.
         if self.k % self.clock_every == 0:
-            self.clock_msg.clock = now
-            self.clock_pub.publish(self.clock_msg)
+            self.clock_pub.publish(self.clock_cdr.fill(now_ns))
+        t4 = clock()
         if pose_ns is not None and self.pose_monitor.due(pose_ns):
-            self.pose_monitor.publish(self.pose_msg)
+            self.pose_monitor.publish(pose)
         if self.state_monitor.due(now_ns):
-            self.state_monitor.publish(self.state_msg)
+            self.state_monitor.publish(state)
+        t5 = clock()
+        costs['pose'] += t1 - t0
+        costs['state'] += t2 - t1
+        costs['joint_states'] += t3 - t2
+        costs['clock'] += t4 - t3
+        costs['monitors'] += t5 - t4
+        self.published_states += 1
         self.longest_publish = max(self.longest_publish, time.monotonic() - began)
 
     def publish_markers(self):
         """Publish the true arm, in the pose's frame, as the camera sees it."""
+        began = time.perf_counter_ns()
         points = self.arm.chain_points() @ self.camera_rotation.T
-        stamp_now = stamp(round(self.k * self.dt * 1e9))
-        self.marker_pub.publish(markers.array(markers.arm('true', self.pose_frame_id,
-                                                          stamp_now, points)))
+        self.marker_pub.publish(self.markers_cdr.fill(self.stepping.stamp_ns(), points))
+        self.costs['markers'] += time.perf_counter_ns() - began
 
     def destroy_node(self):
         """Close the PyBullet client, then destroy the node."""

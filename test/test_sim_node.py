@@ -20,7 +20,8 @@ import signal
 import time
 
 from adaptive_regulator.core.models import PlanarArm
-from adaptive_regulator.nodes import topics
+from adaptive_regulator.nodes import markers, topics
+from builtin_interfaces.msg import Time
 from conftest import wait_for
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
@@ -29,9 +30,11 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_bridge.arm_urdf import planar_arm_urdf
+from sim_bridge.prebuilt_cdr import ArmMarkersCdr, joint_state_cdr, pose_cdr, PrebuiltCdr
 from sim_bridge.sim_node import SimNode
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
@@ -48,6 +51,34 @@ def start_sim(processes, *overrides):
     args = [arg for override in overrides for arg in ('-p', override)]
     return processes.python('-m', 'sim_bridge.sim_node', '--ros-args', '--params-file', PARAMS,
                             *args)
+
+
+def test_the_prebuilt_messages_read_back_as_the_messages_they_stand_for():
+    """Odd name lengths and frames: every alignment of the CDR layout is exercised."""
+    ns = 1_234_567_891
+    stamp = Time(sec=1, nanosec=234_567_891)
+    q, qdot, effort = np.array([0.5, -1e-300]), np.array([np.pi, 2.0]), np.array([3.0, -4.5])
+    names = ['j1', 'a_longer_joint']
+    state = JointState(name=names, position=q.tolist(), velocity=qdot.tolist(),
+                       effort=effort.tolist())
+    state.header.stamp = stamp
+    assert deserialize_message(joint_state_cdr(names).fill(ns, q, qdot, effort),
+                               JointState) == state
+    pose = PoseStamped()
+    pose.header.stamp, pose.header.frame_id = stamp, 'camera'
+    pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = 1.5, -2.0, 0.25
+    assert deserialize_message(pose_cdr('camera').fill(ns, [1.5, -2.0, 0.25]),
+                               PoseStamped) == pose
+    assert deserialize_message(PrebuiltCdr().fill(ns), Clock) == Clock(clock=stamp)
+    assert deserialize_message(joint_state_cdr([]).fill(0, [], [], []),
+                               JointState) == JointState()
+    points = np.random.default_rng(0).normal(size=(9, 3))       # the iiwa's: 7 joints
+    template = ArmMarkersCdr('true', 'camera', 9)
+    for points in (points, 2 * points):          # refilled, not only filled once
+        expected = markers.array(markers.arm('true', 'camera', stamp, points))
+        # Through rclpy's own bytes too: the colours are float32 on the wire.
+        assert deserialize_message(template.fill(ns, points), MarkerArray) == \
+            deserialize_message(serialize_message(expected), MarkerArray)
 
 
 def step_of(msg):
@@ -332,8 +363,35 @@ def test_realtime_watchdog_zeroes_the_effort(processes, probe):
     assert step_of(probe.states[-1]) * DT < time.monotonic() - launched
 
 
-def test_duration_ends_the_process_cleanly(processes):
+def test_realtime_holds_the_arm_at_q0_until_the_first_answer(processes, probe):
+    """A controller 0.5 s late finds the iiwa where lockstep starts: state 0 answers, at q0."""
+    iiwa = str(pathlib.Path(PARAMS).with_name('kuka_iiwa.yaml'))     # time_step 1 ms too
+    processes.python('-m', 'sim_bridge.sim_node', '--ros-args', '--params-file', iiwa,
+                     '-p', 'mode:=realtime')
+    probe.spin_until(lambda: probe.states, 30, 'state 0')
+    probe.spin_for(0.5)                         # under gravity, joint 4 would fall 0.1 rad
+    held = list(probe.states)
+    q0 = [0.0, 0.3, 0.0, -0.6, 0.0, 0.4, 0.0]   # initial_positions of the iiwa's sim
+    assert len(held) > 10 and {step_of(m) for m in held} == {0}
+    for msg in held:
+        np.testing.assert_allclose(msg.position, q0, atol=1e-6)
+        np.testing.assert_allclose(msg.velocity, 0.0, atol=1e-6)
+    answer = Float64MultiArray(data=[0.1] * 7)
+    answer.layout.dim.append(MultiArrayDimension(label=f'{topics.ANSWERS}0'))
+    probe.spin_until(lambda: probe.commands.publish(answer) or probe.spin_for(0.05)
+                     or step_of(probe.states[-1]) > 0, 10, 'the first step')
+    probe.spin_until(lambda: step_of(probe.states[-1]) > 100, 10, 'the steps on the clock')
+    steps = [step_of(m) for m in probe.states]
+    assert set(steps[:steps.index(1)]) == {0}   # held until the answer, then stepped on
+    first = probe.states[steps.index(1)]        # the state after the first answered one
+    assert list(first.effort) == [0.1] * 7      # stepped with the answer to state 0
+    np.testing.assert_allclose(first.position, q0, atol=1e-3)     # one step from q0
+
+
+def test_duration_ends_the_process_cleanly(processes, probe):
     sim = start_sim(processes, 'mode:=realtime', 'duration:=0.5')
+    probe.spin_until(lambda: probe.send([0.0, 0.0]) or probe.spin_for(0.05)
+                     or (probe.states and step_of(probe.states[-1]) > 0), 30, 'the start')
     assert sim.wait(timeout=30) == 0
     assert 'duration reached at t = 0.500 s' in sim.stdout.read()
 
@@ -367,21 +425,27 @@ def test_a_catch_up_step_after_a_blocked_publish_judges_the_command_again(ros_en
     rclpy.init(context=context)
     sim = SimNode(context=context, cli_args=['--ros-args', '--params-file', PARAMS,
                                              '-p', 'mode:=realtime',
-                                             '-p', 'command_timeout:=0.05'])
+                                             '-p', 'command_timeout:=0.05',
+                                             '-p', 'wait_for_subscribers:=0'])
     try:
         applied = []
         step, publish = sim.arm.step, sim.state_pub.publish
         monkeypatch.setattr(sim.arm, 'step', lambda effort: applied.append(list(effort)) or
                             step(effort))
+
+        def answer(effort, k):
+            command = Float64MultiArray(data=effort)
+            command.layout.dim.append(MultiArrayDimension(label=f'{topics.ANSWERS}{k}'))
+            sim.on_command(command)
+
+        answer([1.0, 1.0], 0)                # releases the held arm: step 1
         # Each state's publish takes longer than command_timeout, as a blocked one did.
         monkeypatch.setattr(sim.state_pub, 'publish', lambda msg: time.sleep(0.06) or
                             publish(msg))
-        command = Float64MultiArray(data=[2.0, -1.0])
-        command.layout.dim.append(MultiArrayDimension(label=f'{topics.ANSWERS}0'))
-        sim.on_command(command)
-        sim.stepping.anchor = time.monotonic() - 4 * DT      # four steps due at the tick
+        answer([2.0, -1.0], sim.stepping.stamp_ns())
+        sim.stepping.anchor = time.monotonic() - 5 * DT      # steps 2-5 due at the tick
         sim.on_tick()
-        assert applied == [[2.0, -1.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+        assert applied == [[1.0, 1.0], [2.0, -1.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
     finally:
         sim.destroy_node()
         rclpy.try_shutdown(context=context)
