@@ -122,6 +122,8 @@ def say_once(lines):
         if line not in _SAID:
             _SAID.add(line)
             print(f'note: {line}', file=sys.stderr, flush=True)
+
+
 # Failed physics: a step whose energy grew by more than this share of the kinetic energy,
 # plus ENERGY_SLACK, beyond the work of the applied torques (PyBulletArm.physics_failure).
 ENERGY_GAIN = 0.5

@@ -107,10 +107,11 @@ def test_bench_with_the_iiwa_prints_every_figure_of_every_stage(processes, tmp_p
     stages = [arm['realtime'][str(rate)][peer] for rate in bench.RATES
               for peer in ('echo', 'loop')]
     # The iiwa's wrist gains are unstable at 250 Hz (kv dt / M_77 = 1.6, and a period of
-    # delay): that stage may diverge, which the table says; no other may.
-    if 'diverged_at_s' in stages[-1]:
-        assert 0 < stages.pop()['diverged_at_s'] < 10 and '| 250 Hz, loop | the physics ' \
-            'diverged at t = ' in out
+    # delay): that stage's plant may stop (its wrist too fast), which the table says; no
+    # other's may.
+    if 'stopped_at_s' in stages[-1]:
+        assert 0 < stages.pop()['stopped_at_s'] < 10 and '| 250 Hz, loop | the plant stopped ' \
+            'at t = ' in out
     stages += list(arm['lockstep'].values())
     for figures in stages[:-2]:
         assert 0 <= figures['missed'] <= figures['states'] > 0

@@ -241,7 +241,8 @@ def plant_overrides(peer):
 
 def measured_run(node, executor, seconds, costs=None):
     """Spin a real-time stage's plant for ``seconds`` after 100 answers; see round_trips."""
-    stopped = node.finished.done        # the physics failed (no duration is set here)
+    # The physics failed (no duration is set here), or a joint passed its velocity limit.
+    stopped = lambda: node.finished.done() or bool(node.protective_stop)     # noqa: E731
     spin_for(executor, node, 60.0, until=lambda: len(node.arrived) > 100 or stopped())
     sent0, arrived0 = len(node.sent), len(node.arrived)
     node.reset_costs()
@@ -254,19 +255,20 @@ def measured_run(node, executor, seconds, costs=None):
     return pair_answers(node.sent[sent0:], node.arrived[arrived0:])
 
 
-class PlantDiverged(RuntimeError):
-    """A stage's plant stopped: its physics failed at simulated time ``t`` [s]."""
+class PlantStopped(RuntimeError):
+    """A stage's plant stopped at simulated time ``t`` [s]: its physics failed, or a stop."""
 
-    def __init__(self, t):
-        super().__init__(f'the plant stopped: its simulation diverged at t = {t:.3f} s '
-                         '(its log above)')
-        self.t = t
+    def __init__(self, t, why):
+        super().__init__(f'the plant stopped at t = {t:.3f} s: {why} (its log above)')
+        self.t, self.why = t, why
 
 
 def check_plant(node):
-    """Raise PlantDiverged if a stage's plant stopped: its physics failed."""
+    """Raise PlantStopped if a stage's plant stopped: failed physics or a protective stop."""
     if node.exit_code:
-        raise PlantDiverged(node.k * node.dt)
+        raise PlantStopped(node.k * node.dt, 'its simulation diverged')
+    if node.protective_stop:
+        raise PlantStopped(node.k * node.dt, f'a protective stop ({node.protective_stop})')
 
 
 def recorder_cost(seconds, env, params, rate=RATES[0]):
@@ -438,8 +440,8 @@ def realtime_stages(seconds, env, controller, label, params=PARAMS, diverging=Fa
     Return {rate: {'echo', 'loop': latency_figures}} of the real-time runs on ``params``.
 
     Each stage's figures hold the plant's cost per state of each part [us], 'plant_cost_us'.
-    With ``diverging`` a stage whose physics failed is {'diverged_at_s': t} (an arm's gains
-    can be unstable at the slower rates), else it raises PlantDiverged.
+    With ``diverging`` a stage whose plant stopped is {'stopped_at_s': t, 'stopped': why}
+    (an arm's gains can be unstable at the slower rates), else it raises PlantStopped.
     """
     realtime = {}
     for rate in RATES:
@@ -451,10 +453,10 @@ def realtime_stages(seconds, env, controller, label, params=PARAMS, diverging=Fa
             try:
                 figures = latency_figures(*round_trips(peer, seconds, env, rate, params,
                                                        costs))
-            except PlantDiverged as err:
+            except PlantStopped as err:
                 if not diverging:
                     raise
-                realtime[str(rate)][name] = {'diverged_at_s': err.t}
+                realtime[str(rate)][name] = {'stopped_at_s': err.t, 'stopped': err.why}
                 continue
             realtime[str(rate)][name] = dict(figures, plant_cost_us=costs)
     return realtime
@@ -510,8 +512,8 @@ def arms_table(result):
     for config, arm in result['arms'].items():
         stages = [(f'{rate} Hz, {name}', fig) for rate, peers in arm['realtime'].items()
                   for name, fig in peers.items()]
-        diverged = [(stage, fig) for stage, fig in stages if 'diverged_at_s' in fig]
-        stages = [(stage, fig) for stage, fig in stages if 'diverged_at_s' not in fig]
+        stopped = [(stage, fig) for stage, fig in stages if 'stopped_at_s' in fig]
+        stages = [(stage, fig) for stage, fig in stages if 'stopped_at_s' not in fig]
         rows += [f'### {config}', '',
                  '| real time | missed periods | round trip p50 / p99 [us] | answer lag max '
                  '[steps] | late answers | plant cost / state [us] |',
@@ -520,8 +522,8 @@ def arms_table(result):
                  f'| {fig["rtt_p50_us"]:.0f} / {fig["rtt_p99_us"]:.0f} | '
                  f'{fig["answer_lag_max"]} | {fig["late_share"]:.2%} | '
                  f'{sum(fig["plant_cost_us"].values()):.1f} |' for stage, fig in stages]
-        rows += [f'| {stage} | the physics diverged at t = {fig["diverged_at_s"]:.3f} s | '
-                 '| | | |' for stage, fig in diverged]
+        rows += [f'| {stage} | the plant stopped at t = {fig["stopped_at_s"]:.3f} s: '
+                 f'{fig["stopped"]} | | | | |' for stage, fig in stopped]
         steps = arm['lockstep']
         rows += ['', '| lockstep against | real-time factor | wall / step [us] | plant CPU / '
                  'step [us] | peer CPU / step [us] | timeouts |', '|---|---|---|---|---|---|']
