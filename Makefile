@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # The ROS 2 Jazzy wheels exist for CPython 3.11 and 3.12.
 PYTHON ?= $(shell for p in python3.12 python3.11 python3; do \
 	command -v $$p >/dev/null && $$p -c 'import sys; sys.exit(not (3, 11) <= sys.version_info[:2] <= (3, 12))' \
-	&& echo $$p && break; done)
+	2>/dev/null && echo $$p && break; done)
 
 .PHONY: demo test bench stress soak load setup clean
 
@@ -15,16 +15,18 @@ setup: $(STAMP)
 
 $(STAMP): requirements.txt setup.py setup.cfg
 	@test -n "$(PYTHON)" || { echo 'error: need Python 3.11 or 3.12 (the ROS 2 Jazzy wheels exist for those)'; exit 1; }
+	@echo "setting up $(VENV)/ with $(PYTHON) (the first time: a few minutes)"
 	@$(PYTHON) -m venv $(VENV) || { echo 'error: python venv failed; on Debian/Ubuntu: sudo apt-get install python3-venv'; exit 1; }
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -r requirements.txt
-	$(PY) -m pip install --quiet --no-deps -e .
+	@$(PY) -m pip install --quiet --quiet --upgrade pip
+	@$(PY) -m pip install --quiet --quiet -r requirements.txt
+	@$(PY) -m pip install --quiet --quiet --no-deps -e .
 	@# Compile the controller's law into numba's cache now, not at the first controller start.
-	$(PY) -c 'from adaptive_regulator.compiled import law; law.warm_up()'
+	@$(PY) -c 'from adaptive_regulator.compiled import law; law.warm_up()'
 	@touch $(STAMP)
+	@echo "set up: $(VENV)/bin holds the commands (docs/commands.md)"
 
 demo: $(STAMP)
-	$(VENV)/bin/demo --config config/paper_two_link.yaml
+	@$(VENV)/bin/demo --config config/paper_two_link.yaml
 
 bench: $(STAMP)
 	$(VENV)/bin/bench
