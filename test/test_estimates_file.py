@@ -16,15 +16,13 @@
 
 from adaptive_regulator.core.errors import ConfigError
 from adaptive_regulator.core.regulator import Estimates
-from adaptive_regulator.nodes import estimates_file
+from adaptive_regulator.nodes import cdr, estimates_file
 from adaptive_regulator.nodes.regulator_node import RegulatorNode
 from adaptive_regulator.tools.lib.scenario import load_scenario
-from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
 
 PARAMS = 'config/paper_two_link.yaml'
 
@@ -60,15 +58,11 @@ def test_a_restarted_controller_starts_from_what_the_last_one_learned(ros_env, t
     rclpy.init()
     try:
         first = RegulatorNode(**args)
-        pose = PoseStamped()
-        pose.header.frame_id = 'world'
-        pose.pose.position.x, pose.pose.position.y = 2.39, 0.86
-        first._on_pose(pose)
+        first._on_pose(cdr.PoseSample(0, 0, 'world', (2.39, 0.86, 0.0)))
         for k in range(50):                             # 50 ms of moving, adapting
-            msg = JointState(name=['joint1', 'joint2'], position=[0.5, -0.5],
-                             velocity=[0.3, -0.2])
-            msg.header.stamp.nanosec = k * 1_000_000
-            first._on_joint_state(msg)
+            first._on_joint_state(cdr.JointStateSample(
+                0, k * 1_000_000, ('joint1', 'joint2'), np.array([0.5, -0.5]),
+                np.array([0.3, -0.2])))
         learned = first._reg.estimates.copy()
         first.destroy_node()                            # saves
         second = RegulatorNode(**args)

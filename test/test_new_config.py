@@ -102,6 +102,12 @@ REFUSED = {
 }
 
 
+def errors(capsys):
+    """Return the lines on stderr but PyBullet's notes, said once per process (not a fault)."""
+    return [line for line in capsys.readouterr().err.strip().splitlines()
+            if not line.startswith('note: ')]
+
+
 @pytest.mark.parametrize('case', REFUSED)
 def test_a_urdf_the_model_cannot_hold_is_one_line_and_no_file(case, tmp_path, capsys):
     kwargs, message = REFUSED[case]
@@ -109,7 +115,7 @@ def test_a_urdf_the_model_cannot_hold_is_one_line_and_no_file(case, tmp_path, ca
     urdf.write_text(five_joint_urdf(**kwargs))
     assert new_config.main([str(urdf), '--tip', 'flange', '--output',
                             str(tmp_path / 'arm.yaml')]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = errors(capsys)
     assert err == [err[0]] and err[0].startswith(f'error: {message}'), err
     assert not (tmp_path / 'arm.yaml').exists()
 
@@ -126,7 +132,7 @@ def test_limits_the_mass_box_rule_cannot_meet_are_refused_unless_forced(tmp_path
     urdf.write_text(weak_urdf(40))
     argv = [str(urdf), '--tip', 'flange', '--output', str(output)]
     assert new_config.main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = errors(capsys)
     message = ('at the narrowest link-mass box, 1 +- 0.05, gravity and friction take 87 % of '
                "the effort limit of joint 'j2' (40 N m), more than the 70 %")
     assert len(err) == 1 and err[0].startswith(f'error: effort_limits: {message}'), err
@@ -152,7 +158,7 @@ def test_a_urdf_the_task_cannot_use_is_one_line_and_no_file(text, tip, message, 
     urdf, output = tmp_path / 'arm.urdf', tmp_path / 'arm.yaml'
     urdf.write_text(text)
     assert new_config.main([str(urdf), '--tip', tip, '--output', str(output)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = errors(capsys)
     assert len(err) == 1 and err[0].startswith('error: ' + message.format(urdf=urdf)), err
     assert '--force' not in err[0]      # none of these would be written with it
     assert not output.exists()
@@ -162,7 +168,7 @@ def test_an_existing_file_is_kept_without_force(written, capsys):
     before = written[1].read_text()
     assert new_config.main([str(written[0]), '--tip', 'flange', '--output',
                             str(written[1])]) == 2
-    assert capsys.readouterr().err.startswith(f"error: --output: '{written[1]}' exists")
+    assert errors(capsys)[0].startswith(f"error: --output: '{written[1]}' exists")
     assert written[1].read_text() == before
 
 

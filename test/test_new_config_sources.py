@@ -149,9 +149,11 @@ def test_the_urdf_is_read_from_robot_description(ros_env, tmp_path, capsys, monk
         monkeypatch.setattr(arm_setup, 'TOPIC_TIMEOUT', 0.5)
         assert new_config.main(['topic:/nobody', *ARGS, '--output',
                                 str(tmp_path / 'none.yaml')]) == 2
-        err = capsys.readouterr().err
-        assert err.startswith('error: urdf: no message on /nobody within 0.5 s (std_msgs/'
-                              'String, transient local'), err
+        err = [line for line in capsys.readouterr().err.splitlines()
+               if not line.startswith('note: ')]     # PyBullet's, once per process
+        assert len(err) == 1 and err[0].startswith(
+            'error: urdf: no message on /nobody within 0.5 s (std_msgs/String, transient '
+            'local'), err
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)

@@ -298,7 +298,8 @@ class Regulator:
     """
     The compiled twin of core.regulator.DixonRegulator: one ``step`` per measurement.
 
-    ``config`` may be replaced (a parameter update); the estimates are carried on.
+    ``config`` may be replaced (a parameter update); the estimates are carried on, and
+    may be replaced too.
     """
 
     def __init__(self, config: RegulatorConfig, estimates: Estimates):
@@ -329,6 +330,11 @@ class Regulator:
     def estimates(self) -> Estimates:
         """Return the current estimates: views of the arrays the law updates (copy to keep)."""
         return Estimates(self._phi, self._phij)
+
+    @estimates.setter
+    def estimates(self, estimates: Estimates) -> None:
+        self._phi = np.array(estimates.phi_hat, dtype=float)
+        self._phij = np.array(estimates.phi_j_hat, dtype=float)
 
     def step(self, q: np.ndarray, qdot: np.ndarray, x: np.ndarray,
              dt: float) -> tuple[np.ndarray, np.ndarray]:
