@@ -51,7 +51,7 @@ import numpy as np
 
 from .convergence import TOLERANCE
 from .draws import BatchResult
-from ..compiled.law import joint_axes, Law, law, law_arrays, rotations, Work
+from ..compiled.law import axes, kinematics, Law, law, law_arrays, Work
 from ..compiled.scalar import clip, cross, FASTMATH, peak, RESYNC, tanh, turn
 from ..core.errors import ConfigError
 from ..core.regulator import Estimates
@@ -169,26 +169,6 @@ def chain_arrays(model, plants):
 
 
 # -- the compiled pieces (each on arrays its caller allocated) --------------------------
-
-@numba.njit(cache=True, fastmath=FASTMATH)
-def _kinematics(ch, p, sin, cos, rot, pos, z, w):   # pragma: no cover (compiled)
-    """
-    Set R_f (rot[f]), p_f (pos[f]) and the tool point pos[N + 1] (eq. 3), then z_i and w_i.
-
-    S_i = (z_i, w_i = p_child x z_i) is the motion of joint i.
-    """
-    rotations(ch, sin, cos, rot)
-    trans = ch.trans
-    for c in range(ch.joint.shape[0] + 1):      # p_c+1 = p_c + R_c t_c
-        r = rot[c]
-        t0, t1, t2 = trans[p, c, 0], trans[p, c, 1], trans[p, c, 2]
-        for a in range(3):
-            pos[c + 1, a] = pos[c, a] + (r[a, 0] * t0 + r[a, 1] * t1 + r[a, 2] * t2)
-    joint_axes(ch, rot, z)
-    for i in range(z.shape[0]):
-        o = pos[ch.child[i]]
-        w[i, 0], w[i, 1], w[i, 2] = cross(o[0], o[1], o[2], z[i, 0], z[i, 1], z[i, 2])
-
 
 @numba.njit(inline='always')
 def _inertia_times(bd, w0, w1, w2, u0, u1, u2):    # pragma: no cover (compiled)
@@ -407,11 +387,13 @@ def _kernel(ch, lw, xd, q0, phi0, phij0, dt, steps, tol):   # pragma: no cover (
         phi, phij = phi_out[pl], phij_out[pl]
         # The law's scratch shares the plant's R_f and z_i: the law needs no frames of its own.
         wk = Work(np.zeros(lw.y_terms.shape[0]), np.zeros((n, p2)), np.zeros(n), np.zeros(p),
-                  np.zeros(n), sc.rot, sc.z, sin, cos, np.zeros(3), np.zeros(3))
+                  np.zeros(n), np.zeros((n, 3)), sc.rot, sc.pos, sc.z, sc.w, sin, cos,
+                  np.zeros(3), np.zeros(3))
         x = wk.x
         err2, last, ok = np.inf, -1, True
         for k in range(steps):
-            _kinematics(ch, pl, sin, cos, sc.rot, sc.pos, sc.z, sc.w)
+            kinematics(ch, pl, sin, cos, sc.rot, sc.pos)
+            axes(ch, sc.rot, sc.pos, sc.z, sc.w)
             tip = sc.pos[n_c + 1]
             for a in range(3):
                 x[a] = ch.measure[a, 0] * tip[0] + ch.measure[a, 1] * tip[1] \
@@ -448,7 +430,8 @@ def _plant_kernel(ch, q0, qdot0, torques, dt):   # pragma: no cover (compiled)
         sin, cos = np.sin(q), np.cos(q)
         q_out[pl, 0], qdot_out[pl, 0] = q, qdot
         for k in range(steps):
-            _kinematics(ch, pl, sin, cos, sc.rot, sc.pos, sc.z, sc.w)
+            kinematics(ch, pl, sin, cos, sc.rot, sc.pos)
+            axes(ch, sc.rot, sc.pos, sc.z, sc.w)
             _applied(ch, pl, torques[pl, k], qdot, sc.u)
             _dynamics(ch, pl, sc.rot, sc.pos, sc.z, sc.w, qdot, sc.u, sc.qddot, sc.body,
                       sc.force, sc.comp, sc.mm)

@@ -84,6 +84,7 @@ class Frames(NamedTuple):
     origin_k2: np.ndarray
     axes: np.ndarray
     child: np.ndarray
+    trans: np.ndarray           # (1, N + 1, 3) zeros: the law needs no positions
 
 
 class Work(NamedTuple):
@@ -94,8 +95,11 @@ class Work(NamedTuple):
     jt: np.ndarray              # (n,) Jhat^T Tanh(e)
     omega: np.ndarray           # (p,)
     sgn: np.ndarray             # (n,)
+    uz: np.ndarray              # (n, 3) u x z_i, for the gravity terms
     rot: np.ndarray             # (N + 1, 3, 3) R_f
+    pos: np.ndarray             # (N + 2, 3) p_f and the tool point (unused by the law)
     z: np.ndarray               # (n, 3) z_i
+    w: np.ndarray               # (n, 3) p_child x z_i (unused by the law)
     sin: np.ndarray             # (n,)
     cos: np.ndarray
     x: np.ndarray               # (3,) the measured x, padded
@@ -154,12 +158,14 @@ def frames(model) -> Frames:
         f = np.ascontiguousarray
         return Frames(f(layout['joint'], dtype=np.int64), f(layout['origin_rot']),
                       f(layout['origin_k1']), f(layout['origin_k2']), f(layout['axes']),
-                      f(layout['child_frame'], dtype=np.int64))
+                      f(layout['child_frame'], dtype=np.int64),
+                      np.zeros((1, layout['joint'].size + 1, 3)))
     n = model.n
     k1 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])   # [e_z]x
     return Frames(np.arange(n, dtype=np.int64), np.tile(np.eye(3), (n, 1, 1)),
                   np.tile(k1, (n, 1, 1)), np.tile(k1 @ k1, (n, 1, 1)),
-                  np.tile([0.0, 0.0, 1.0], (n, 1)), np.arange(1, n + 1, dtype=np.int64))
+                  np.tile([0.0, 0.0, 1.0], (n, 1)), np.arange(1, n + 1, dtype=np.int64),
+                  np.zeros((1, n + 1, 3)))
 
 
 def work(lw: Law, fr: Frames) -> Work:
@@ -171,11 +177,20 @@ def work(lw: Law, fr: Frames) -> Work:
 # -- compiled --------------------------------------------------------------------------
 
 @numba.njit(cache=True, fastmath=FASTMATH)
-def rotations(fr, sin, cos, rot):   # pragma: no cover (compiled)
-    """Set rot[f] = R_f(q), f = 1..N, from sin q and cos q (rot[0] is the base's identity)."""
-    joint, o, k1, k2 = fr.joint, fr.origin_rot, fr.origin_k1, fr.origin_k2
+def kinematics(ch, p, sin, cos, rot, pos):   # pragma: no cover (compiled)
+    """Set R_f (rot[f]) and p_f (pos[f]) of frames 0..N and the tool point pos[N + 1] (eq. 3)."""
+    joint, trans, o, k1, k2 = ch.joint, ch.trans, ch.origin_rot, ch.origin_k1, ch.origin_k2
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-    for c in range(joint.shape[0]):
+    p0 = p1 = p2 = 0.0
+    n_c = joint.shape[0]
+    for c in range(n_c + 1):
+        t0, t1, t2 = trans[p, c, 0], trans[p, c, 1], trans[p, c, 2]
+        p0 += r00 * t0 + r01 * t1 + r02 * t2
+        p1 += r10 * t0 + r11 * t1 + r12 * t2
+        p2 += r20 * t0 + r21 * t1 + r22 * t2
+        pos[c + 1, 0], pos[c + 1, 1], pos[c + 1, 2] = p0, p1, p2
+        if c == n_c:
+            break
         i = joint[c]
         s, v = (sin[i], 1.0 - cos[i]) if i >= 0 else (0.0, 0.0)
         l00 = o[c, 0, 0] + s * k1[c, 0, 0] + v * k2[c, 0, 0]
@@ -199,22 +214,28 @@ def rotations(fr, sin, cos, rot):   # pragma: no cover (compiled)
         rc[2, 0], rc[2, 1], rc[2, 2] = r20, r21, r22
 
 
+@numba.njit(cache=True, fastmath=FASTMATH)
+def axes(ch, rot, pos, z, w):   # pragma: no cover (compiled)
+    """Set z_i = R_child a_i and w_i = p_child x z_i: the motion of joint i, S_i = (z_i, w_i)."""
+    for i in range(ch.axes.shape[0]):
+        f = ch.child[i]
+        for a in range(3):
+            z[i, a] = rot[f, a, 0] * ch.axes[i, 0] + rot[f, a, 1] * ch.axes[i, 1] \
+                + rot[f, a, 2] * ch.axes[i, 2]
+        o = pos[f]
+        w[i, 0] = o[1] * z[i, 2] - o[2] * z[i, 1]
+        w[i, 1] = o[2] * z[i, 0] - o[0] * z[i, 2]
+        w[i, 2] = o[0] * z[i, 1] - o[1] * z[i, 0]
+
+
 @numba.njit(cache=True)
 def make_work(n_c, n, g, p, p2):   # pragma: no cover (compiled)
     """Return the Work of a chain of n_c joints (n revolute), g gravity terms, p and p2."""
     rot = np.zeros((n_c + 1, 3, 3))
     rot[0, 0, 0] = rot[0, 1, 1] = rot[0, 2, 2] = 1.0
-    return Work(np.zeros(g), np.zeros((n, p2)), np.zeros(n), np.zeros(p), np.zeros(n), rot,
+    return Work(np.zeros(g), np.zeros((n, p2)), np.zeros(n), np.zeros(p), np.zeros(n),
+                np.zeros((n, 3)), rot, np.zeros((n_c + 2, 3)), np.zeros((n, 3)),
                 np.zeros((n, 3)), np.zeros(n), np.zeros(n), np.zeros(3), np.zeros(3))
-
-
-@numba.njit(cache=True, fastmath=FASTMATH)
-def joint_axes(fr, rot, z):   # pragma: no cover (compiled)
-    """Set z[i] = R_child a_i, the axis of joint i in the base frame."""
-    for i in range(fr.axes.shape[0]):
-        r = rot[fr.child[i]]
-        for a in range(3):
-            z[i, a] = r[a, 0] * fr.axes[i, 0] + r[a, 1] * fr.axes[i, 1] + r[a, 2] * fr.axes[i, 2]
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)
@@ -247,12 +268,14 @@ def law(lw, wk, xd, qdot, phi, phij, h, tau):   # pragma: no cover (compiled)
         wt = weights[t]
         jt[i] += (wt * phij[k]) * (tb0 * c0 + tb1 * c1 + tb2 * c2)
         yjk[i, k] += wt * (kb0 * c0 + kb1 * c1 + kb2 * c2)
-    terms = lw.y_terms
-    u = lw.up
+    terms, u, uz = lw.y_terms, lw.up, wk.uz
+    if terms.shape[0]:
+        for i in range(n):
+            uz[i, 0], uz[i, 1], uz[i, 2] = cross(u[0], u[1], u[2], z[i, 0], z[i, 1], z[i, 2])
     for t in range(terms.shape[0]):     # Y: g (u x z_i) . R_f e_j
         i, f, j = terms[t, 0], terms[t, 1], terms[t, 2]
-        c0, c1, c2 = cross(u[0], u[1], u[2], z[i, 0], z[i, 1], z[i, 2])
-        y[t] = lw.g * (c0 * rot[f, 0, j] + c1 * rot[f, 1, j] + c2 * rot[f, 2, j])
+        y[t] = lw.g * (uz[i, 0] * rot[f, 0, j] + uz[i, 1] * rot[f, 1, j]
+                       + uz[i, 2] * rot[f, 2, j])
     # Eq. (15) at the current estimates, with s = qdot + eps Jhat^T Tanh(e).
     omega[:] = 0.0
     for t in range(terms.shape[0]):
@@ -287,8 +310,8 @@ def sample(lw, fr, wk, q, qdot, x, xd, phi, phij, h, tau):   # pragma: no cover 
     """One controller sample: R_f(q) and z_i from q, then ``law``; returns |e|^2."""
     for i in range(q.shape[0]):
         wk.sin[i], wk.cos[i] = np.sin(q[i]), np.cos(q[i])
-    rotations(fr, wk.sin, wk.cos, wk.rot)
-    joint_axes(fr, wk.rot, wk.z)
+    kinematics(fr, 0, wk.sin, wk.cos, wk.rot, wk.pos)
+    axes(fr, wk.rot, wk.pos, wk.z, wk.w)
     for a in range(x.shape[0]):
         wk.x[a] = x[a]
     return law(lw, wk, xd, qdot, phi, phij, h, tau)
