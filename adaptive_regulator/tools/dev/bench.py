@@ -76,6 +76,7 @@ from ...batch.convergence import steps_of
 from ...batch.loop import reference_trace
 from ...batch.simulate import simulate
 from ...batch.workers import pool
+from ...compiled.law import Regulator
 from ...core.errors import ConfigError
 from ...core.regulator import DixonRegulator
 from ...nodes import topics
@@ -303,16 +304,18 @@ def latency_figures(rtt, misses):
     return figures
 
 
-def core_times(updates=20000, idle=0.0):
+def core_times(updates=20000, idle=0.0, regulator=Regulator):
     """
-    Return per-update times [us] of the core step alone (regulator step, one sample).
+    Return per-update times [us] of the law's step alone (one sample).
 
-    With ``idle`` [s] the process sleeps that long before each timed step, as a
-    node waits between messages (on the test VM such a step is 2-4 times slower).
+    ``regulator`` is the compiled law the controller node runs, or the NumPy reference
+    (DixonRegulator) as the baseline.  With ``idle`` [s] the process sleeps that long
+    before each timed step, as a node waits between messages (on the test VM such a step
+    is 2-4 times slower).
     """
     setup = load_scenario(PARAMS)
     config, est = setup.config, setup.estimates
-    reg = DixonRegulator(config, est)
+    reg = regulator(config, est)
     q, qdot, x = SAMPLE
     core = np.empty(updates)
     for i in range(updates):
@@ -563,6 +566,8 @@ def core_figures(core, scale=1.0):
     return {'machine': machine(),
             'core_compute_p50_us': float(np.percentile(core, 50)),
             'core_compute_p99_us': float(np.percentile(core, 99)),
+            'core_numpy_p50_us': float(np.percentile(
+                core_times(_count(2000, scale), regulator=DixonRegulator), 50)),
             'reference_steps_per_s': reference_rate(5.0 * scale),
             **montecarlo_rates(_count(20000, scale), numpy_plants=_count(5000, scale)),
             **urdf_rates(plants=max(8, int(64 * scale)))}
@@ -636,8 +641,10 @@ def table(result):
                                    ('controller', result['lockstep']['controller']))]
         rows.append('')
     rows += ['| figure | value |', '|---|---|',
-             f'| core compute p50 / p99 [us] | {result["core_compute_p50_us"]:.1f} / '
-             f'{result["core_compute_p99_us"]:.1f} |']
+             f'| core compute p50 / p99 [us] (compiled law) | '
+             f'{result["core_compute_p50_us"]:.1f} / {result["core_compute_p99_us"]:.1f} |',
+             f'| core compute p50 [us], the NumPy reference | '
+             f'{result["core_numpy_p50_us"]:.1f} |']
     if full:
         rows += [f'| core compute p50 after {IDLE * 1e3:g} ms idle [us] | '
                  f'{result["core_compute_after_idle_p50_us"]:.1f} |',
