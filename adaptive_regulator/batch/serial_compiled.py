@@ -51,7 +51,7 @@ import numpy as np
 
 from .convergence import TOLERANCE
 from .draws import BatchResult
-from ..compiled.law import axes, kinematics, Law, law, law_arrays, Work
+from ..compiled.law import axes, frames, kinematics, Law, law, law_arrays, Work
 from ..compiled.scalar import clip, cross, FASTMATH, peak, RESYNC, tanh, turn
 from ..core.errors import ConfigError
 from ..core.regulator import Estimates
@@ -129,15 +129,15 @@ def chain_arrays(model, plants):
     robot = yourdfpy.URDF.load(urdf_file(plants.urdf_path), load_meshes=False,
                                build_scene_graph=False, load_collision_meshes=False).robot
     layout = model.layout()
-    count, frames = len(plants), len(model.link_names) + 1
+    count, n_frames = len(plants), len(model.link_names) + 1
     # The true translations: the URDF's joint origins, the plants' tool, then phi_J.
     trans = np.tile(layout['translations'], (count, 1, 1))
     trans[:, -1] = plants.tool_offset
     flat = trans.reshape(count, -1)
     flat[:, layout['uncertain']] = plants.phi_j[:, :layout['uncertain'].size]
     links = {link.name: link for link in robot.links}
-    mass, com = np.zeros((count, frames)), np.zeros((count, frames, 3))
-    inertia = np.zeros((count, frames, 3, 3))
+    mass, com = np.zeros((count, n_frames)), np.zeros((count, n_frames, 3))
+    inertia = np.zeros((count, n_frames, 3, 3))
     chain_links = set(model.link_names) | {model.base_link}
     scale = dict(zip(plants.links, plants.mass_scale.T))
     for f, name in enumerate(model.link_names, start=1):
@@ -159,9 +159,8 @@ def chain_arrays(model, plants):
     damping = [getattr(joints[name].dynamics, 'damping', None) or 0.0
                for name in model.joint_names]
     f = np.ascontiguousarray
-    return Chain(f(layout['joint'], dtype=np.int64), f(layout['origin_rot']),
-                 f(layout['origin_k1']), f(layout['origin_k2']), f(layout['axes']),
-                 f(layout['child_frame'], dtype=np.int64), f(trans), mass, com, inertia,
+    # The chain's structure is the law's Frames; the plants' own translations replace its zeros.
+    return Chain(*frames(model)[:6], f(trans), mass, com, inertia,
                  gravity, f(coulomb, dtype=float),
                  f(friction.viscous_friction, dtype=float), np.array(damping, dtype=float),
                  float(smoothing), f(limits),
