@@ -249,7 +249,7 @@ class RegulatorNode(LifecycleNode):
             return
         self._state_time = time.monotonic()
         idx = self._indices(msg)
-        t, ns = _stamp(msg), msg.sec * 10**9 + msg.nanosec
+        t, ns = _stamp(msg), topics.stamp_ns(msg)
         self._skipped.see(t)
         q = qdot = None
         if idx is not None:

@@ -76,7 +76,7 @@ ANSWERS = 'answers_ns='
 
 
 def stamp_ns(stamp):
-    """Return a builtin_interfaces/Time in integer nanoseconds."""
+    """Return a builtin_interfaces/Time (or anything with sec, nanosec) in integer ns."""
     return stamp.sec * 10**9 + stamp.nanosec
 
 

@@ -28,7 +28,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ...nodes import topics
+from ...nodes import cdr, topics
 from ...nodes.spin import spin_node
 
 
@@ -36,18 +36,19 @@ class EchoNode(Node):
     """
     Answer every joint state with a command of the same length.
 
-    It receives and answers as the controller does: a raw subscription decoded by
-    rosbags, and a serialized command that names the state it answers.
+    It receives and answers as the controller does: a raw subscription that keeps the
+    newest state, read by the controller's CDR reader, and a serialized command that names
+    the state it answers.
     """
 
     def __init__(self, **kwargs):
         super().__init__('echo', **kwargs)
         self._pub = self.create_publisher(Float64MultiArray, topics.COMMANDS, topics.PUBLISH_QOS)
         topics.subscribe_decoded(self, JointState, topics.JOINT_STATES, self._on_state,
-                                 topics.SENSOR_QOS)
+                                 topics.NEWEST_QOS, cdr.JointStateReader())
 
     def _on_state(self, msg):
-        label = topics.ANSWERS + str(topics.stamp_ns(msg.header.stamp))
+        label = topics.ANSWERS + str(topics.stamp_ns(msg))
         self._pub.publish(topics.float64_array_cdr(np.zeros(len(msg.position)), label))
 
 
